@@ -1,0 +1,160 @@
+"""The narrow robot interface that skills and behaviours see.
+
+It is what a real PR2 would offer: odometry, joint states and targets per group, the
+head RGB-D camera, gripper touch, its own kinematic model, and a clock. Nothing here
+exposes the simulator's ground truth (object poses, the hole polygon); that lives in
+``sim_sapien`` and is only used to score a run.
+
+``sim_sapien.robot.SapienRobot`` implements :class:`Robot`; tests use fakes.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from bt_envtool.geometry import Pose2D
+
+FloatArray = NDArray[np.float64]
+
+
+class JointGroup(str, enum.Enum):
+    """Groups of joints commanded together."""
+
+    TORSO = "torso"
+    HEAD = "head"
+    LEFT_ARM = "left_arm"
+    RIGHT_ARM = "right_arm"
+    LEFT_GRIPPER = "left_gripper"
+    RIGHT_GRIPPER = "right_gripper"
+
+
+ARM_GROUPS = (JointGroup.LEFT_ARM, JointGroup.RIGHT_ARM)
+
+
+@dataclass(frozen=True)
+class CameraIntrinsics:
+    """Pinhole intrinsics [px] of an image ``width`` x ``height``."""
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    near: float  # [m]
+    far: float  # [m]
+
+    def matrix(self) -> FloatArray:
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+
+@dataclass(frozen=True)
+class CameraFrame:
+    """One RGB-D frame of the head camera.
+
+    Attributes:
+        stamp: simulated time of capture [s].
+        rgb: HxWx3 uint8.
+        depth: HxW float32 [m] along the optical axis; 0 where there is no return.
+        points_world: HxWx3 float32 [m], world frame; NaN where there is no return.
+        intrinsics: the pinhole model.
+        camera_to_world: 4x4 pose of the optical frame (x right, y down, z forward).
+        base_pose: the robot's odometry when the frame was taken.
+    """
+
+    stamp: float
+    rgb: NDArray[np.uint8]
+    depth: NDArray[np.float32]
+    points_world: NDArray[np.float32]
+    intrinsics: CameraIntrinsics
+    camera_to_world: FloatArray
+    base_pose: Pose2D
+
+    @property
+    def camera_position(self) -> FloatArray:
+        return np.asarray(self.camera_to_world[:3, 3], dtype=float)
+
+    def valid_mask(self) -> NDArray[np.bool_]:
+        """Pixels with a depth return."""
+        return np.asarray(np.isfinite(self.points_world[..., 0]) & (self.depth > 0))
+
+
+@runtime_checkable
+class ArmKinematics(Protocol):
+    """The robot's own kinematic model (no world state). Poses are 4x4 in the base frame
+    (``base_footprint``: x forward, y left, z up, on the floor under the base centre)."""
+
+    def joint_limits(self, group: JointGroup) -> tuple[FloatArray, FloatArray]:
+        """Lower and upper limits [rad or m] of a group's joints."""
+        ...
+
+    def tool_pose(self, group: JointGroup, arm_q: FloatArray, torso: float) -> FloatArray:
+        """Forward kinematics: the gripper tool frame of an arm group."""
+        ...
+
+    def link_poses(self, group: JointGroup, arm_q: FloatArray, torso: float) -> dict[str, FloatArray]:
+        """Forward kinematics of every link of an arm group (for collision checking)."""
+        ...
+
+    def inverse(
+        self, group: JointGroup, tool_pose: FloatArray, torso: float, seed: FloatArray, max_iterations: int = 200
+    ) -> tuple[FloatArray, bool, float]:
+        """One IK solve from ``seed``: (arm_q, converged, residual). Limits are NOT enforced
+        here (the solver ignores them); callers check and restart."""
+        ...
+
+
+@runtime_checkable
+class Robot(Protocol):
+    """What the executive can sense and command."""
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        ...
+
+    def base_pose(self) -> Pose2D:
+        """Odometry: the base pose in the world (map) frame."""
+        ...
+
+    def base_velocity(self) -> FloatArray:
+        """Measured base velocity (vx, vy [m/s] in the base frame, wz [rad/s])."""
+        ...
+
+    def set_base_velocity(self, vx: float, vy: float, wz: float) -> None:
+        """Command a base twist: vx, vy [m/s] in the base frame, wz [rad/s]. Held until changed."""
+        ...
+
+    def joint_names(self, group: JointGroup) -> tuple[str, ...]: ...
+
+    def joint_positions(self, group: JointGroup) -> FloatArray: ...
+
+    def joint_velocities(self, group: JointGroup) -> FloatArray: ...
+
+    def set_joint_targets(self, group: JointGroup, positions: FloatArray) -> None:
+        """Position targets for a group; reached smoothly over the next :meth:`step`."""
+        ...
+
+    def set_gripper_effort_limit(self, group: JointGroup, effort: float) -> None:
+        """Cap the finger drive force of a gripper group [N·m]."""
+        ...
+
+    def gripper_in_contact(self, group: JointGroup) -> bool:
+        """Whether the gripper's finger pads touch something (its fingertip pressure sensors)."""
+        ...
+
+    def step(self, dt: float) -> None:
+        """Advance the world by ``dt`` [s], tracking the current targets."""
+        ...
+
+    def capture_head(self) -> CameraFrame:
+        """Render the head RGB-D camera now."""
+        ...
+
+    @property
+    def kinematics(self) -> ArmKinematics: ...

@@ -1,0 +1,59 @@
+"""Declarative PR2 geometry the skills need (from ``pr2_description``), in the base frame.
+
+The base frame is ``base_footprint``: on the floor under the base centre, x forward,
+y left, z up. Values are taken from the real PR2 URDF shipped by ``example-robot-data``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from bt_envtool.geometry import FloatArray
+
+
+@dataclass(frozen=True)
+class BaseGeometry:
+    """The mobile base: body footprint and caster layout [m]."""
+
+    body_length: float = 0.668  # x extent of the base body
+    body_width: float = 0.668  # y extent
+    body_clearance: float = 0.051  # lowest point of the body collision above the floor
+    caster_offset: float = 0.2246  # |x| and |y| of each caster's rotation axis
+    wheel_offset: float = 0.049  # |y| of each of a caster's two wheels from its axis
+    wheel_half_width: float = 0.017  # half the wheel width
+    wheel_radius: float = 0.074
+
+    @property
+    def wheel_track(self) -> float:
+        """Outer distance across the wheels (y) [m]."""
+        return 2.0 * (self.caster_offset + self.wheel_offset + self.wheel_half_width)
+
+    def wheel_contacts(self) -> FloatArray:
+        """The 8 wheel contact points (x, y) in the base frame [m]."""
+        pts = []
+        for sx in (1.0, -1.0):
+            for sy in (1.0, -1.0):
+                for dw in (self.wheel_offset, -self.wheel_offset):
+                    pts.append((sx * self.caster_offset, sy * self.caster_offset + dw))
+        return np.array(pts, dtype=float)
+
+    @property
+    def support_radius(self) -> float:
+        """Radius [m] of the smallest base-centred disc holding every wheel contact."""
+        return float(np.max(np.hypot(*self.wheel_contacts().T)))
+
+    @property
+    def body_radius(self) -> float:
+        """Circumscribed radius [m] of the body footprint (rotation-invariant)."""
+        return 0.5 * math.hypot(self.body_length, self.body_width)
+
+
+PR2_BASE = BaseGeometry()
+
+# Head camera: Kinect-like (640x480, 57 deg horizontal field of view).
+HEAD_CAMERA_WIDTH = 640
+HEAD_CAMERA_HEIGHT = 480
+HEAD_CAMERA_FOVX = math.radians(57.0)
