@@ -27,7 +27,7 @@ class GridSpec:
     @classmethod
     def covering(cls, size_x: float, size_y: float, resolution: float) -> GridSpec:
         """The grid that covers the floor ``[0, size_x] x [0, size_y]``."""
-        return cls(0.0, 0.0, resolution, int(math.ceil(size_x / resolution - 1e-9)), int(math.ceil(size_y / resolution - 1e-9)))
+        return cls(0.0, 0.0, resolution, math.ceil(size_x / resolution - 1e-9), math.ceil(size_y / resolution - 1e-9))
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -35,7 +35,7 @@ class GridSpec:
 
     def world_to_cell(self, x: float, y: float) -> tuple[int, int]:
         """The (row, col) containing a world point (may lie outside the grid)."""
-        return (int(math.floor((y - self.origin_y) / self.resolution)), int(math.floor((x - self.origin_x) / self.resolution)))
+        return (math.floor((y - self.origin_y) / self.resolution), math.floor((x - self.origin_x) / self.resolution))
 
     def cell_to_world(self, row: int, col: int) -> tuple[float, float]:
         """The world (x, y) of a cell's centre."""

@@ -1,0 +1,310 @@
+"""The PR2 in SAPIEN: articulation set-up, joint groups and low-level control.
+
+Declarative configuration (joint groups, drive gains, keyframes) lives in :class:`PR2Config`;
+:class:`PR2` loads the prepared description (see :mod:`sim_sapien.pr2_description`) and
+runs the controllers every physics step:
+
+* the holonomic base tracks a commanded twist through stiff PD drives on the virtual
+  x / y / yaw joints with velocity feed-forward;
+* torso, head and arms track position targets (linearly interpolated over each
+  :meth:`PR2.step_control` call) under PD control with gravity compensation;
+* each gripper's finger joints track one opening target; the finger tips and parallel
+  links are driven to the measured finger angle every step (emulating the real
+  gripper's mimic coupling, which SAPIEN builds incompletely), so the pads stay parallel.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import sapien
+
+from bt_envtool.geometry import FloatArray, Pose2D, wrap_angle
+from bt_envtool.robot import JointGroup
+from sim_sapien.pr2_description import VIRTUAL_JOINTS, write_prepared_urdf
+
+_log = logging.getLogger(__name__)
+
+ARM_JOINTS = (
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "upper_arm_roll_joint",
+    "elbow_flex_joint",
+    "forearm_roll_joint",
+    "wrist_flex_joint",
+    "wrist_roll_joint",
+)
+
+GROUP_JOINTS: dict[JointGroup, tuple[str, ...]] = {
+    JointGroup.TORSO: ("torso_lift_joint",),
+    JointGroup.HEAD: ("head_pan_joint", "head_tilt_joint"),
+    JointGroup.LEFT_ARM: tuple("l_" + j for j in ARM_JOINTS),
+    JointGroup.RIGHT_ARM: tuple("r_" + j for j in ARM_JOINTS),
+    JointGroup.LEFT_GRIPPER: ("l_gripper_l_finger_joint",),
+    JointGroup.RIGHT_GRIPPER: ("r_gripper_l_finger_joint",),
+}
+
+# Joints that follow a gripper's l_finger angle (emulated mimic), with their sign.
+GRIPPER_FOLLOWERS: dict[JointGroup, tuple[tuple[str, float], ...]] = {
+    side: tuple(
+        (f"{p}_gripper_{j}", 1.0)
+        for j in ("r_finger_joint", "l_finger_tip_joint", "r_finger_tip_joint", "l_parallel_root_joint")
+    )
+    for side, p in ((JointGroup.LEFT_GRIPPER, "l"), (JointGroup.RIGHT_GRIPPER, "r"))
+}
+
+FINGER_PAD_LINKS: dict[JointGroup, tuple[str, ...]] = {
+    JointGroup.LEFT_GRIPPER: ("l_gripper_l_finger_tip_link", "l_gripper_r_finger_tip_link"),
+    JointGroup.RIGHT_GRIPPER: ("r_gripper_l_finger_tip_link", "r_gripper_r_finger_tip_link"),
+}
+
+CASTER_LINKS = (
+    "fl_caster_rotation_link",
+    "fr_caster_rotation_link",
+    "bl_caster_rotation_link",
+    "br_caster_rotation_link",
+)
+
+
+@dataclass(frozen=True)
+class DriveGains:
+    stiffness: float
+    damping: float
+    force_limit: float
+
+
+@dataclass(frozen=True)
+class PR2Config:
+    """Declarative PR2 set-up (gains measured in ``shared/notes/sapien-pr2.md``)."""
+
+    base: DriveGains = DriveGains(1e6, 5e4, 1e7)
+    torso: DriveGains = DriveGains(1e6, 1e4, 1e5)
+    head: DriveGains = DriveGains(200.0, 20.0, 50.0)
+    arm: DriveGains = DriveGains(2e3, 2e2, 500.0)
+    finger: DriveGains = DriveGains(100.0, 2.0, 20.0)
+    finger_tip: DriveGains = DriveGains(50.0, 1.0, 10.0)
+    parallel_link: DriveGains = DriveGains(10.0, 0.5, 5.0)
+    laser_tilt: DriveGains = DriveGains(50.0, 5.0, 10.0)
+    # Keyframes: arm joint positions [rad] in ARM_JOINTS order (left arm; the right arm mirrors).
+    # The standard PR2 "tuck arms" posture (pr2_tuck_arms_action), left arm.
+    arm_tucked: tuple[float, ...] = (0.06, 1.25, 1.79, -1.68, -1.73, -0.10, -0.09)
+    head_start: tuple[float, float] = (0.0, 0.75)
+    gripper_open: float = 0.5
+    max_base_speed: float = 1.0  # [m/s] clamp of commanded twist
+    max_base_turn: float = 1.5  # [rad/s]
+    friction: float = 1.0  # of the robot's links (finger pads included)
+    extra_joint_gains: dict[str, DriveGains] = field(default_factory=dict)
+
+
+def mirror_arm(q_left: FloatArray | tuple[float, ...]) -> FloatArray:
+    """The right-arm joint vector mirroring a left-arm one about the sagittal plane."""
+    q = np.array(q_left, dtype=float)
+    return q * np.array([-1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
+
+
+class PR2:
+    """The PR2 articulation in a SAPIEN scene, with its controllers."""
+
+    def __init__(self, scene: sapien.Scene, config: PR2Config | None = None, urdf_dir: Path | None = None) -> None:
+        self.config = config or PR2Config()
+        self.scene = scene
+        path = write_prepared_urdf(urdf_dir or Path(tempfile.gettempdir()) / "bt_envtool_pr2")
+        loader = scene.create_urdf_loader()
+        loader.fix_root_link = True
+        loader.set_material(self.config.friction, self.config.friction, 0.0)
+        builder = loader.load_file_as_articulation_builder(str(path))
+        self.articulation: sapien.physx.PhysxArticulation = builder.build(fix_root_link=True, build_mimic_joints=False)
+        self.articulation.set_name("pr2")
+        self.joints = {j.name: j for j in self.articulation.active_joints}
+        self.joint_index = {j.name: i for i, j in enumerate(self.articulation.active_joints)}
+        self.links = {link.name: link for link in self.articulation.links}
+        self._disable_self_collision()
+        self._set_drives()
+        self._base_target = np.zeros(3)
+        self._twist_world = np.zeros(3)
+        self._twist_cmd = np.zeros(3)  # vx, vy (base frame), wz
+        self._targets: dict[str, float] = {}
+        self._targets_from: dict[str, float] = {}
+        self._interp_t = 1.0
+        self._interp_T = 0.0
+        self._gripper_target: dict[JointGroup, float] = {
+            JointGroup.LEFT_GRIPPER: self.config.gripper_open,
+            JointGroup.RIGHT_GRIPPER: self.config.gripper_open,
+        }
+        self._finger_force: dict[JointGroup, float] = {
+            JointGroup.LEFT_GRIPPER: self.config.finger.force_limit,
+            JointGroup.RIGHT_GRIPPER: self.config.finger.force_limit,
+        }
+
+    # --- set-up ---------------------------------------------------------------------
+    def _disable_self_collision(self) -> None:
+        """Hulls of non-adjacent links overlap at start-up (the robot would explode): the
+        robot's links never collide with each other; they still collide with the world."""
+        for link in self.articulation.links:
+            for shape in link.collision_shapes:
+                groups = shape.get_collision_groups()
+                groups[2] |= 1 << 31
+                shape.set_collision_groups(groups)
+
+    def _gains_for(self, name: str) -> DriveGains:
+        c = self.config
+        if name in c.extra_joint_gains:
+            return c.extra_joint_gains[name]
+        if name in VIRTUAL_JOINTS:
+            return c.base
+        if name == "torso_lift_joint":
+            return c.torso
+        if name.startswith("head_"):
+            return c.head
+        if name.startswith("laser_tilt"):
+            return c.laser_tilt
+        if "finger_tip" in name:
+            return c.finger_tip
+        if "parallel" in name:
+            return c.parallel_link
+        if "finger" in name:
+            return c.finger
+        return c.arm
+
+    def _set_drives(self) -> None:
+        for name, joint in self.joints.items():
+            g = self._gains_for(name)
+            joint.set_drive_properties(g.stiffness, g.damping, g.force_limit, "force")
+
+    # --- state ----------------------------------------------------------------------
+    def qpos(self) -> FloatArray:
+        return np.asarray(self.articulation.get_qpos(), dtype=float)
+
+    def qvel(self) -> FloatArray:
+        return np.asarray(self.articulation.get_qvel(), dtype=float)
+
+    def positions(self, names: tuple[str, ...]) -> FloatArray:
+        q = self.qpos()
+        return np.array([q[self.joint_index[n]] for n in names])
+
+    def velocities(self, names: tuple[str, ...]) -> FloatArray:
+        v = self.qvel()
+        return np.array([v[self.joint_index[n]] for n in names])
+
+    def base_pose(self) -> Pose2D:
+        x, y, yaw = self.positions(VIRTUAL_JOINTS)
+        return Pose2D(float(x), float(y), wrap_angle(float(yaw)))
+
+    def base_velocity_body(self) -> FloatArray:
+        vx, vy, wz = self.velocities(VIRTUAL_JOINTS)
+        yaw = self.positions(VIRTUAL_JOINTS)[2]
+        c, s = math.cos(yaw), math.sin(yaw)
+        return np.array([c * vx + s * vy, -s * vx + c * vy, wz])
+
+    # --- reset ----------------------------------------------------------------------
+    def reset(self, start: Pose2D, torso: float = 0.0) -> None:
+        """Place the robot at ``start`` with the arms tucked, grippers open, head tilted down."""
+        q = np.zeros(self.articulation.dof)
+        values = dict(zip(VIRTUAL_JOINTS, (start.x, start.y, start.yaw), strict=True))
+        values["torso_lift_joint"] = torso
+        values.update(zip(GROUP_JOINTS[JointGroup.HEAD], self.config.head_start, strict=True))
+        values.update(zip(GROUP_JOINTS[JointGroup.LEFT_ARM], self.config.arm_tucked, strict=True))
+        values.update(zip(GROUP_JOINTS[JointGroup.RIGHT_ARM], mirror_arm(self.config.arm_tucked), strict=True))
+        for side in (JointGroup.LEFT_GRIPPER, JointGroup.RIGHT_GRIPPER):
+            values[GROUP_JOINTS[side][0]] = self.config.gripper_open
+            for name, sign in GRIPPER_FOLLOWERS[side]:
+                values[name] = sign * self.config.gripper_open
+        for name, v in values.items():
+            q[self.joint_index[name]] = v
+        self.articulation.set_qpos(q)
+        self.articulation.set_qvel(np.zeros(self.articulation.dof))
+        self._base_target = np.array([start.x, start.y, start.yaw])
+        self._twist_cmd[:] = 0.0
+        self._twist_world[:] = 0.0
+        self._targets = {n: float(v) for n, v in values.items() if n not in VIRTUAL_JOINTS}
+        self._targets_from = dict(self._targets)
+        self._interp_t, self._interp_T = 1.0, 0.0
+        for side in self._gripper_target:
+            self._gripper_target[side] = self.config.gripper_open
+        for name, joint in self.joints.items():
+            if name in self._targets:
+                joint.set_drive_target(self._targets[name])
+            joint.set_drive_velocity_target(0.0)
+        for name, v in zip(VIRTUAL_JOINTS, self._base_target, strict=True):
+            self.joints[name].set_drive_target(float(v))
+
+    # --- commands -------------------------------------------------------------------
+    def set_base_twist(self, vx: float, vy: float, wz: float) -> None:
+        speed = math.hypot(vx, vy)
+        if speed > self.config.max_base_speed:
+            vx, vy = vx * self.config.max_base_speed / speed, vy * self.config.max_base_speed / speed
+        wz = float(np.clip(wz, -self.config.max_base_turn, self.config.max_base_turn))
+        self._twist_cmd = np.array([vx, vy, wz], dtype=float)
+
+    def set_joint_targets(self, names: tuple[str, ...], values: FloatArray) -> None:
+        """New position targets, reached by linear interpolation over the next control period."""
+        current = self._current_interpolated()
+        self._targets_from = current
+        for n, v in zip(names, values, strict=True):
+            self._targets[n] = float(v)
+        self._interp_t = 0.0
+
+    def set_gripper(self, side: JointGroup, opening: float) -> None:
+        self._gripper_target[side] = float(opening)
+
+    def set_gripper_force(self, side: JointGroup, force_limit: float) -> None:
+        self._finger_force[side] = float(force_limit)
+        g = self.config.finger
+        self.joints[GROUP_JOINTS[side][0]].set_drive_properties(g.stiffness, g.damping, force_limit, "force")
+
+    def _current_interpolated(self) -> dict[str, float]:
+        if self._interp_T <= 0.0 or self._interp_t >= self._interp_T:
+            return dict(self._targets)
+        a = self._interp_t / self._interp_T
+        return {
+            n: self._targets_from.get(n, v) + a * (v - self._targets_from.get(n, v)) for n, v in self._targets.items()
+        }
+
+    # --- control loop ---------------------------------------------------------------
+    def step_control(self, duration: float, timestep: float) -> int:
+        """Run ``duration`` [s] of physics (whole steps of ``timestep``), controllers every step.
+
+        Returns the number of physics steps taken.
+        """
+        n = max(1, round(duration / timestep))
+        self._interp_T = n * timestep
+        self._interp_t = 0.0
+        for _ in range(n):
+            self._interp_t += timestep
+            self._apply(timestep)
+            self.scene.step()
+        return n
+
+    def _apply(self, dt: float) -> None:
+        vx, vy, wz = self._twist_cmd
+        yaw = self._base_target[2]
+        c, s = math.cos(yaw), math.sin(yaw)
+        self._twist_world = np.array([c * vx - s * vy, s * vx + c * vy, wz])
+        self._base_target = self._base_target + self._twist_world * dt
+        for name, target, vel in zip(VIRTUAL_JOINTS, self._base_target, self._twist_world, strict=True):
+            joint = self.joints[name]
+            joint.set_drive_target(float(target))
+            joint.set_drive_velocity_target(float(vel))
+        targets = self._current_interpolated()
+        for name, v in targets.items():
+            if name in self.joints and name not in self._gripper_joint_names():
+                self.joints[name].set_drive_target(v)
+        q = self.qpos()
+        for side, opening in self._gripper_target.items():
+            finger = GROUP_JOINTS[side][0]
+            self.joints[finger].set_drive_target(opening)
+            measured = q[self.joint_index[finger]]
+            for name, sign in GRIPPER_FOLLOWERS[side]:
+                self.joints[name].set_drive_target(float(sign * measured))
+        self.articulation.set_qf(self.articulation.compute_passive_force(gravity=True, coriolis_and_centrifugal=True))
+
+    def _gripper_joint_names(self) -> set[str]:
+        names = {GROUP_JOINTS[s][0] for s in self._gripper_target}
+        for s in self._gripper_target:
+            names.update(n for n, _ in GRIPPER_FOLLOWERS[s])
+        return names

@@ -1,0 +1,118 @@
+"""The real PR2 description from ``example-robot-data``, prepared for SAPIEN.
+
+SAPIEN's URDF loader needs a few changes to the upstream file (measured, see
+``shared/notes/sapien-pr2.md``):
+
+* ``<transmission>`` blocks lack ``<type>`` and crash the loader: stripped.
+* ``<gazebo>`` blocks would add dozens of sensor cameras: stripped.
+* ``package://`` URIs are resolved against the installed share prefix (found at run time).
+* The base is made holonomic: a fixed world root with virtual prismatic x, prismatic y
+  and continuous yaw joints above ``base_footprint``.
+* The single convex hull SAPIEN makes of ``base.stl`` is a 0.67 m cube that swallows a
+  carried board; it is replaced by two boxes (the low base and the rear tower).
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib.metadata
+import logging
+from pathlib import Path
+
+from lxml import etree
+
+_log = logging.getLogger(__name__)
+
+VIRTUAL_JOINTS = ("base_x_joint", "base_y_joint", "base_yaw_joint")
+
+# Base collision replacing the convex hull of base.stl: (size xyz, centre xyz) in base_link.
+BASE_COLLISION_BOXES = (
+    ((0.668, 0.668, 0.295), (0.0, 0.0, 0.1475)),
+    ((0.086, 0.444, 0.361), (-0.293, 0.0, 0.4755)),
+)
+
+
+class DescriptionNotFound(RuntimeError):
+    """The example-robot-data package (the PR2 URDF) is not installed."""
+
+
+@functools.lru_cache(maxsize=1)
+def share_prefix() -> Path:
+    """The ``share/example-robot-data`` directory of the installed package."""
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError as exc:
+        raise DescriptionNotFound(
+            "the example-robot-data package is not installed (pip install example-robot-data)"
+        ) from exc
+    for f in dist.files or ():
+        parts = Path(str(f)).parts
+        if parts[-3:] == ("pr2_description", "urdf", "pr2.urdf"):
+            urdf = Path(str(dist.locate_file(f)))
+            return urdf.parents[3]  # .../share/example-robot-data
+    raise DescriptionNotFound("example-robot-data is installed but ships no pr2_description/urdf/pr2.urdf")
+
+
+def upstream_urdf() -> Path:
+    return share_prefix() / "robots" / "pr2_description" / "urdf" / "pr2.urdf"
+
+
+def _virtual_base(root: etree._Element) -> None:
+    """Insert world -> x -> y -> yaw -> base_footprint."""
+    links = ["world", "base_x_link", "base_y_link"]
+    for name in links:
+        link = etree.SubElement(root, "link", name=name)
+        if name != "world":
+            inertial = etree.SubElement(link, "inertial")
+            etree.SubElement(inertial, "mass", value="0.01")
+            etree.SubElement(inertial, "inertia", ixx="1e-4", iyy="1e-4", izz="1e-4", ixy="0", ixz="0", iyz="0")
+    chain = [
+        ("base_x_joint", "prismatic", "world", "base_x_link", "1 0 0"),
+        ("base_y_joint", "prismatic", "base_x_link", "base_y_link", "0 1 0"),
+        ("base_yaw_joint", "continuous", "base_y_link", "base_footprint", "0 0 1"),
+    ]
+    for name, kind, parent, child, axis in chain:
+        joint = etree.SubElement(root, "joint", name=name, type=kind)
+        etree.SubElement(joint, "parent", link=parent)
+        etree.SubElement(joint, "child", link=child)
+        etree.SubElement(joint, "axis", xyz=axis)
+        etree.SubElement(joint, "origin", xyz="0 0 0", rpy="0 0 0")
+        if kind == "prismatic":
+            etree.SubElement(joint, "limit", lower="-1000", upper="1000", effort="1e7", velocity="10")
+
+
+def _replace_base_collision(root: etree._Element) -> None:
+    link = root.find("link[@name='base_link']")
+    if link is None:
+        raise DescriptionNotFound("pr2.urdf has no base_link")
+    for col in link.findall("collision"):
+        link.remove(col)
+    for (sx, sy, sz), (cx, cy, cz) in BASE_COLLISION_BOXES:
+        col = etree.SubElement(link, "collision")
+        etree.SubElement(col, "origin", xyz=f"{cx} {cy} {cz}", rpy="0 0 0")
+        geom = etree.SubElement(col, "geometry")
+        etree.SubElement(geom, "box", size=f"{sx} {sy} {sz}")
+
+
+def prepared_urdf_text() -> str:
+    """The PR2 URDF as SAPIEN should load it (see the module docstring)."""
+    text = upstream_urdf().read_text()
+    text = text.replace("package://example-robot-data/", str(share_prefix()) + "/")
+    root = etree.fromstring(text.encode())
+    for tag in ("transmission", "gazebo"):
+        for el in root.findall(tag):
+            root.remove(el)
+    _replace_base_collision(root)
+    _virtual_base(root)
+    return etree.tostring(root, encoding="unicode")
+
+
+def write_prepared_urdf(directory: Path) -> Path:
+    """Write the prepared URDF into ``directory`` (meshes are referenced by absolute path)."""
+    directory.mkdir(parents=True, exist_ok=True)
+    path = directory / "pr2_sapien.urdf"
+    text = prepared_urdf_text()
+    if not path.exists() or path.read_text() != text:
+        path.write_text(text)
+        _log.debug("wrote %s", path)
+    return path

@@ -1,0 +1,234 @@
+"""Build a scenario in SAPIEN: floor with holes over closed pits, spills, walls, furniture,
+loose objects, lighting, the PR2 and its cameras.
+
+Build once (:class:`SapienWorld`), reset per episode (:meth:`SapienWorld.reset`). The
+ground-truth accessors at the bottom (object poses, support) are for scoring a run and for
+tests; the executive never sees them (it gets :class:`sim_sapien.robot.SapienRobot`).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import sapien
+
+from bt_envtool.errors import RenderingUnavailable
+from bt_envtool.geometry import FloatArray, Pose2D, counter_clockwise
+from bt_envtool.scenario import Scenario, SceneObject
+from sim_sapien.camera import CameraConfig, HeadCamera, ThirdPersonCamera
+from sim_sapien.floor import floor_pieces, prism_mesh
+from sim_sapien.pr2 import PR2, PR2Config
+from sim_sapien.support import SupportState, check_support
+
+_log = logging.getLogger(__name__)
+
+RGB = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """Simulation and appearance settings.
+
+    Physical materials: floor and walls have friction 0.9 (static and dynamic) and no
+    restitution; spills and objects use the scenario's friction. Appearance: a light
+    grey floor, off-white walls, dark pits (so a hole reads as a dark region).
+    """
+
+    timestep: float = 1.0 / 240.0
+    floor_thickness: float = 0.10
+    floor_friction: float = 0.9
+    pit_wall_thickness: float = 0.05
+    floor_color: RGB = (0.62, 0.62, 0.60)
+    wall_color: RGB = (0.85, 0.84, 0.80)
+    furniture_color: RGB = (0.40, 0.33, 0.28)
+    pit_color: RGB = (0.04, 0.04, 0.045)
+    ambient_light: RGB = (0.35, 0.35, 0.35)
+    head_camera: CameraConfig = field(default_factory=CameraConfig)
+    third_person_size: tuple[int, int] = (960, 640)
+    pr2: PR2Config = field(default_factory=PR2Config)
+
+
+def create_scene(timestep: float) -> sapien.Scene:
+    """A SAPIEN scene, or :class:`RenderingUnavailable` with a useful message."""
+    try:
+        scene = sapien.Scene()
+    except RuntimeError as exc:
+        if "rendering device" in str(exc) or "Vulkan" in str(exc) or "vk" in str(exc).lower():
+            raise RenderingUnavailable(
+                "SAPIEN found no usable Vulkan device: the software driver Mesa lavapipe >= 24.3 "
+                "(Debian package mesa-vulkan-drivers, from bookworm-backports on Debian 12) is missing; "
+                "run scripts/setup.sh (or `make test`), which installs it"
+            ) from exc
+        raise
+    scene.set_timestep(timestep)
+    return scene
+
+
+def _render_material(color: RGB, roughness: float = 0.8) -> sapien.render.RenderMaterial:
+    return sapien.render.RenderMaterial(base_color=[*color, 1.0], roughness=roughness, metallic=0.0)
+
+
+def _yaw_quat(yaw: float) -> list[float]:
+    return [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+
+
+class SapienWorld:
+    """A scenario built in SAPIEN, with the PR2 standing in it."""
+
+    def __init__(self, scenario: Scenario, config: WorldConfig | None = None) -> None:
+        self.scenario = scenario
+        self.config = config or WorldConfig()
+        self.scene = create_scene(self.config.timestep)
+        self.scene.set_ambient_light(list(self.config.ambient_light))
+        self._floor_material = self.scene.create_physical_material(
+            self.config.floor_friction, self.config.floor_friction, 0.0
+        )
+        self.objects: dict[str, sapien.Entity] = {}
+        self._build_lights()
+        self._build_floor()
+        self._build_walls_and_furniture()
+        self._build_objects()
+        self.pr2 = PR2(self.scene, self.config.pr2)
+        self.head_camera = HeadCamera(self.pr2.links["head_plate_frame"].entity, self.config.head_camera)
+        self.third_person = ThirdPersonCamera(self.scene, scenario.map.size, self.config.third_person_size)
+        self.physics_steps = 0
+        self.reset()
+
+    # --- building -------------------------------------------------------------------
+    def _build_lights(self) -> None:
+        sx, sy = self.scenario.map.size
+        self.scene.add_directional_light([0.3, 0.4, -1.0], [1.6, 1.55, 1.45], shadow=False)
+        self.scene.add_directional_light([-0.5, -0.2, -0.6], [0.4, 0.4, 0.45], shadow=False)
+        for x in np.linspace(sx / 4, 3 * sx / 4, 2):
+            self.scene.add_point_light([float(x), sy / 2, self.scenario.map.wall_height + 1.0], [3.0, 3.0, 2.8])
+
+    def _add_static_prism(
+        self, name: str, polygon: FloatArray, z0: float, z1: float, color: RGB, material: sapien.physx.PhysxMaterial
+    ) -> sapien.Entity:
+        verts, tris, normals = prism_mesh(counter_clockwise(polygon), z0, z1)
+        entity = sapien.Entity()
+        entity.name = name
+        body = sapien.physx.PhysxRigidStaticComponent()
+        unique = np.unique(np.round(verts, 9), axis=0).astype(np.float32)
+        body.attach(sapien.physx.PhysxCollisionShapeConvexMesh(unique, np.ones(3, dtype=np.float32), material))
+        render = sapien.render.RenderBodyComponent()
+        uvs = np.zeros((len(verts), 2), dtype=np.float32)
+        render.attach(
+            sapien.render.RenderShapeTriangleMesh(
+                verts.astype(np.float32), tris, normals.astype(np.float32), uvs, _render_material(color)
+            )
+        )
+        entity.add_component(body)
+        entity.add_component(render)
+        self.scene.add_entity(entity)
+        return entity
+
+    def _build_floor(self) -> None:
+        m, unk, c = self.scenario.map, self.scenario.unknown, self.config
+        cutouts = [h.polygon for h in unk.holes] + [s.polygon for s in unk.spills]
+        for i, piece in enumerate(floor_pieces(m.size, cutouts)):
+            self._add_static_prism(f"floor_{i}", piece, -c.floor_thickness, 0.0, c.floor_color, self._floor_material)
+        for i, spill in enumerate(unk.spills):
+            mat = self.scene.create_physical_material(spill.friction, spill.friction, 0.0)
+            self._add_static_prism(f"spill_{i}", np.asarray(spill.polygon), -c.floor_thickness, 0.0, spill.color, mat)
+        for i, hole in enumerate(unk.holes):
+            self._build_pit(i, counter_clockwise(np.asarray(hole.polygon, dtype=float)), hole.depth)
+
+    def _build_pit(self, index: int, polygon: FloatArray, depth: float) -> None:
+        """A closed pit under a hole: a dark bottom and dark side walls exactly on its edges."""
+        c, t = self.config, self.config.pit_wall_thickness
+        self._add_static_prism(f"pit_{index}_bottom", polygon, -depth - t, -depth, c.pit_color, self._floor_material)
+        for k in range(len(polygon)):
+            a, b = polygon[k], polygon[(k + 1) % len(polygon)]
+            e = (b - a) / np.linalg.norm(b - a)
+            out = np.array([e[1], -e[0]])  # outward normal of a CCW polygon
+            a2, b2 = a - e * t, b + e * t
+            quad = np.array([a2, b2, b2 + out * t, a2 + out * t])
+            self._add_static_prism(f"pit_{index}_wall_{k}", quad, -depth - t, 0.0, c.pit_color, self._floor_material)
+
+    def _add_static_box(self, name: str, center: list[float], half: list[float], yaw: float, color: RGB) -> None:
+        builder = self.scene.create_actor_builder()
+        builder.add_box_collision(half_size=half, material=self._floor_material)
+        builder.add_box_visual(half_size=half, material=_render_material(color))
+        builder.set_initial_pose(sapien.Pose(center, _yaw_quat(yaw)))
+        builder.build_static(name=name)
+
+    def _build_walls_and_furniture(self) -> None:
+        m = self.scenario.map
+        for i, wall in enumerate(m.walls):
+            (x0, y0), (x1, y1) = wall.start, wall.end
+            length = math.hypot(x1 - x0, y1 - y0)
+            yaw = math.atan2(y1 - y0, x1 - x0)
+            half = [0.5 * length + 0.5 * wall.thickness, 0.5 * wall.thickness, 0.5 * m.wall_height]
+            self._add_static_box(
+                f"wall_{i}", [0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.5 * m.wall_height], half, yaw, self.config.wall_color
+            )
+        for i, box in enumerate(m.boxes):
+            sx, sy, sz = box.size
+            self._add_static_box(
+                f"map_box_{i}",
+                [box.center[0], box.center[1], 0.5 * sz],
+                [sx / 2, sy / 2, sz / 2],
+                box.yaw,
+                self.config.furniture_color,
+            )
+
+    def _build_objects(self) -> None:
+        for obj in self.scenario.unknown.objects:
+            self.objects[obj.name] = self._build_object(obj)
+
+    def _build_object(self, obj: SceneObject) -> sapien.Entity:
+        sx, sy, sz = obj.size
+        half = [sx / 2, sy / 2, sz / 2]
+        material = self.scene.create_physical_material(obj.friction, obj.friction, 0.0)
+        builder = self.scene.create_actor_builder()
+        builder.add_box_collision(half_size=half, material=material, density=obj.mass / (sx * sy * sz))
+        builder.add_box_visual(half_size=half, material=_render_material(obj.color, roughness=0.7))
+        builder.set_initial_pose(self._object_start_pose(obj))
+        return builder.build_static(name=obj.name) if obj.static else builder.build(name=obj.name)
+
+    @staticmethod
+    def _object_start_pose(obj: SceneObject) -> sapien.Pose:
+        x, y, z, yaw = obj.pose
+        return sapien.Pose([x, y, z + obj.size[2] / 2], _yaw_quat(yaw))
+
+    # --- episode --------------------------------------------------------------------
+    def reset(self, settle_s: float = 0.5) -> None:
+        """Put the robot and the loose objects at their start, then let physics settle."""
+        r = self.scenario.robot
+        self.pr2.reset(Pose2D(r.x, r.y, r.yaw), torso=r.torso)
+        for obj in self.scenario.unknown.objects:
+            if obj.static:
+                continue
+            entity = self.objects[obj.name]
+            entity.set_pose(self._object_start_pose(obj))
+            body = entity.find_component_by_type(sapien.physx.PhysxRigidDynamicComponent)
+            body.set_linear_velocity([0.0, 0.0, 0.0])
+            body.set_angular_velocity([0.0, 0.0, 0.0])
+        self.time = 0.0
+        self.physics_steps = 0
+        if settle_s > 0:
+            self.step(settle_s)
+        self.time = 0.0
+
+    def step(self, duration: float) -> None:
+        """Advance physics by ``duration`` [s] with the robot's controllers running."""
+        n = self.pr2.step_control(duration, self.config.timestep)
+        self.physics_steps += n
+        self.time += n * self.config.timestep
+
+    # --- ground truth: scoring and tests only -----------------------------------------
+    def object_pose(self, name: str) -> FloatArray:
+        """The true 4x4 pose of a scenario object's centre (scoring only)."""
+        return np.asarray(self.objects[name].pose.to_transformation_matrix(), dtype=float)
+
+    def support(self) -> SupportState:
+        """Whether the robot stands on something (the fall check)."""
+        return check_support(self.scene, self.pr2)
+
+    def render_third_person(self) -> np.ndarray:
+        self.scene.update_render()
+        return self.third_person.capture_rgb()
