@@ -6,6 +6,7 @@ Units: metres and radians. Frame: world, x/y on the floor, z up (REP-103).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -90,10 +91,10 @@ def points_in_convex_polygon(points: ArrayLike, polygon: ArrayLike, margin: floa
     return inside
 
 
-def rectangle_corners(center: ArrayLike, size: ArrayLike, yaw: float) -> FloatArray:
+def rectangle_corners(center: ArrayLike, size: Sequence[float], yaw: float) -> FloatArray:
     """Corners (4x2, counter-clockwise) of a rectangle of ``size`` (x, y extents) at ``yaw``."""
     cx, cy = np.asarray(center, dtype=float)[:2]
-    hx, hy = 0.5 * float(size[0]), 0.5 * float(size[1])  # type: ignore[index]
+    hx, hy = 0.5 * float(size[0]), 0.5 * float(size[1])
     local = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]])
     c, s = math.cos(yaw), math.sin(yaw)
     rot = np.array([[c, -s], [s, c]])

@@ -162,7 +162,8 @@ class SapienWorld:
             (x0, y0), (x1, y1) = wall.start, wall.end
             length = math.hypot(x1 - x0, y1 - y0)
             yaw = math.atan2(y1 - y0, x1 - x0)
-            half = [0.5 * length + 0.5 * wall.thickness, 0.5 * wall.thickness, 0.5 * m.wall_height]
+            # The same rectangle the map rasterises (length x thickness, no end caps).
+            half = [0.5 * length, 0.5 * wall.thickness, 0.5 * m.wall_height]
             self._add_static_box(
                 f"wall_{i}", [0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.5 * m.wall_height], half, yaw, self.config.wall_color
             )
