@@ -1,0 +1,140 @@
+"""Benchmark: constraint-relaxed planning against the paper's figures and a plain A* baseline.
+
+Run from the repository root::
+
+    .venv/bin/python benchmarks/planner.py [--json PATH] [--repeats N]
+
+Maps (all cells scanned, 5 cm cells): a building of ``size`` x ``size`` metres with
+outer walls, a room on the left (a partition wall with a gap and two boxes), a door to a
+1.6 m wide corridor that runs to the right edge, and the goal at the corridor's end.
+"open": a hole lies in the room's far corner, off every path; "blocked": a 0.5 m hole
+spans the corridor's whole width, so every path must cross it. 10 m gives 200x200 cells,
+20 m 400x400.
+
+What is timed: one :func:`plan_relaxed` call, configuration-space layers included (the
+costmap is built before the clock starts). The baseline is timed the same way (same
+layers, :func:`build_config_space`). Both must return the same cost to 1e-6.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from collections.abc import Callable
+from functools import partial
+from pathlib import Path
+from typing import TypeVar
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks.baseline_astar import plan_baseline
+from bt_envtool.geometry import Pose2D
+from bt_envtool.skills.costmap import LayeredCostmap
+from bt_envtool.skills.grid import GridSpec
+from bt_envtool.skills.relaxed_planner import PlannerConfig, plan_relaxed
+
+PAPER_OPEN_MS = 1700.0
+PAPER_BLOCKED_MS = 14600.0
+RESOLUTION = 0.05  # [m]
+HOLE_ID = 1
+T = TypeVar("T")
+
+
+def building_map(size: float, blocked: bool, resolution: float = RESOLUTION) -> tuple[LayeredCostmap, Pose2D,
+                                                                                      tuple[float, float]]:
+    """The benchmark building (see the module docstring): costmap, start pose, goal [m]."""
+    grid = GridSpec.covering(size, size, resolution)
+    gx, gy = grid.cell_centers()
+    wall = 0.1
+
+    def box(x0: float, x1: float, y0: float, y1: float) -> np.ndarray:
+        return (gx >= x0) & (gx < x1) & (gy >= y0) & (gy < y1)
+
+    static = np.zeros(grid.shape, dtype=bool)
+    static |= ~box(wall, size - wall, wall, size - wall)  # outer walls
+    room_x = 0.5 * size
+    corridor_y = 0.45 * size
+    half = 0.8  # corridor half-width [m]
+    # Room's right wall with a 1.2 m door into the corridor.
+    static |= box(room_x, room_x + wall, 0.0, size) & ~box(room_x, room_x + wall, corridor_y - 0.6, corridor_y + 0.6)
+    # Corridor walls, from the room to the right edge.
+    static |= box(room_x, size, corridor_y - half - wall, corridor_y - half)
+    static |= box(room_x, size, corridor_y + half, corridor_y + half + wall)
+    # A partition across the lower room with a 1.5 m gap near its right end, and furniture.
+    static |= box(0.0, room_x - 1.6, 0.3 * size, 0.3 * size + wall)
+    static |= box(0.2 * size, 0.2 * size + 0.8, 0.6 * size, 0.6 * size + 0.5)
+    static |= box(0.3 * size, 0.3 * size + 0.6, 0.12 * size, 0.12 * size + 0.6)
+
+    costmap = LayeredCostmap(grid, static)
+    costmap.scanned[:] = True
+    if blocked:
+        hole = box(0.75 * size, 0.75 * size + 0.5, corridor_y - half, corridor_y + half)
+    else:
+        hole = box(0.05 * size, 0.05 * size + 0.6, 0.85 * size, 0.85 * size + 0.5)
+    costmap.obstructions[hole] = HOLE_ID
+    start = Pose2D(0.15 * size, 0.15 * size, 0.0)
+    goal = (size - 0.7, corridor_y)
+    return costmap, start, goal
+
+
+def _median_ms(fn: Callable[[], T], repeats: int) -> tuple[float, T]:
+    """Median wall time [ms] of ``repeats`` calls, and the last result."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        result = fn()
+        times.append(1e3 * (time.perf_counter() - t0))
+    return statistics.median(times), result
+
+
+def run(repeats: int) -> dict[str, float]:
+    """Time every case; assert the planner and the baseline agree; return the figures [ms]."""
+    config = PlannerConfig(time_budget_s=60.0)
+    figures: dict[str, float] = {}
+    rows = []
+    for cells, size in ((200, 10.0), (400, 20.0)):
+        for case in ("open", "blocked"):
+            costmap, start, goal = building_map(size, blocked=case == "blocked")
+            assert costmap.grid.shape == (cells, cells)
+            ours_ms, plan = _median_ms(partial(plan_relaxed, costmap, start, goal, config), repeats)
+            # The baseline is slow and deterministic: at most 3 repeats.
+            base_ms, base = _median_ms(partial(plan_baseline, costmap, start, goal, config), min(repeats, 3))
+            assert base is not None, f"baseline found no path on {case} {cells}"
+            assert abs(plan.cost - base.cost) <= 1e-6, f"{case} {cells}: planner {plan.cost} != baseline {base.cost}"
+            assert plan.is_sound == (case == "open"), f"{case} {cells}: crossed {plan.obstruction_ids}"
+            figures[f"{case}_{cells}_ms"] = ours_ms
+            if case == "blocked":
+                figures[f"blocked_{cells}_baseline_ms"] = base_ms
+            paper = PAPER_OPEN_MS if case == "open" else PAPER_BLOCKED_MS
+            rows.append((f"{case} {cells}x{cells}", paper, ours_ms, base_ms, plan.cost, base.expansions))
+    print("Constraint-relaxed planning, median wall time [ms] of one call incl. configuration-space layers")
+    print(f"(ours: {repeats} repeats; baseline = plain penalised heapq A*, same layers; paper: Gazebo/ROS, "
+          "map size unknown)")
+    print(f"{'case':<16}{'paper':>9}{'ours':>9}{'baseline':>10}{'paper/ours':>12}{'base/ours':>11}"
+          f"{'cost [m]':>11}{'base exp.':>11}")
+    for name, paper, ours, base_t, cost, expansions in rows:
+        print(f"{name:<16}{paper:>9.0f}{ours:>9.2f}{base_t:>10.2f}{paper / ours:>12.0f}{base_t / ours:>11.1f}"
+              f"{cost:>11.2f}{expansions:>11d}")
+    return figures
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", type=Path, help="write the figures [ms] to this file")
+    parser.add_argument("--repeats", type=int, default=7, help="timed repeats per case (median; default 7)")
+    args = parser.parse_args(argv)
+    if args.repeats < 1:
+        parser.error("--repeats must be at least 1")
+    figures = run(args.repeats)
+    if args.json:
+        args.json.write_text(json.dumps(figures, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
