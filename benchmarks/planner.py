@@ -42,7 +42,8 @@ PAPER_OPEN_MS = 1700.0
 PAPER_BLOCKED_MS = 14600.0
 RESOLUTION = 0.05  # [m]
 HOLE_ID = 1
-T = TypeVar("T")
+A = TypeVar("A")
+B = TypeVar("B")
 
 
 def building_map(size: float, blocked: bool, resolution: float = RESOLUTION) -> tuple[LayeredCostmap, Pose2D,
@@ -82,14 +83,19 @@ def building_map(size: float, blocked: bool, resolution: float = RESOLUTION) -> 
     return costmap, start, goal
 
 
-def _median_ms(fn: Callable[[], T], repeats: int) -> tuple[float, T]:
-    """Median wall time [ms] of ``repeats`` calls, and the last result."""
-    times = []
+def _interleaved_medians_ms(fns: tuple[Callable[[], A], Callable[[], B]], repeats: int) -> tuple[float, float, A, B]:
+    """Median wall times [ms] of two functions called alternately ``repeats`` times each
+    (so that load from elsewhere hits both alike), and their last results."""
+    times: tuple[list[float], list[float]] = ([], [])
     for _ in range(repeats):
         t0 = time.perf_counter()
-        result = fn()
-        times.append(1e3 * (time.perf_counter() - t0))
-    return statistics.median(times), result
+        a = fns[0]()
+        t1 = time.perf_counter()
+        b = fns[1]()
+        t2 = time.perf_counter()
+        times[0].append(1e3 * (t1 - t0))
+        times[1].append(1e3 * (t2 - t1))
+    return statistics.median(times[0]), statistics.median(times[1]), a, b
 
 
 def run(repeats: int) -> dict[str, float]:
@@ -101,9 +107,9 @@ def run(repeats: int) -> dict[str, float]:
         for case in ("open", "blocked"):
             costmap, start, goal = building_map(size, blocked=case == "blocked")
             assert costmap.grid.shape == (cells, cells)
-            ours_ms, plan = _median_ms(partial(plan_relaxed, costmap, start, goal, config), repeats)
-            # The baseline is slow and deterministic: at most 3 repeats.
-            base_ms, base = _median_ms(partial(plan_baseline, costmap, start, goal, config), min(repeats, 3))
+            relaxed = partial(plan_relaxed, costmap, start, goal, config)
+            reference = partial(plan_baseline, costmap, start, goal, config)
+            ours_ms, base_ms, plan, base = _interleaved_medians_ms((relaxed, reference), repeats)
             assert base is not None, f"baseline found no path on {case} {cells}"
             assert abs(plan.cost - base.cost) <= 1e-6, f"{case} {cells}: planner {plan.cost} != baseline {base.cost}"
             assert plan.is_sound == (case == "open"), f"{case} {cells}: crossed {plan.obstruction_ids}"
@@ -113,12 +119,12 @@ def run(repeats: int) -> dict[str, float]:
             paper = PAPER_OPEN_MS if case == "open" else PAPER_BLOCKED_MS
             rows.append((f"{case} {cells}x{cells}", paper, ours_ms, base_ms, plan.cost, base.expansions))
     print("Constraint-relaxed planning, median wall time [ms] of one call incl. configuration-space layers")
-    print(f"(ours: {repeats} repeats; baseline = plain penalised heapq A*, same layers; paper: Gazebo/ROS, "
-          "map size unknown)")
+    print(f"(median of {repeats} repeats, ours and baseline alternating; baseline = plain penalised heapq A* on "
+          "the same layers; paper: Gazebo/ROS, map size unknown)")
     print(f"{'case':<16}{'paper':>9}{'ours':>9}{'baseline':>10}{'paper/ours':>12}{'base/ours':>11}"
           f"{'cost [m]':>11}{'base exp.':>11}")
-    for name, paper, ours, base_t, cost, expansions in rows:
-        print(f"{name:<16}{paper:>9.0f}{ours:>9.2f}{base_t:>10.2f}{paper / ours:>12.0f}{base_t / ours:>11.1f}"
+    for name, paper, ours_t, base_t, cost, expansions in rows:
+        print(f"{name:<16}{paper:>9.0f}{ours_t:>9.2f}{base_t:>10.2f}{paper / ours_t:>12.0f}{base_t / ours_t:>11.1f}"
               f"{cost:>11.2f}{expansions:>11d}")
     return figures
 
