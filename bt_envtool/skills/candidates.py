@@ -78,8 +78,11 @@ class ClusterConfig:
     max_objects_per_cluster: int = 3
 
     def __post_init__(self) -> None:
-        positive = ("floor_tol", "max_height", "max_range", "voxel_size", "layer_bin", "top_band", "edge_band")
-        for name in (*positive, "side_gap"):
+        positive = (
+            *("floor_tol", "max_height", "max_range", "voxel_size"),
+            *("layer_bin", "top_band", "edge_band", "side_gap"),
+        )
+        for name in positive:
             value = getattr(self, name)
             if not (value > 0.0 and math.isfinite(value)):
                 raise ValueError(f"ClusterConfig.{name} must be a positive finite number, got {value}")

@@ -182,6 +182,8 @@ def detect_obstructions(
     """
     cfg = config or DetectionConfig()
     problem = frame_problem(frame)
+    if problem is None and np.asarray(frame.rgb).dtype != np.uint8:
+        problem = f"rgb must be uint8, got {np.asarray(frame.rgb).dtype}"
     if problem is not None:
         logger.warning("obstruction detection skipped: %s", problem)
         return []

@@ -81,7 +81,7 @@ class TrackerConfig:
             raise ValueError(f"forget_after must be > 0 [s], got {self.forget_after}")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class TrackedObstruction:
     """A snapshot of one track.
 

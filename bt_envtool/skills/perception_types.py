@@ -10,6 +10,8 @@
 * :class:`ObstructionObservation`: one hole or spill seen in one frame.
 * Frame validation (:func:`frame_problem`) and convex-polygon helpers.
 
+Dataclasses that hold numpy arrays compare by identity (``eq=False``).
+
 Units: metres, radians. Frame: world, x/y on the floor, z up; the floor is z = 0.
 """
 
@@ -24,7 +26,13 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from bt_envtool.geometry import convex_polygons_overlap, counter_clockwise, points_in_convex_polygon, rectangle_corners
+from bt_envtool.geometry import (
+    Pose2D,
+    convex_polygons_overlap,
+    counter_clockwise,
+    points_in_convex_polygon,
+    rectangle_corners,
+)
 from bt_envtool.robot import CameraFrame
 
 FloatArray = NDArray[np.float64]
@@ -51,6 +59,19 @@ class OrientedBox:
             raise ValueError(f"OrientedBox values must be finite, got {self}")
         if min(self.size) < 0.0:
             raise ValueError(f"OrientedBox size must be >= 0, got {self.size}")
+
+    @classmethod
+    def in_base_frame(
+        cls,
+        base: Pose2D,
+        center: tuple[float, float, float],
+        size: tuple[float, float, float],
+        yaw: float = 0.0,
+    ) -> OrientedBox:
+        """A box given in the robot's base frame (x forward, y left, z up from the floor),
+        placed in the world at the base pose: e.g. the base itself for a self filter."""
+        xy = base.to_world(center[:2])
+        return cls((float(xy[0]), float(xy[1]), center[2]), size, base.yaw + yaw)
 
     def contains(self, points: ArrayLike) -> BoolArray:
         """Which of the (..., 3) points [m] lie inside (boundary included)."""
@@ -126,7 +147,7 @@ class ObjectMeasurement(Protocol):
     def rests_on(self) -> RestsOn: ...
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ObstructionObservation:
     """One obstruction seen in one frame.
 
@@ -154,7 +175,7 @@ class ObstructionObservation:
         return np.asarray(self.polygon.mean(axis=0), dtype=float)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ObjectCluster:
     """One object measured in one frame.
 
@@ -205,7 +226,7 @@ class ObjectCluster:
         return self.length * self.width * self.thickness
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Candidate:
     """An object fused over the views that saw it (see ``candidates.CandidateTracker``).
 

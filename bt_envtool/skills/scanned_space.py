@@ -59,10 +59,10 @@ class ScanConfig:
     obstacle_max_height: float = 2.0
     max_range: float = 5.0
     static_margin_cells: int = 2
-    min_floor_points: int = 3
+    min_floor_points: int = 2
     min_obstacle_points: int = 2
-    min_floor_points_to_clear: int = 10
-    stride: int = 1
+    min_floor_points_to_clear: int = 5
+    stride: int = 2  # ~3 ms a 640x480 frame; 1 takes ~7-10 ms and fills ~4 % more cells (far gaps)
 
     def __post_init__(self) -> None:
         if not (self.floor_tol > 0.0 and math.isfinite(self.floor_tol)):

@@ -149,3 +149,22 @@ def test_tracked_hole_edges_within_3cm_of_truth(pit: Pit, views: list[tuple[floa
     # The far edge included: every true corner is matched within 3 cm.
     corner_gap = np.min(np.linalg.norm(pit.corners()[:, None] - track.polygon[None], axis=-1), axis=1)
     assert corner_gap.max() < 0.03
+
+
+def test_driving_towards_a_hole_reports_it_once_it_stops_growing() -> None:
+    pit = Pit((4.25, 6.0), (0.5, 1.6))
+    scene = Scene(pits=[pit], boxes=room_walls(12.0, 8.0))
+    tracker = ObstructionTracker(TrackerConfig(stable_frames=3, report_distance=1.0))
+    reported_at = None
+    for stamp, x in enumerate(np.arange(0.5, 3.0, 0.3)):
+        base = (float(x), 6.0)
+        frame = head_view(scene, base, (float(x) + 2.2, 6.0, 0.0), stamp=float(stamp))
+        (track,) = tracker.update(detect_obstructions(frame), base, float(stamp))
+        if track.reported and reported_at is None:
+            reported_at = float(x)
+    # The first far views keep growing it; it is reported because it stopped growing,
+    # while still farther than D from the robot, and only once (one report id, one version).
+    assert reported_at is not None and 4.0 - reported_at > 1.0
+    (reported,) = tracker.reported()
+    assert reported.report_id == 1 and tracker.version == 1
+    assert polygon_edge_error(reported.polygon, pit.corners()) < 0.03

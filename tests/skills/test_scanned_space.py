@@ -5,6 +5,7 @@ object's old place clears."""
 from __future__ import annotations
 
 import logging
+import math
 
 import numpy as np
 import pytest
@@ -136,7 +137,10 @@ def test_a_board_lying_on_the_floor_is_neither_floor_nor_obstacle() -> None:
 def test_self_filter_keeps_the_robot_out_of_the_map() -> None:
     costmap = _costmap()
     frame = head_view(Scene(boxes=[CRATE, *WALLS]), (2.0, 4.0), (4.0, 4.0, 0.0))
-    update_scanned_space(costmap, frame, exclude=[OrientedBox((4.0, 4.0, 0.3), (0.7, 0.7, 0.7))])
+    # A box 2 m ahead of a base at (2, 4) facing +x, given in the base frame.
+    in_front = OrientedBox.in_base_frame(Pose2D(2.0, 4.0, 0.0), (2.0, 0.0, 0.3), (0.7, 0.9, 0.7), math.pi / 2)
+    assert in_front.contains([[4.44, 4.0, 0.3], [4.0, 4.44, 0.3]]).tolist() == [True, False]  # turned
+    update_scanned_space(costmap, frame, exclude=[in_front])
     assert not costmap.obstacles.any()
 
 
