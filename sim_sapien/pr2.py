@@ -87,7 +87,11 @@ class PR2Config:
     head: DriveGains = DriveGains(200.0, 20.0, 50.0)
     arm: DriveGains = DriveGains(2e3, 2e2, 500.0)
     finger: DriveGains = DriveGains(100.0, 2.0, 20.0)
-    finger_tip: DriveGains = DriveGains(50.0, 1.0, 10.0)
+    # The right finger follows the left one stiffly: the real linkage forbids the two
+    # fingers turning the same way, so a held object cannot pivot in the grip.
+    finger_follower: DriveGains = DriveGains(2000.0, 20.0, 100.0)
+    # Tips keep the pads parallel (the real gripper's linkage); stiff, or a pinched board pivots.
+    finger_tip: DriveGains = DriveGains(1000.0, 10.0, 100.0)
     parallel_link: DriveGains = DriveGains(10.0, 0.5, 5.0)
     laser_tilt: DriveGains = DriveGains(50.0, 5.0, 10.0)
     # Keyframes: arm joint positions [rad] in ARM_JOINTS order (left arm; the right arm mirrors).
@@ -98,6 +102,9 @@ class PR2Config:
     max_base_speed: float = 1.0  # [m/s] clamp of commanded twist
     max_base_turn: float = 1.5  # [rad/s]
     friction: float = 1.0  # of the robot's links (finger pads included)
+    # Finger pads are rubber patches ~2 cm across: torsional friction about the contact
+    # normal (PhysX patch radius) instead of point contacts that spin freely.
+    pad_patch_radius: float = 0.01  # [m]
     extra_joint_gains: dict[str, DriveGains] = field(default_factory=dict)
 
 
@@ -150,6 +157,9 @@ class PR2:
                 groups = shape.get_collision_groups()
                 groups[2] |= 1 << 31
                 shape.set_collision_groups(groups)
+                if "finger_tip" in link.name:
+                    shape.set_patch_radius(self.config.pad_patch_radius)
+                    shape.set_min_patch_radius(self.config.pad_patch_radius)
 
     def _gains_for(self, name: str) -> DriveGains:
         c = self.config
@@ -165,6 +175,8 @@ class PR2:
             return c.laser_tilt
         if "finger_tip" in name:
             return c.finger_tip
+        if name.endswith("gripper_r_finger_joint"):
+            return c.finger_follower
         if "parallel" in name:
             return c.parallel_link
         if "finger" in name:

@@ -8,6 +8,8 @@ SAPIEN's URDF loader needs a few changes to the upstream file (measured, see
 * ``package://`` URIs are resolved against the installed share prefix (found at run time).
 * The base is made holonomic: a fixed world root with virtual prismatic x, prismatic y
   and continuous yaw joints above ``base_footprint``.
+* The finger tips collide as flat boxes (their hulls' bounding boxes): flat pads hold a
+  pinched board without pivoting, where the rounded hulls touch at a few points.
 * The single convex hull SAPIEN makes of ``base.stl`` is a 0.67 m cube that swallows a
   carried board; it is replaced by two boxes (the low base and the rear tower).
 """
@@ -94,6 +96,38 @@ def _replace_base_collision(root: etree._Element) -> None:
         etree.SubElement(geom, "box", size=f"{sx} {sy} {sz}")
 
 
+def _box_finger_pads(root: etree._Element) -> None:
+    """Collide the finger tips as flat pads (the bounding box of each tip's hull).
+
+    The convex hull of the tip mesh touches a board at a few points of a rounded face, so a
+    pinched board pivots in the grip; the real tips carry flat rubber pads.
+    """
+    import trimesh
+
+    for link in root.findall("link"):
+        name = link.get("name", "")
+        if not name.endswith("finger_tip_link"):
+            continue
+        for col in link.findall("collision"):
+            mesh_el = col.find("geometry/mesh")
+            if mesh_el is None:
+                continue
+            mesh = trimesh.load(mesh_el.get("filename"), force="mesh")
+            lo, hi = mesh.bounds
+            origin = col.find("origin")
+            rpy = origin.get("rpy", "0 0 0") if origin is not None else "0 0 0"
+            roll = float(rpy.split()[0])
+            center = 0.5 * (lo + hi)
+            if abs(abs(roll) - 3.14159265359) < 1e-6:  # rotated about x by pi: y and z flip
+                center = center * [1.0, -1.0, -1.0]
+            size = hi - lo
+            link.remove(col)
+            new = etree.SubElement(link, "collision")
+            etree.SubElement(new, "origin", xyz=" ".join(f"{v:.5f}" for v in center), rpy="0 0 0")
+            geom = etree.SubElement(new, "geometry")
+            etree.SubElement(geom, "box", size=" ".join(f"{v:.5f}" for v in size))
+
+
 def prepared_urdf_text() -> str:
     """The PR2 URDF as SAPIEN should load it (see the module docstring)."""
     text = upstream_urdf().read_text()
@@ -103,6 +137,7 @@ def prepared_urdf_text() -> str:
         for el in root.findall(tag):
             root.remove(el)
     _replace_base_collision(root)
+    _box_finger_pads(root)
     _virtual_base(root)
     return etree.tostring(root, encoding="unicode")
 

@@ -189,7 +189,13 @@ class SapienWorld:
         builder.add_box_collision(half_size=half, material=material, density=obj.mass / (sx * sy * sz))
         builder.add_box_visual(half_size=half, material=_render_material(obj.color, roughness=0.7))
         builder.set_initial_pose(self._object_start_pose(obj))
-        return builder.build_static(name=obj.name) if obj.static else builder.build(name=obj.name)
+        if obj.static:
+            return builder.build_static(name=obj.name)
+        entity = builder.build(name=obj.name)
+        # Resting bodies fall asleep and then report no contacts; the grippers' touch
+        # sensing (fingertip pressure sensors on the real PR2) needs them, so never sleep.
+        entity.find_component_by_type(sapien.physx.PhysxRigidDynamicComponent).set_sleep_threshold(0.0)
+        return entity
 
     @staticmethod
     def _object_start_pose(obj: SceneObject) -> sapien.Pose:
