@@ -101,6 +101,16 @@ class ArmKinematics(Protocol):
         """Forward kinematics of every link of an arm group (for collision checking)."""
         ...
 
+    def link_hulls(self, group: JointGroup) -> dict[str, list[FloatArray]]:
+        """Collision geometry of an arm group: per link, convex hulls as (N, 3) vertices in
+        the link frame (the same shapes the physics collides)."""
+        ...
+
+    def body_hulls(self, torso: float) -> list[FloatArray]:
+        """Collision geometry of the rest of the robot (base, torso, head) at a torso
+        height: convex hulls as (N, 3) vertices in the base frame."""
+        ...
+
     def inverse(
         self, group: JointGroup, tool_pose: FloatArray, torso: float, seed: FloatArray, max_iterations: int = 200
     ) -> tuple[FloatArray, bool, float]:

@@ -53,6 +53,29 @@ class PinocchioKinematics:
         """Links of an arm that have collision geometry."""
         return self._arm_links[group]
 
+    def link_hulls(self, group: JointGroup) -> dict[str, list[FloatArray]]:
+        return {name: _shape_vertices(self._pr2.links[name]) for name in self._arm_links[group]}
+
+    def body_hulls(self, torso: float) -> list[FloatArray]:
+        arm_links = set(self._arm_links[JointGroup.LEFT_ARM]) | set(self._arm_links[JointGroup.RIGHT_ARM])
+        body = [
+            link.name
+            for link in self._pr2.articulation.links
+            if link.name not in arm_links and len(link.collision_shapes) > 0
+        ]
+        q = self._rest.copy()
+        q[self._torso] = torso
+        out: list[FloatArray] = []
+        with self._lock:
+            self._model.compute_forward_kinematics(q)
+            poses = {
+                n: np.asarray(self._model.get_link_pose(self._link_index[n]).to_transformation_matrix()) for n in body
+            }
+        for name in body:
+            T = poses[name]
+            out.extend(v @ T[:3, :3].T + T[:3, 3] for v in _shape_vertices(self._pr2.links[name]))
+        return out
+
     def _full_q(self, group: JointGroup, arm_q: FloatArray, torso: float) -> FloatArray:
         q = self._rest.copy()
         q[self._torso] = torso
@@ -90,3 +113,19 @@ class PinocchioKinematics:
                 max_iterations=max_iterations,
             )
         return np.asarray(q, dtype=float)[self._arm_idx[group]], bool(ok), float(np.linalg.norm(err))
+
+
+def _shape_vertices(link: sapien.physx.PhysxArticulationLinkComponent) -> list[FloatArray]:
+    """Each collision shape of a link as (N, 3) vertices in the link frame."""
+    out: list[FloatArray] = []
+    for shape in link.collision_shapes:
+        local = shape.local_pose.to_transformation_matrix()
+        if isinstance(shape, sapien.physx.PhysxCollisionShapeConvexMesh):
+            v = np.asarray(shape.get_vertices(), dtype=float) * np.asarray(shape.scale, dtype=float)
+        elif isinstance(shape, sapien.physx.PhysxCollisionShapeBox):
+            h = np.asarray(shape.half_size, dtype=float)
+            v = np.array([[sx * h[0], sy * h[1], sz * h[2]] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+        else:
+            continue
+        out.append(v @ local[:3, :3].T + local[:3, 3])
+    return out
