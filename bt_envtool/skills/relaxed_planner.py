@@ -201,16 +201,20 @@ def disc_kernel(radius: float, resolution: float) -> NDArray[np.uint8]:
 def _dilate(mask: NDArray[np.bool_], radius: float, resolution: float, outside: bool) -> NDArray[np.bool_]:
     """Configurations whose disc overlaps a True cell; ``outside`` is the value beyond the map."""
     kernel = disc_kernel(radius, resolution)
-    out = cv2.dilate(
-        mask.astype(np.uint8), kernel, borderType=cv2.BORDER_CONSTANT, borderValue=1 if outside else 0
-    )
+    out = cv2.dilate(mask.astype(np.uint8), kernel, borderType=cv2.BORDER_CONSTANT, borderValue=1 if outside else 0)
     return out.astype(bool)
 
 
-def build_config_space(costmap: LayeredCostmap, config: PlannerConfig) -> ConfigSpace:
-    """The hard and soft configuration-space layers for ``config``'s footprint."""
+def build_config_space(
+    costmap: LayeredCostmap, config: PlannerConfig, blocked: NDArray[np.bool_] | None = None
+) -> ConfigSpace:
+    """The hard and soft configuration-space layers for ``config``'s footprint (the hard
+    layer given as ``blocked`` when the caller computed it for another footprint)."""
     grid = costmap.grid
-    blocked = _dilate(costmap.lethal(config.unscanned_is_lethal), config.body_radius, grid.resolution, outside=True)
+    if blocked is None:
+        blocked = _dilate(costmap.lethal(config.unscanned_is_lethal), config.body_radius, grid.resolution, outside=True)
+    elif blocked.shape != grid.shape:
+        raise ValueError(f"blocked layer shape {blocked.shape} does not match the grid {grid.shape}")
     active = costmap.active_obstructions()
     obstruction = np.zeros(grid.shape, dtype=np.int32)
     rows, cols = np.nonzero(active)
@@ -253,9 +257,17 @@ def octile_to(grid: GridSpec, goal_cell: tuple[int, int], tolerance_cells: float
 
 
 def plan_relaxed(
-    costmap: LayeredCostmap, start: Pose2D, goal_xy: tuple[float, float], config: PlannerConfig
+    costmap: LayeredCostmap,
+    start: Pose2D,
+    goal_xy: tuple[float, float],
+    config: PlannerConfig,
+    blocked: NDArray[np.bool_] | None = None,
 ) -> RelaxedPlan:
     """The least-cost base path from ``start`` to ``goal_xy`` [m], obstructions soft.
+
+    ``blocked`` replaces the body-disc hard layer with a precomputed one (e.g. the exact
+    footprint of the base carrying an object at a fixed heading); the soft layer still
+    uses ``config.support_radius``.
 
     Raises:
         StartOccupied: the start is outside the map or its configuration is blocked.
@@ -270,22 +282,35 @@ def plan_relaxed(
     start_cell = grid.world_to_cell(start.x, start.y)
     goal_cell = grid.world_to_cell(goal_xy[0], goal_xy[1])
     if not grid.in_bounds(*start_cell):
-        raise StartOccupied(f"start ({start.x:.3f}, {start.y:.3f}) is outside the map", x=start.x, y=start.y,
-                            reason="outside_map")
+        raise StartOccupied(
+            f"start ({start.x:.3f}, {start.y:.3f}) is outside the map", x=start.x, y=start.y, reason="outside_map"
+        )
     if not grid.in_bounds(*goal_cell):
-        raise GoalOccupied(f"goal ({goal_xy[0]:.3f}, {goal_xy[1]:.3f}) is outside the map", x=goal_xy[0],
-                           y=goal_xy[1], reason="outside_map")
+        raise GoalOccupied(
+            f"goal ({goal_xy[0]:.3f}, {goal_xy[1]:.3f}) is outside the map",
+            x=goal_xy[0],
+            y=goal_xy[1],
+            reason="outside_map",
+        )
 
-    cspace = build_config_space(costmap, config)
+    cspace = build_config_space(costmap, config, blocked)
     _check_deadline(deadline, config, "building the configuration space")
     unblocked = ~cspace.blocked
     if cspace.blocked[start_cell]:
-        raise StartOccupied(f"start ({start.x:.3f}, {start.y:.3f}): the base would overlap an obstacle or "
-                            "unscanned space", x=start.x, y=start.y, reason="blocked")
+        raise StartOccupied(
+            f"start ({start.x:.3f}, {start.y:.3f}): the base would overlap an obstacle or unscanned space",
+            x=start.x,
+            y=start.y,
+            reason="blocked",
+        )
     goals = _goal_configs(grid, goal_xy, goal_cell, config.goal_tolerance) & unblocked
     if not goals.any():
-        raise GoalOccupied(f"goal ({goal_xy[0]:.3f}, {goal_xy[1]:.3f}): the base would overlap an obstacle or "
-                           "unscanned space", x=goal_xy[0], y=goal_xy[1], reason="blocked")
+        raise GoalOccupied(
+            f"goal ({goal_xy[0]:.3f}, {goal_xy[1]:.3f}): the base would overlap an obstacle or unscanned space",
+            x=goal_xy[0],
+            y=goal_xy[1],
+            reason="blocked",
+        )
     tol_cells = config.goal_tolerance / res
     octile = octile_to(grid, goal_cell, tol_cells)
 
@@ -301,30 +326,55 @@ def plan_relaxed(
     if cells is None:
         least_entries = _least_entries(cspace, unblocked, goals, deadline, config)
         if not math.isfinite(least_entries[start_cell]):
-            raise NoPathFound(f"no path from ({start.x:.3f}, {start.y:.3f}) to ({goal_xy[0]:.3f}, {goal_xy[1]:.3f}),"
-                              " even across obstructions", start=(start.x, start.y), goal=tuple(goal_xy))
+            raise NoPathFound(
+                f"no path from ({start.x:.3f}, {start.y:.3f}) to ({goal_xy[0]:.3f}, {goal_xy[1]:.3f}),"
+                " even across obstructions",
+                start=(start.x, start.y),
+                goal=tuple(goal_xy),
+            )
         allowed = np.isfinite(least_entries)
         penalty_cells = config.penalty / res
         h = octile + penalty_cells * np.where(allowed, least_entries, 0.0)
-        cells = _astar(grid, allowed, unblocked, cspace.obstruction, h, start_cell, goals & allowed, penalty_cells,
-                       deadline, config)
+        cells = _astar(
+            grid,
+            allowed,
+            unblocked,
+            cspace.obstruction,
+            h,
+            start_cell,
+            goals & allowed,
+            penalty_cells,
+            deadline,
+            config,
+        )
         if cells is None:
-            raise NoPathFound(f"no path from ({start.x:.3f}, {start.y:.3f}) to ({goal_xy[0]:.3f}, {goal_xy[1]:.3f})",
-                              start=(start.x, start.y), goal=tuple(goal_xy))
+            raise NoPathFound(
+                f"no path from ({start.x:.3f}, {start.y:.3f}) to ({goal_xy[0]:.3f}, {goal_xy[1]:.3f})",
+                start=(start.x, start.y),
+                goal=tuple(goal_xy),
+            )
     plan = _make_plan(grid, cspace.obstruction, cells, start, goal_xy, goal_cell, config.penalty, t0)
-    logger.debug("planned %d poses, cost %.3f, crossing %s in %.1f ms", len(plan.poses), plan.cost,
-                 plan.obstruction_ids, 1e3 * plan.elapsed_s)
+    logger.debug(
+        "planned %d poses, cost %.3f, crossing %s in %.1f ms",
+        len(plan.poses),
+        plan.cost,
+        plan.obstruction_ids,
+        1e3 * plan.elapsed_s,
+    )
     return plan
 
 
 def _check_deadline(deadline: float, config: PlannerConfig, doing: str) -> None:
     if time.perf_counter() > deadline:
-        raise PlanningTimeout(f"planning exceeded its {config.time_budget_s:.3f} s budget while {doing}",
-                              time_budget_s=config.time_budget_s)
+        raise PlanningTimeout(
+            f"planning exceeded its {config.time_budget_s:.3f} s budget while {doing}",
+            time_budget_s=config.time_budget_s,
+        )
 
 
-def _goal_configs(grid: GridSpec, goal_xy: tuple[float, float], goal_cell: tuple[int, int],
-                  tolerance: float) -> NDArray[np.bool_]:
+def _goal_configs(
+    grid: GridSpec, goal_xy: tuple[float, float], goal_cell: tuple[int, int], tolerance: float
+) -> NDArray[np.bool_]:
     """Goal configurations: the goal's cell and every cell centre within ``tolerance`` [m]."""
     goals = np.zeros(grid.shape, dtype=bool)
     if tolerance > 0.0:
@@ -334,8 +384,9 @@ def _goal_configs(grid: GridSpec, goal_xy: tuple[float, float], goal_cell: tuple
     return goals
 
 
-def _least_entries(cspace: ConfigSpace, unblocked: NDArray[np.bool_], goals: NDArray[np.bool_], deadline: float,
-                   config: PlannerConfig) -> NDArray[np.float64]:
+def _least_entries(
+    cspace: ConfigSpace, unblocked: NDArray[np.bool_], goals: NDArray[np.bool_], deadline: float, config: PlannerConfig
+) -> NDArray[np.float64]:
     """For every configuration, the least number of obstruction entries of any path to a
     goal (inf where none exists, and on blocked configurations)."""
     eight = np.ones((3, 3), dtype=bool)
@@ -477,8 +528,16 @@ def path_cost_cells(cells: list[int], width: int, obstruction: NDArray[np.int32]
     return total
 
 
-def _make_plan(grid: GridSpec, obstruction: NDArray[np.int32], cells: list[int], start: Pose2D,
-               goal_xy: tuple[float, float], goal_cell: tuple[int, int], penalty: float, t0: float) -> RelaxedPlan:
+def _make_plan(
+    grid: GridSpec,
+    obstruction: NDArray[np.int32],
+    cells: list[int],
+    start: Pose2D,
+    goal_xy: tuple[float, float],
+    goal_cell: tuple[int, int],
+    penalty: float,
+    t0: float,
+) -> RelaxedPlan:
     w = grid.width
     res = grid.resolution
     xy = [grid.cell_to_world(c // w, c % w) for c in cells]
@@ -511,5 +570,11 @@ def _make_plan(grid: GridSpec, obstruction: NDArray[np.int32], cells: list[int],
     crossed = tuple(dict.fromkeys(v.obstruction_id for v in violations))
     length = sum(math.dist(a, b) for a, b in itertools.pairwise(xy))
     cost = res * path_cost_cells(cells, w, obstruction, penalty / res)
-    return RelaxedPlan(poses=tuple(poses), cost=cost, length_m=length, obstruction_ids=crossed,
-                       violations=tuple(violations), elapsed_s=time.perf_counter() - t0)
+    return RelaxedPlan(
+        poses=tuple(poses),
+        cost=cost,
+        length_m=length,
+        obstruction_ids=crossed,
+        violations=tuple(violations),
+        elapsed_s=time.perf_counter() - t0,
+    )
