@@ -57,10 +57,31 @@ from bt_envtool.skills.scanned_space import cell_indices, static_explained
 
 logger = logging.getLogger(__name__)
 
+# Voxel grids up to this many cells [count] are labelled through a dense table (8 MB at most).
+_DENSE_VOXEL_LIMIT = 4_000_000
+
 
 @dataclass(frozen=True)
 class ClusterConfig:
-    """Segmentation and measurement settings. Lengths [m]; counts of points."""
+    """Segmentation and measurement settings. Lengths [m]; counts of points.
+
+    Attributes:
+        floor_tol: points up to this height are floor (or below it) and dropped.
+        max_height: points at or above this height are dropped.
+        max_range: points farther than this along the optical axis (the depth) are dropped.
+        static_margin_cells: points within this many cells of static-occupied cells are
+            the map's (walls, furniture) and dropped.
+        voxel_size: voxel edge for the connectivity of points into objects.
+        min_points: smallest object (and blob) kept [points].
+        stride: use every ``stride``-th pixel in each direction.
+        layer_bin, layer_fraction: height histogram bin and the share of the fullest bin
+            that makes a layer "well populated" (the top-face search).
+        top_band: points within this of the top layer's height are the top face.
+        edge_band: side-face points lie within this of the top face's outline.
+        side_gap: a vertical gap larger than this ends a side face (its bottom).
+        floor_contact_tol: a bottom this close to z = 0 rests on the floor.
+        max_objects_per_cluster: most objects peeled off one connected blob.
+    """
 
     floor_tol: float = 0.015
     max_height: float = 2.0
@@ -116,32 +137,39 @@ def find_object_clusters(
         return []
     s = cfg.stride
     h, w = frame.depth.shape
+    # Filter in the frame's float32 (a 640x480 frame is 300k points; every pass counts),
+    # convert only what is left.
     raw = np.asarray(frame.points_world[::s, ::s]).reshape(-1, 3)
+    depth = np.asarray(frame.depth[::s, ::s]).reshape(-1)
     z = raw[:, 2]
     with np.errstate(invalid="ignore"):
-        keep = np.asarray(frame.depth[::s, ::s]).reshape(-1) > 0
-        keep &= (z > cfg.floor_tol) & (z < cfg.max_height)
+        keep = (depth > 0) & (depth <= cfg.max_range) & (z > cfg.floor_tol) & (z < cfg.max_height)
     keep_idx = np.flatnonzero(keep)
-    pts = raw[keep_idx].astype(np.float64)
-    near = np.linalg.norm(pts - frame.camera_position, axis=1) <= cfg.max_range
-    cell, inside = cell_indices(grid, pts[:, :2])
+    candidates32 = raw[keep_idx]
+    cell, inside = cell_indices(grid, candidates32[:, :2])
     explained = static_explained(static, cfg.static_margin_cells).reshape(-1)
-    near &= inside & ~explained[cell]
+    unexplained = inside & ~explained[cell]
     if exclude:
-        near &= ~inside_any_box(pts, exclude)
-    pts, keep_idx = pts[near], keep_idx[near]
-    if len(pts) < cfg.min_points:
+        unexplained &= ~inside_any_box(candidates32, exclude)
+    keep_idx = keep_idx[unexplained]
+    if len(keep_idx) < cfg.min_points:
         return []
-    strided_width = len(range(0, w, s))
-    pix_r, pix_c = (keep_idx // strided_width) * s, (keep_idx % strided_width) * s
-    border = (pix_r < s) | (pix_r >= h - s) | (pix_c < s) | (pix_c >= w - s)
-    labels = _voxel_components(pts, cfg.voxel_size)
+    pts32 = candidates32[unexplained]
+    pts = pts32.astype(np.float64)
+    strided_height, strided_width = len(range(0, h, s)), len(range(0, w, s))
+    row, col = keep_idx // strided_width, keep_idx % strided_width
+    border = (row == 0) | (row == strided_height - 1) | (col == 0) | (col == strided_width - 1)
+    # Pixel of each point in a strided image padded by one empty column (see _row_ends).
+    pixel = row * (strided_width + 1) + col
+    pixel_count = strided_height * (strided_width + 1) + 1
+    labels = _voxel_components(pts32, cfg.voxel_size)
     measured: list[tuple[ObjectCluster, FloatArray]] = []
     order = np.argsort(labels, kind="stable")
     bounds = np.flatnonzero(np.diff(labels[order])) + 1
     for members in np.split(order, bounds):
         if len(members) >= cfg.min_points:
-            measured.extend(_measure_objects(pts[members], bool(border[members].any()), frame.stamp, cfg))
+            blob = _Blob(pts[members], pixel[members], pixel_count)
+            measured.extend(_measure_objects(blob, bool(border[members].any()), frame.stamp, cfg))
     return _drop_supports(measured, cfg)
 
 
@@ -164,13 +192,25 @@ def _drop_supports(measured: list[tuple[ObjectCluster, FloatArray]], cfg: Cluste
     return out
 
 
-def _voxel_components(pts: FloatArray, voxel: float) -> NDArray[np.intp]:
+def _voxel_components(pts: NDArray[np.floating], voxel: float) -> NDArray[np.intp]:
     """Label of each point's 26-connected component of occupied voxels."""
-    ijk = np.floor(pts / voxel).astype(np.int64)
-    ijk -= ijk.min(axis=0) - 1  # >= 1 so neighbours never wrap
-    span = ijk.max(axis=0) + 2
-    keys = (ijk[:, 0] * span[1] + ijk[:, 1]) * span[2] + ijk[:, 2]
-    uniq, inverse = np.unique(keys, return_inverse=True)
+    # One contiguous array per axis: reductions over an (N, 3) array's columns are slow.
+    ijk = [np.floor(pts[:, k] * (1.0 / voxel)).astype(np.int64) for k in range(3)]
+    for axis in ijk:
+        axis -= axis.min() - 1  # >= 1 so neighbours never wrap
+    span = [int(axis.max()) + 2 for axis in ijk]
+    keys = (ijk[0] * span[1] + ijk[1]) * span[2] + ijk[2]
+    n_keys = span[0] * span[1] * span[2]
+    if n_keys <= _DENSE_VOXEL_LIMIT:
+        # A dense occupancy table beats sorting every point (np.unique) several times over.
+        occupied = np.zeros(n_keys, dtype=bool)
+        occupied[keys] = True
+        uniq = np.flatnonzero(occupied)
+        lookup = np.zeros(n_keys, dtype=np.intp)
+        lookup[uniq] = np.arange(len(uniq))
+        inverse = lookup[keys]
+    else:
+        uniq, inverse = np.unique(keys, return_inverse=True)
     src: list[NDArray[np.intp]] = []
     dst: list[NDArray[np.intp]] = []
     for dx in (-1, 0, 1):
@@ -190,21 +230,47 @@ def _voxel_components(pts: FloatArray, voxel: float) -> NDArray[np.intp]:
     return np.asarray(voxel_labels[inverse.reshape(-1)], dtype=np.intp)
 
 
+@dataclass(frozen=True, eq=False)
+class _Blob:
+    """Points (N, 3) [m] of one connected blob, the flat index of each one's pixel in the
+    padded strided image, and that image's size [pixels]."""
+
+    points: FloatArray
+    pixel: NDArray[np.intp]
+    pixel_count: int
+
+    def subset(self, keep: NDArray[np.bool_]) -> _Blob:
+        return _Blob(self.points[keep], self.pixel[keep], self.pixel_count)
+
+
+def _row_ends(pixel: NDArray[np.intp], pixel_count: int) -> NDArray[np.bool_]:
+    """Which of a set of pixels lack a left or right neighbour in the set.
+
+    A pixel with both neighbours in the set sees a point between theirs (a row of pixels is
+    a line on a plane, and a projective map keeps points between their neighbours), so
+    it cannot be a convex-hull vertex: keeping only the row ends shrinks the hull's input
+    from the whole face to its outline. The padding column keeps rows from touching.
+    """
+    mask = np.zeros(pixel_count + 1, dtype=bool)
+    mask[pixel] = True
+    return np.asarray(~(mask[pixel - 1] & mask[pixel + 1]))
+
+
 def _measure_objects(
-    pts: FloatArray, clipped: bool, stamp: float, cfg: ClusterConfig
+    blob: _Blob, clipped: bool, stamp: float, cfg: ClusterConfig
 ) -> list[tuple[ObjectCluster, FloatArray]]:
     """Peel objects off a connected blob, highest flat layer first; each with its points' xy."""
     out: list[tuple[ObjectCluster, FloatArray]] = []
-    remaining = pts
+    remaining = blob
     for _ in range(cfg.max_objects_per_cluster):
-        if len(remaining) < cfg.min_points:
+        if len(remaining.points) < cfg.min_points:
             break
         measured = _measure_top_object(remaining, clipped, stamp, cfg)
         if measured is None:
             break
         cluster, outside = measured
-        out.append((cluster, remaining[~outside, :2]))
-        remaining = remaining[outside]
+        out.append((cluster, remaining.points[~outside, :2]))
+        remaining = remaining.subset(outside)
     return out
 
 
@@ -220,16 +286,18 @@ def _top_layer_height(z: FloatArray, cfg: ClusterConfig) -> float:
 
 
 def _measure_top_object(
-    pts: FloatArray, clipped: bool, stamp: float, cfg: ClusterConfig
+    blob: _Blob, clipped: bool, stamp: float, cfg: ClusterConfig
 ) -> tuple[ObjectCluster, NDArray[np.bool_]] | None:
     """The object forming the blob's highest flat layer, and which points lie outside it."""
+    pts = blob.points
     z = pts[:, 2]
     top_z = _top_layer_height(z, cfg)
     top = np.abs(z - top_z) <= cfg.top_band
     if top.sum() < 3:
         return None
-    top_xy = pts[top, :2]
-    center, yaw, length, width = _min_area_rect(top_xy)
+    top_pts = pts[top]
+    hull = _exact_hull(top_pts[_row_ends(blob.pixel[top], blob.pixel_count), :2])
+    center, yaw, length, width = _min_area_rect(hull)
     # Signed depth inside the rectangle (positive inside) of every point.
     c, s = math.cos(yaw), math.sin(yaw)
     d = pts[:, :2] - center
@@ -238,15 +306,17 @@ def _measure_top_object(
     depth_inside = -np.maximum(du, dv)
     outside_dist = np.hypot(np.maximum(du, 0.0), np.maximum(dv, 0.0))
     in_footprint = outside_dist <= cfg.edge_band
-    near_edge = in_footprint & (depth_inside <= cfg.edge_band) & (z <= top_z + cfg.top_band)
-    chain_z = np.sort(z[near_edge | top])[::-1]
+    # The side chain runs down from the top face's lowest point through the edge points
+    # below it (sorting the whole top face as well would cost a lot and change nothing).
+    top_low = float(z[top].min())
+    near_edge = in_footprint & (depth_inside <= cfg.edge_band) & (z < top_low)
+    chain_z = np.concatenate([[top_low], np.sort(z[near_edge])[::-1]])
     gaps = np.flatnonzero(-np.diff(chain_z) > cfg.side_gap)
     bottom = float(chain_z[gaps[0]] if len(gaps) else chain_z[-1])
     rests_on: RestsOn = "support"
     if bottom <= cfg.floor_contact_tol:
         rests_on, bottom = "floor", 0.0
     object_points = in_footprint & (z >= bottom - cfg.side_gap / 2)
-    top_pts = pts[top]
     flatness, tilt = _plane_fit(top_pts[:: max(1, len(top_pts) // 4000)])
     cluster = ObjectCluster(
         center_xy=(float(center[0]), float(center[1])),
@@ -259,7 +329,7 @@ def _measure_top_object(
         tilt=tilt,
         rests_on=rests_on,
         support_height=bottom,
-        top_hull=convex_hull_xy(top_xy),
+        top_hull=convex_hull_xy(hull),
         n_points=int(object_points.sum()),
         n_top_points=int(top.sum()),
         clipped=clipped,
@@ -268,9 +338,16 @@ def _measure_top_object(
     return cluster, ~in_footprint
 
 
+def _exact_hull(xy: FloatArray) -> FloatArray:
+    """Vertices (M, 2) of the convex hull of (N, 2) points [m] (not simplified)."""
+    origin = xy.mean(axis=0)
+    hull = cv2.convexHull((xy - origin).astype(np.float32))
+    return np.asarray(hull.reshape(-1, 2), dtype=np.float64) + origin
+
+
 def _min_area_rect(xy: FloatArray) -> tuple[FloatArray, float, float, float]:
     """(centre [m], yaw of the long side in [-pi/2, pi/2), length, width) of the minimum-area
-    rectangle around (N, 2) points."""
+    rectangle around (N, 2) points (a hull's vertices are enough)."""
     origin = xy.mean(axis=0)
     hull = cv2.convexHull((xy - origin).astype(np.float32))
     rect = cv2.minAreaRect(hull)

@@ -2,7 +2,7 @@
 
 * :class:`OrientedBox`: a world-frame box used as a self filter (the robot's arms, a
   carried board): points inside any such box are ignored by every function that turns
-  camera points into map knowledge.
+  camera points into map knowledge. :func:`robot_self_filter` makes the robot's own.
 * :class:`CandidateQuery`: the duck-typed object-search query (``AffordanceQuery`` in
   :mod:`bt_envtool.skills.affordance` satisfies it without being imported here).
 * :class:`ObjectMeasurement`: what candidate evaluation reads from a cluster or a fused
@@ -74,8 +74,11 @@ class OrientedBox:
         return cls((float(xy[0]), float(xy[1]), center[2]), size, base.yaw + yaw)
 
     def contains(self, points: ArrayLike) -> BoolArray:
-        """Which of the (..., 3) points [m] lie inside (boundary included)."""
-        p = np.asarray(points, dtype=np.float64)
+        """Which of the (..., 3) points [m] lie inside (boundary included). float32 points
+        are tested in float32 (about 1 um at 10 m), anything else in float64."""
+        p = np.asarray(points)
+        if p.dtype != np.float32:
+            p = p.astype(np.float64)
         c, s = math.cos(self.yaw), math.sin(self.yaw)
         dx = p[..., 0] - self.center[0]
         dy = p[..., 1] - self.center[1]
@@ -88,11 +91,77 @@ class OrientedBox:
 
 def inside_any_box(points: ArrayLike, boxes: Sequence[OrientedBox]) -> BoolArray:
     """Which of the (..., 3) points lie inside at least one box (NaN points: False)."""
-    p = np.asarray(points, dtype=np.float64)
+    p = np.asarray(points)
+    if p.dtype != np.float32:
+        p = p.astype(np.float64)
     out = np.zeros(p.shape[:-1], dtype=bool)
     for box in boxes:
         out |= box.contains(p)
     return out
+
+
+@dataclass(frozen=True)
+class SelfFilterConfig:
+    """Sizes of the robot's self-filter boxes (:func:`robot_self_filter`) [m].
+
+    Attributes:
+        base_size: the base box (x, y, z extents), centred on the base and standing on
+            the floor: the PR2's 0.67 m square base, its torso, shoulders and tucked arms
+            (the camera sees the base top, ~0.35 m high, at steep tilts, and the shoulders
+            and upper arms when it pans far round).
+        grip_margin: the carried box grows by this on every side: the fingers and wrists
+            holding its edges.
+        shoulder_height: top of the arms box (the shoulders with the torso down, plus room).
+    """
+
+    base_size: tuple[float, float, float] = (0.70, 0.70, 1.5)
+    grip_margin: float = 0.10
+    shoulder_height: float = 1.0
+
+    def __post_init__(self) -> None:
+        if len(self.base_size) != 3 or min(self.base_size) <= 0.0:
+            raise ValueError(f"base_size must be three positive extents, got {self.base_size}")
+        if self.grip_margin < 0.0 or self.shoulder_height <= 0.0:
+            raise ValueError("grip_margin must be >= 0 and shoulder_height > 0")
+
+
+def robot_self_filter(
+    base_pose: Pose2D, carried: OrientedBox | None = None, config: SelfFilterConfig | None = None
+) -> list[OrientedBox]:
+    """World boxes around the robot's own body, for the ``exclude`` argument of the
+    perception skills: points inside them are the robot, not the world.
+
+    Always the base box (:attr:`SelfFilterConfig.base_size`, around the base centre). With a
+    ``carried`` object (its world box, e.g. ``Candidate.as_box()`` moved to where the
+    grippers hold it) also that box grown by ``grip_margin`` (the grippers on its edges),
+    and an arms box: in the base frame, the span from the base centre to the far side of
+    the grown carried box, as wide as the wider of the two, from the grown box's bottom up
+    to ``shoulder_height`` (the forearms reaching out to the grip). Floor points inside it
+    are lost while a board is held low, which only hides floor, never invents any.
+    """
+    cfg = config or SelfFilterConfig()
+    sx, sy, sz = cfg.base_size
+    boxes = [OrientedBox.in_base_frame(base_pose, (0.0, 0.0, sz / 2), (sx, sy, sz))]
+    if carried is None:
+        return boxes
+    m = cfg.grip_margin
+    grown = OrientedBox(
+        carried.center, (carried.size[0] + 2 * m, carried.size[1] + 2 * m, carried.size[2] + 2 * m), carried.yaw
+    )
+    boxes.append(grown)
+    corners = rectangle_corners(grown.center[:2], grown.size[:2], grown.yaw)
+    local = np.array([base_pose.to_local(c) for c in corners])
+    x0, x1 = 0.0, max(float(local[:, 0].max()), 0.0)
+    y0, y1 = min(float(local[:, 1].min()), -sy / 2), max(float(local[:, 1].max()), sy / 2)
+    z0 = max(grown.center[2] - grown.size[2] / 2, 0.0)
+    z1 = max(cfg.shoulder_height, z0)
+    if x1 > x0:
+        boxes.append(
+            OrientedBox.in_base_frame(
+                base_pose, ((x0 + x1) / 2, (y0 + y1) / 2, (z0 + z1) / 2), (x1 - x0, y1 - y0, z1 - z0)
+            )
+        )
+    return boxes
 
 
 @runtime_checkable

@@ -5,8 +5,10 @@ Each frame's valid points (inside ``max_range``, outside the self-filter boxes) 
 classified by height and binned into grid cells with ``np.bincount``:
 
 * **floor** (``|z| <= floor_tol``): the cell is marked ``scanned`` when this frame puts at
-  least ``min_floor_points`` floor points and no other point (below the floor, low, or an
-  obstacle, static or not) into it. Only cells that received floor points are ever marked,
+  least ``min_floor_points`` floor points (sampled every ``stride`` pixels) and no other
+  point (below the floor, low, or an obstacle, static or not; every pixel, not only the
+  sampled ones, so that a box corner seen edge-on in a single pixel column still vetoes
+  its cell) into it. Only cells that received floor points are ever marked,
   so space outside the frustum, occluded space and hole openings stay unscanned; the
   "no other point" rule keeps out the cells where a vertical face meets the floor (its
   bottom centimetres are at floor height too: a box side, a pit wall under the rim).
@@ -62,7 +64,7 @@ class ScanConfig:
     min_floor_points: int = 2
     min_obstacle_points: int = 2
     min_floor_points_to_clear: int = 5
-    stride: int = 2  # ~3 ms a 640x480 frame; 1 takes ~7-10 ms and fills ~4 % more cells (far gaps)
+    stride: int = 2  # for floor and obstacle points; a 640x480 frame takes ~8 ms (SAPIEN frames, 2 cores)
 
     def __post_init__(self) -> None:
         if not (self.floor_tol > 0.0 and math.isfinite(self.floor_tol)):
@@ -121,15 +123,34 @@ def cell_indices(grid: GridSpec, xy: NDArray[np.floating]) -> tuple[NDArray[np.i
     return np.where(ok, rows * grid.width + cols, 0), ok
 
 
+def _box_cells(grid: GridSpec, boxes: Sequence[OrientedBox]) -> NDArray[np.bool_]:
+    """Flat mask of the cells within reach of any box's footprint (its circumscribed circle)."""
+    mask = np.zeros(grid.shape, dtype=bool)
+    for box in boxes:
+        reach = 0.5 * math.hypot(box.size[0], box.size[1])
+        r0, c0 = grid.world_to_cell(box.center[0] - reach, box.center[1] - reach)
+        r1, c1 = grid.world_to_cell(box.center[0] + reach, box.center[1] + reach)
+        mask[max(r0, 0) : max(r1 + 1, 0), max(c0, 0) : max(c1 + 1, 0)] = True
+    return mask.reshape(-1)
+
+
 def _cells(
     grid: GridSpec, pts: NDArray[np.floating], idx: NDArray[np.intp], exclude: Sequence[OrientedBox]
 ) -> NDArray[np.intp]:
-    """In-bounds flat cell indices of the points ``pts[idx]`` outside every self-filter box."""
+    """In-bounds flat cell indices of the points ``pts[idx]`` outside every self-filter box.
+
+    The per-point box test runs only on points in cells a box can reach (a few cells around
+    the robot), not on the whole frame.
+    """
     sel = pts[idx]
-    if exclude and len(sel):
-        sel = sel[~inside_any_box(sel, exclude)]
     cells, ok = cell_indices(grid, sel)
-    return cells[ok]
+    cells = cells[ok]
+    if exclude and len(cells):
+        maybe = np.flatnonzero(_box_cells(grid, exclude)[cells])
+        if len(maybe):
+            inside = inside_any_box(sel[ok][maybe], exclude)
+            cells = np.delete(cells, maybe[inside])
+    return cells
 
 
 def update_scanned_space(
@@ -155,20 +176,32 @@ def update_scanned_space(
         logger.warning("scanned-space update skipped: %s", problem)
         return ScanUpdate(skipped=problem)
     s = cfg.stride
-    pts = np.asarray(frame.points_world[::s, ::s]).reshape(-1, 3)
+    height, width = frame.depth.shape
+    pts = np.asarray(frame.points_world).reshape(-1, 3)
     z = pts[:, 2]
-    depth = np.asarray(frame.depth[::s, ::s]).reshape(-1)
-    in_range = (depth > 0) & (depth <= cfg.max_range)
+    depth = np.asarray(frame.depth).reshape(-1)
     with np.errstate(invalid="ignore"):  # NaN points fail every comparison
+        in_range = (depth > 0) & (depth <= cfg.max_range)
         floor = np.abs(z) <= cfg.floor_tol
-        floor_idx = np.flatnonzero(in_range & floor)
-        # Anything else up to the height band: below the floor, low, or an obstacle.
+        # Anything else up to the height band (below the floor, low, or an obstacle), at
+        # full resolution: a box corner or a thin leg seen edge-on may cover one pixel
+        # column, and a stride would step over it and call its cell free.
         other_idx = np.flatnonzero(in_range & ~floor & (z < cfg.obstacle_max_height))
+    # Floor points only on the stride: free floor is plentiful, and cheap to under-sample.
+    on_stride = np.zeros((height, width), dtype=bool)
+    on_stride[::s, ::s] = True
+    floor_idx = np.flatnonzero(in_range & floor & on_stride.reshape(-1))
     obstacle_idx = other_idx[pts[other_idx, 2] > cfg.obstacle_min_height]
+    obstacle_idx = obstacle_idx[on_stride.reshape(-1)[obstacle_idx]]
     grid = costmap.grid
     n_cells = grid.width * grid.height
-    floor_count = np.bincount(_cells(grid, pts, floor_idx, exclude), minlength=n_cells).reshape(grid.shape)
-    other_count = np.bincount(_cells(grid, pts, other_idx, exclude), minlength=n_cells).reshape(grid.shape)
+    floor_count = np.bincount(_cells(grid, pts, floor_idx, exclude), minlength=n_cells)
+    # The other points only veto cells that hold floor: find their cells first, and run the
+    # (costly, per point) self filter only on those in such cells.
+    other_cell, in_grid = cell_indices(grid, pts[other_idx, :2])
+    veto_idx = other_idx[in_grid & (floor_count[other_cell] > 0)]
+    other_count = np.bincount(_cells(grid, pts, veto_idx, exclude), minlength=n_cells).reshape(grid.shape)
+    floor_count = floor_count.reshape(grid.shape)
     obstacle_cells = _cells(grid, pts, obstacle_idx, exclude)
     explained = static_explained(costmap.static, cfg.static_margin_cells).reshape(-1)
     obstacle_count = np.bincount(obstacle_cells[~explained[obstacle_cells]], minlength=n_cells).reshape(grid.shape)

@@ -24,7 +24,13 @@ from bt_envtool.skills.candidates import (
     find_object_clusters,
 )
 from bt_envtool.skills.grid import GridSpec
-from bt_envtool.skills.perception_types import CandidateQuery, ObjectCluster, OrientedBox
+from bt_envtool.skills.perception_types import (
+    CandidateQuery,
+    ObjectCluster,
+    OrientedBox,
+    inside_any_box,
+    robot_self_filter,
+)
 
 GRID = GridSpec.covering(12.0, 8.0, 0.05)
 WALLS = room_walls(12.0, 8.0)
@@ -96,6 +102,24 @@ def test_self_filter_hides_a_carried_board() -> None:
     carried = OrientedBox((BOARD_CENTER[0], BOARD_CENTER[1], 0.465), (1.05, 1.05, 0.04), BOARD_YAW)
     pedestal_only = _near(find_object_clusters(frame, GRID, STATIC, exclude=[carried]), BOARD_CENTER)
     assert all(c.length < 0.5 for c in pedestal_only)
+
+
+def test_robot_self_filter_covers_the_base_a_carried_board_and_the_arms_between() -> None:
+    base = Pose2D(2.0, 3.0, 0.5)
+
+    def world(x: float, y: float, z: float) -> tuple[float, float, float]:
+        wx, wy = base.to_world((x, y))
+        return (float(wx), float(wy), z)
+
+    (body,) = robot_self_filter(base)
+    assert body.contains(world(0.3, -0.3, 0.35)) and body.contains(world(-0.1, 0.2, 1.3))  # base top, head
+    assert not body.contains(world(0.5, 0.0, 0.0)) and not body.contains(world(0.0, 0.0, 1.6))
+    held = world(0.9, 0.0, 0.6)
+    carried = OrientedBox(held, (0.8, 1.0, 0.03), base.yaw)
+    boxes = robot_self_filter(base, carried)
+    inside = inside_any_box(np.array([held, world(0.9, 0.55, 0.6), world(0.5, 0.3, 0.8), world(0.9, 0.0, 0.68)]), boxes)
+    assert inside.all()  # the board, a gripper on its edge, a forearm, a wrist above it
+    assert not inside_any_box(np.array([world(0.9, 0.0, 0.0), world(1.5, 0.0, 0.6)]), boxes).any()  # floor, beyond
 
 
 def test_query_rejects_with_reasons_and_ranks_the_rest() -> None:

@@ -93,6 +93,22 @@ def test_far_edge_comes_from_geometry_not_from_colour() -> None:
     assert points_in_convex_polygon(hole.polygon, HOLE.corners(), margin=0.005).all()
 
 
+def test_a_wall_standing_over_the_pit_edge_bounds_the_hole_at_its_face() -> None:
+    """A corridor floor collapsed under the walls: the camera sees the pit's side walls
+    below the corridor walls, but the opening ends at the walls' faces, where it can be
+    seen and reached."""
+    pit = Pit(center=(4.25, 6.0), size=(0.5, 2.0))  # y 5.0..7.0
+    walls = [Box((4.25, 5.0, 0.6), (3.0, 0.1, 1.2), 0.0), Box((4.25, 7.0, 0.6), (3.0, 0.1, 1.2), 0.0)]
+    frame = head_view(Scene(pits=[pit], boxes=walls), (2.5, 6.0), (4.25, 6.0, 0.0))
+    (hole,) = detect_obstructions(frame)
+    visible = rectangle_corners((4.25, 6.0), (0.5, 1.9), 0.0)  # between the faces at y 5.05 and 6.95
+    assert polygon_edge_error(hole.polygon, visible) < 0.02
+    # Without the reach limit the pit walls' xy (y = 5.0 and 7.0) would count.
+    loose = DetectionConfig(hole=HoleClassConfig(rim_reach=1.0))
+    (under,) = detect_obstructions(frame, loose)
+    assert under.polygon[:, 1].min() < 5.03 and under.polygon[:, 1].max() > 6.97
+
+
 def test_rotated_hole_polygon_stays_inside_the_opening() -> None:
     pit = Pit(center=(5.0, 4.0), size=(0.7, 1.2), yaw=0.5)
     for base, target in (((3.0, 4.0), (5.0, 4.0, 0.0)), ((5.5, 2.0), (5.0, 4.0, 0.0)), ((4.0, 5.8), (5.0, 4.0, 0.0))):
@@ -142,6 +158,7 @@ def test_bad_frames_give_nothing_and_say_why(frame: CameraFrame, caplog: pytest.
     "make",
     [
         lambda: HoleClassConfig(below_floor_tol=-0.01),
+        lambda: HoleClassConfig(rim_reach=-0.01),
         lambda: SpillClassConfig(floor_tol=0.0),
         lambda: SpillClassConfig(floor_tol=math.nan),
         lambda: HsvThreshold(val_min=0.5, val_max=0.2),
