@@ -7,6 +7,7 @@ y left, z up. Values are taken from the real PR2 URDF shipped by ``example-robot
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,3 +58,15 @@ PR2_BASE = BaseGeometry()
 HEAD_CAMERA_WIDTH = 640
 HEAD_CAMERA_HEIGHT = 480
 HEAD_CAMERA_FOVX = math.radians(57.0)
+
+# Arm keyframes [rad], in the order shoulder_pan, shoulder_lift, upper_arm_roll, elbow_flex,
+# forearm_roll, wrist_flex, wrist_roll. The left arm's; the right arm mirrors it (see
+# :func:`mirror_arm`). "Tucked" is the standard PR2 tuck (pr2_tuck_arms_action): the arms
+# folded in front of the torso, out of the head camera's view and inside the base footprint.
+ARM_TUCKED_LEFT: tuple[float, ...] = (0.06, 1.25, 1.79, -1.68, -1.73, -0.10, -0.09)
+_MIRROR = (-1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0)
+
+
+def mirror_arm(q_left: Sequence[float]) -> FloatArray:
+    """The right-arm joint vector mirroring a left-arm one about the sagittal plane."""
+    return np.asarray(q_left, dtype=float) * np.asarray(_MIRROR)

@@ -19,7 +19,7 @@ _EPS = 1e-9
 
 def _y_range_at(poly: FloatArray, x: float) -> tuple[float, float] | None:
     """The [ymin, ymax] of a convex polygon's cross-section at ``x`` (None when outside)."""
-    ys = []
+    ys: list[float] = []
     for a, b in zip(poly, np.roll(poly, -1, axis=0), strict=True):
         lo, hi = sorted((a[0], b[0]))
         if lo - _EPS <= x <= hi + _EPS:

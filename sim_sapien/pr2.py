@@ -26,6 +26,7 @@ import sapien
 
 from bt_envtool.geometry import FloatArray, Pose2D, wrap_angle
 from bt_envtool.robot import JointGroup
+from bt_envtool.robot_model import ARM_TUCKED_LEFT, mirror_arm
 from sim_sapien.pr2_description import VIRTUAL_JOINTS, write_prepared_urdf
 
 _log = logging.getLogger(__name__)
@@ -95,8 +96,7 @@ class PR2Config:
     parallel_link: DriveGains = DriveGains(10.0, 0.5, 5.0)
     laser_tilt: DriveGains = DriveGains(50.0, 5.0, 10.0)
     # Keyframes: arm joint positions [rad] in ARM_JOINTS order (left arm; the right arm mirrors).
-    # The standard PR2 "tuck arms" posture (pr2_tuck_arms_action), left arm.
-    arm_tucked: tuple[float, ...] = (0.06, 1.25, 1.79, -1.68, -1.73, -0.10, -0.09)
+    arm_tucked: tuple[float, ...] = ARM_TUCKED_LEFT
     head_start: tuple[float, float] = (0.0, 0.75)
     gripper_open: float = 0.5
     max_base_speed: float = 1.0  # [m/s] clamp of commanded twist
@@ -106,12 +106,6 @@ class PR2Config:
     # normal (PhysX patch radius) instead of point contacts that spin freely.
     pad_patch_radius: float = 0.01  # [m]
     extra_joint_gains: dict[str, DriveGains] = field(default_factory=dict)
-
-
-def mirror_arm(q_left: FloatArray | tuple[float, ...]) -> FloatArray:
-    """The right-arm joint vector mirroring a left-arm one about the sagittal plane."""
-    q = np.array(q_left, dtype=float)
-    return q * np.array([-1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
 
 
 class PR2:

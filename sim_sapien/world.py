@@ -147,7 +147,8 @@ class SapienWorld:
             out = np.array([e[1], -e[0]])  # outward normal of a CCW polygon
             a2, b2 = a - e * t, b + e * t
             quad = np.array([a2, b2, b2 + out * t, a2 + out * t])
-            self._add_static_prism(f"pit_{index}_wall_{k}", quad, -depth - t, 0.0, c.pit_color, self._floor_material)
+            # Tops 1 mm under the floor: coplanar faces would flicker through it as dark stripes.
+            self._add_static_prism(f"pit_{index}_wall_{k}", quad, -depth - t, -0.001, c.pit_color, self._floor_material)
 
     def _add_static_box(self, name: str, center: list[float], half: list[float], yaw: float, color: RGB) -> None:
         builder = self.scene.create_actor_builder()

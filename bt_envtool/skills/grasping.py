@@ -120,27 +120,34 @@ class BoxEstimate:
 
 
 @dataclass(frozen=True)
-class GraspGeometry:
-    """Where the base stands and where the hands go for one edge pinch.
+class GraspStance:
+    """Where the base stands for an edge pinch (world frame).
 
     Attributes:
-        base_pose_world: the base pose for the grasp (facing along the object's length).
-        approach_pose_world: ``approach_distance`` behind it: where navigation ends and the
-            straight dock starts.
-        ready: per arm, the tool pose of the "ready" posture (4x4, base frame).
-        pregrasp, grasp, lift: per arm, tool poses (4x4, base frame).
-        held_box_base: the object's expected box in the base frame once lifted.
+        base_pose: the base pose for the grasp, facing along the object's length.
+        approach_pose: ``approach_distance`` straight behind it: where navigation ends and
+            the straight dock starts.
         object_ahead: base centre to the object's centre along the base x [m].
     """
 
-    base_pose_world: Pose2D
-    approach_pose_world: Pose2D
-    ready: dict[JointGroup, FloatArray]
+    base_pose: Pose2D
+    approach_pose: Pose2D
+    object_ahead: float
+
+
+@dataclass(frozen=True)
+class HandPoses:
+    """Tool poses (4x4, base frame) of one edge pinch, per arm, for the base where it is.
+
+    Attributes:
+        pregrasp, grasp, lift: per arm.
+        held_box: the object's expected box in the base frame once lifted.
+    """
+
     pregrasp: dict[JointGroup, FloatArray]
     grasp: dict[JointGroup, FloatArray]
     lift: dict[JointGroup, FloatArray]
-    held_box_base: OrientedBox
-    object_ahead: float
+    held_box: OrientedBox
 
 
 def forward_pinch_rotation() -> FloatArray:
@@ -189,30 +196,56 @@ def approach_yaws(box: BoxEstimate) -> tuple[float, float]:
     return (wrap_angle(box.yaw), wrap_angle(box.yaw + math.pi))
 
 
-def grasp_geometry(box: BoxEstimate, base_yaw: float, config: GraspConfig | None = None) -> GraspGeometry:
-    """The grasp for ``box`` approached with the base heading ``base_yaw`` [rad] (one of
+def grasp_stance(box: BoxEstimate, base_yaw: float, config: GraspConfig | None = None) -> GraspStance:
+    """Where to stand to pinch ``box`` with the base heading ``base_yaw`` [rad] (one of
     :func:`approach_yaws`). Raises :class:`InvalidCandidate` when it cannot be pinched."""
     c = config or GraspConfig()
     check_graspable(box, c)
     ahead = c.near_edge_ahead + box.length / 2
     u = np.array([math.cos(base_yaw), math.sin(base_yaw)])
     base_xy = np.asarray(box.center_xy) - ahead * u
-    base = Pose2D(float(base_xy[0]), float(base_xy[1]), wrap_angle(base_yaw))
     approach_xy = base_xy - c.approach_distance * u
-    approach = Pose2D(float(approach_xy[0]), float(approach_xy[1]), base.yaw)
-    x_grip = c.near_edge_ahead + c.grip_along
+    yaw = wrap_angle(base_yaw)
+    return GraspStance(
+        Pose2D(float(base_xy[0]), float(base_xy[1]), yaw),
+        Pose2D(float(approach_xy[0]), float(approach_xy[1]), yaw),
+        ahead,
+    )
+
+
+def hand_poses(box: BoxEstimate, base: Pose2D, config: GraspConfig | None = None) -> HandPoses:
+    """The pinch's tool poses for the base at ``base`` (where it really stands after
+    docking, not where it was meant to): computed in the object's frame, facing along the
+    object's length axis nearest the base heading, and expressed in the base frame."""
+    c = config or GraspConfig()
+    check_graspable(box, c)
+    axis = box.yaw if math.cos(box.yaw - base.yaw) >= 0 else box.yaw + math.pi
+    rel = wrap_angle(axis - base.yaw)  # the object's axis in the base frame
+    centre = base.to_local(box.center_xy)
+    cr, sr = math.cos(rel), math.sin(rel)
+    u, v = np.array([cr, sr]), np.array([-sr, cr])  # along and across the object, base frame
+    rot = np.array([[cr, -sr, 0.0], [sr, cr, 0.0], [0.0, 0.0, 1.0]]) @ forward_pinch_rotation()
+    near = centre - (box.length / 2) * u
     z_mid = box.top_height - box.thickness / 2
     half = box.width / 2
-    rx, ry, rz = c.ready_tool
-    ready, pre, grip, lift = {}, {}, {}, {}
+    pre, grip, lift = {}, {}, {}
     for arm in ARMS:
         s = _SIDE[arm]
-        ready[arm] = tool_pose((rx, s * ry, rz))
-        pre[arm] = tool_pose((x_grip, s * (half + c.pregrasp_clearance), z_mid))
-        grip[arm] = tool_pose((x_grip, s * (half - c.grip_inset), z_mid))
-        lift[arm] = tool_pose((x_grip, s * (half - c.grip_inset), z_mid + c.lift_height))
-    held = OrientedBox((ahead, 0.0, z_mid + c.lift_height), (box.length, box.width, box.thickness), 0.0)
-    return GraspGeometry(base, approach, ready, pre, grip, lift, held, ahead)
+        at = near + c.grip_along * u
+        pre[arm] = tool_pose((*(at + s * (half + c.pregrasp_clearance) * v), z_mid), rot)
+        grip[arm] = tool_pose((*(at + s * (half - c.grip_inset) * v), z_mid), rot)
+        lift[arm] = tool_pose((*(at + s * (half - c.grip_inset) * v), z_mid + c.lift_height), rot)
+    held = OrientedBox(
+        (float(centre[0]), float(centre[1]), z_mid + c.lift_height), (box.length, box.width, box.thickness), rel
+    )
+    return HandPoses(pre, grip, lift, held)
+
+
+def ready_poses(config: GraspConfig | None = None) -> dict[JointGroup, FloatArray]:
+    """Tool poses (base frame) of the "ready" posture: hands high and out, pads forward."""
+    c = config or GraspConfig()
+    rx, ry, rz = c.ready_tool
+    return {arm: tool_pose((rx, _SIDE[arm] * ry, rz)) for arm in ARMS}
 
 
 def base_footprint_world(pose: Pose2D, margin: float = 0.0) -> FloatArray:

@@ -318,3 +318,23 @@ def drop_script(motion: DropMotion, config: ExecutionConfig | None = None) -> Sc
     state = yield MotionCommand(base_twist=(0.0, 0.0, 0.0), phase="retracting")
     yield from stream_paths(motion.raise_clear, c.cartesian_rate, c, "raising the hands")
     return state.time - t0
+
+
+@dataclass(frozen=True)
+class ReleaseMotion:
+    """Letting go after a failed grasp or a slip: open, pull the hands back and up."""
+
+    retract: dict[JointGroup, FloatArray]
+
+
+def release_script(motion: ReleaseMotion, config: ExecutionConfig | None = None) -> Script:
+    """Open both grippers, wait, then stream the retract paths."""
+    c = config or ExecutionConfig()
+    state = yield MotionCommand(
+        grippers={g: c.open_angle for g in GRIPPERS}, base_twist=(0.0, 0.0, 0.0), phase="releasing"
+    )
+    t0 = state.time
+    for _ in range(int(round(0.4 / c.dt))):
+        state = yield MotionCommand(phase="releasing")
+    yield from stream_paths(motion.retract, c.cartesian_rate, c, "pulling the hands back")
+    return state.time - t0
