@@ -1,0 +1,235 @@
+"""What a run leaves behind: a recorder fed after every tick (from the blackboard, as a
+post-tick observer: it changes nothing), the run report (``report.json``) and a short
+summary for a person.
+
+Everything in the report comes from what the robot knew, except the ``ground_truth``
+section, which the runner fills from the simulator to score the run.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import py_trees
+from py_trees.common import Access
+
+from bt_envtool.behaviours import keys
+from bt_envtool.geometry import Pose2D, polygon_area
+from bt_envtool.robot import CameraFrame
+from bt_envtool.services import TimingSummary
+from bt_envtool.skills.costmap import LayeredCostmap
+from bt_envtool.skills.obstruction_tracking import TrackedObstruction
+from bt_envtool.skills.perception_types import Candidate
+from bt_envtool.skills.relaxed_planner import RelaxedPlan
+
+# The published system's run times (paper V-A) [s], beside ours in the report.
+PAPER_TIMINGS_S: dict[str, float] = {
+    "obstruction_detection": 0.074,
+    "relaxed_planning_open": 1.7,
+    "relaxed_planning_blocked": 14.6,
+    "candidate_evaluation": 2.72,
+    "grasp_planning": 1.3,
+}
+TIMING_UNITS = {
+    "obstruction_detection": "per frame",
+    "relaxed_planning_open": "per call, a sound path exists",
+    "relaxed_planning_blocked": "per call, every path crosses an obstruction",
+    "candidate_evaluation": "per view (segmentation + measurement)",
+    "grasp_planning": "per grasp",
+}
+OUTCOMES = ("reached_goal", "infeasible_no_object", "fell", "timeout", "error")
+
+_RECORDED_KEYS = (
+    keys.BASE_POSE, keys.FRAME, keys.FRAME_SEQ, keys.OBSTRUCTIONS, keys.CANDIDATES, keys.CANDIDATES_VERSION,
+    keys.PLAN, keys.PLAN_VERSION, keys.COSTMAP, keys.TARGET, keys.OBJECT_USED, keys.OUTCOME, keys.REASON,
+    *keys.COUNTERS,
+)
+
+
+@dataclass
+class PlanSnapshot:
+    """A plan with the costmap it was made on (copied)."""
+
+    stamp: float
+    plan: RelaxedPlan
+    costmap: LayeredCostmap
+
+
+@dataclass
+class DetectionSnapshot:
+    """The frame in which an obstruction was first reported, and its polygon."""
+
+    stamp: float
+    frame: CameraFrame
+    obstruction: TrackedObstruction
+
+
+@dataclass
+class RunRecorder:
+    """Collects, after every tick, what the report and the pictures need."""
+
+    trajectory: list[tuple[float, float, float, float]] = field(default_factory=list)  # t, x, y, yaw
+    candidate_track: list[tuple[float, int, float, float]] = field(default_factory=list)  # t, id, x, y
+    first_detection: DetectionSnapshot | None = None
+    first_blocked_plan: PlanSnapshot | None = None
+    last_plan: PlanSnapshot | None = None
+    targets: dict[int, Candidate] = field(default_factory=dict)
+    video_frames: list[np.ndarray] = field(default_factory=list)
+    _client: py_trees.blackboard.Client | None = None
+    _plan_version: int = -1
+    _candidates_version: int = -1
+
+    def attach(self) -> None:
+        self._client = py_trees.blackboard.Client(name="RunRecorder")
+        for key in _RECORDED_KEYS:
+            self._client.register_key(key=key, access=Access.READ)
+
+    def get(self, key: str, default: Any = None) -> Any:
+        assert self._client is not None, "attach() first"
+        return self._client.get(key) if self._client.exists(key) else default
+
+    def after_tick(self, stamp: float) -> None:
+        pose: Pose2D | None = self.get(keys.BASE_POSE)
+        if pose is not None:
+            self.trajectory.append((stamp, pose.x, pose.y, pose.yaw))
+        reported: list[TrackedObstruction] = list(self.get(keys.OBSTRUCTIONS, []))
+        if self.first_detection is None and reported and self.get(keys.FRAME) is not None:
+            self.first_detection = DetectionSnapshot(stamp, self.get(keys.FRAME), reported[0])
+        version = int(self.get(keys.CANDIDATES_VERSION, -1))
+        if version != self._candidates_version:
+            self._candidates_version = version
+            for c in self.get(keys.CANDIDATES, []):
+                self.candidate_track.append((stamp, c.candidate_id, c.center_xy[0], c.center_xy[1]))
+        target: Candidate | None = self.get(keys.TARGET)
+        if target is not None:
+            self.targets.setdefault(target.candidate_id, target)
+        plan_version = int(self.get(keys.PLAN_VERSION, -1))
+        plan: RelaxedPlan | None = self.get(keys.PLAN)
+        if plan is not None and plan_version != self._plan_version:
+            self._plan_version = plan_version
+            snapshot = PlanSnapshot(stamp, plan, self.get(keys.COSTMAP).copy())
+            self.last_plan = snapshot
+            if not plan.is_sound and self.first_blocked_plan is None:
+                self.first_blocked_plan = snapshot
+
+    def counters(self) -> dict[str, int]:
+        return {key.rsplit("/", 1)[1]: int(self.get(key, 0)) for key in keys.COUNTERS}
+
+
+def _round(value: float, digits: int = 4) -> float:
+    return float(round(value, digits))
+
+
+def timings_section(summary: dict[str, TimingSummary]) -> dict[str, dict[str, Any]]:
+    """Per subsystem: count, median and max [s], and the paper's figure where it has one."""
+    out: dict[str, dict[str, Any]] = {}
+    for name in (*PAPER_TIMINGS_S, *sorted(set(summary) - set(PAPER_TIMINGS_S))):
+        s = summary.get(name)
+        entry: dict[str, Any] = {"count": 0 if s is None else s.count}
+        if s is not None:
+            entry.update(median_s=_round(s.median_s, 5), max_s=_round(s.max_s, 5), total_s=_round(s.total_s, 3))
+        if name in PAPER_TIMINGS_S:
+            entry["paper_s"] = PAPER_TIMINGS_S[name]
+            entry["unit"] = TIMING_UNITS[name]
+        out[name] = entry
+    return out
+
+
+def obstructions_section(reported: list[TrackedObstruction]) -> list[dict[str, Any]]:
+    return [
+        {
+            "id": t.report_id,
+            "kind": t.kind,
+            "polygon": [[_round(x, 3), _round(y, 3)] for x, y in np.asarray(t.polygon).tolist()],
+            "area_m2": _round(abs(polygon_area(t.polygon)), 3),
+        }
+        for t in reported
+    ]
+
+
+def object_section(candidate: Candidate | None) -> dict[str, Any] | None:
+    if candidate is None:
+        return None
+    return {
+        "candidate_id": candidate.candidate_id,
+        "length_m": _round(candidate.length, 3),
+        "width_m": _round(candidate.width, 3),
+        "thickness_m": _round(candidate.thickness, 3),
+        "first_seen_at": [_round(candidate.center_xy[0], 3), _round(candidate.center_xy[1], 3)],
+    }
+
+
+def build_report(*, outcome: str, reason: str, scenario: str, scenario_file: str, seed: int, sim_time_s: float,
+                 wall_time_s: float, setup_s: float, ticks: int, frames: int, deterministic: bool,
+                 recorder: RunRecorder, timings: dict[str, TimingSummary], ground_truth: dict[str, Any],
+                 pictures: dict[str, str]) -> dict[str, Any]:
+    """The run report (``report.json``): see the README's "Run report" section."""
+    if outcome not in OUTCOMES:
+        raise ValueError(f"unknown outcome {outcome!r}")
+    used_id = recorder.get(keys.OBJECT_USED)
+    used = recorder.targets.get(int(used_id)) if used_id is not None else None
+    counts = recorder.counters()
+    counts["frames"] = frames
+    counts["ticks"] = ticks
+    return {
+        "outcome": outcome,
+        "reason": reason,
+        "scenario": scenario,
+        "scenario_file": scenario_file,
+        "seed": seed,
+        "deterministic": deterministic,
+        "sim_time_s": _round(sim_time_s, 3),
+        "wall_time_s": _round(wall_time_s, 3),
+        "setup_s": _round(setup_s, 3),
+        "rtf": _round(sim_time_s / wall_time_s, 3) if wall_time_s > 0 else None,
+        "camera_hz": _round(frames / sim_time_s, 2) if sim_time_s > 0 else None,
+        "timings": timings_section(timings),
+        "counts": counts,
+        "obstructions": obstructions_section(list(recorder.get(keys.OBSTRUCTIONS, []))),
+        "object_used": object_section(used),
+        "pictures": pictures,
+        "ground_truth": ground_truth,
+    }
+
+
+def write_report(path: Path, report: dict[str, Any]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
+
+
+def summary_text(report: dict[str, Any], report_path: Path | None) -> str:
+    """A few lines for a person: the outcome and why, times, what was found and used."""
+    rtf = report["rtf"]
+    lines = [
+        f"{report['scenario']}: {report['outcome']}" + (f" ({report['reason']})" if report["reason"] else ""),
+        f"  simulated {report['sim_time_s']:.1f} s in {report['wall_time_s']:.1f} s wall"
+        + (f" (RTF {rtf:.2f})" if rtf is not None else "") + f", camera {report['camera_hz'] or 0:.1f} Hz",
+    ]
+    obstructions = report["obstructions"]
+    if obstructions:
+        found = ", ".join(f"{o['kind']} {o['id']} ({o['area_m2']:.2f} m^2)" for o in obstructions)
+        lines.append(f"  obstructions found: {found}")
+    else:
+        lines.append("  obstructions found: none")
+    counts = report["counts"]
+    lines.append(f"  exploration poses {counts['exploration_poses']}, grasp attempts {counts['grasp_attempts']}, "
+                 f"slips {counts['slips']}, drops {counts['drops']}, frames {counts['frames']}")
+    used = report["object_used"]
+    lines.append("  object used: none" if used is None else
+                 f"  object used: candidate {used['candidate_id']} ({used['length_m']:.2f} x {used['width_m']:.2f} m)")
+    gt = report["ground_truth"]
+    if gt:
+        lines.append(f"  ground truth: {gt['distance_to_goal_m']:.2f} m from the goal"
+                     + ("" if gt.get("supported", True) else ", NOT supported"))
+    if report_path is not None:
+        lines.append(f"  report: {report_path}")
+    return "\n".join(lines) + "\n"
+
+
+def finite_or_none(value: float) -> float | None:
+    return None if not math.isfinite(value) else value

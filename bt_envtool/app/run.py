@@ -1,0 +1,353 @@
+"""The ``run`` job: one episode of a behaviour tree in SAPIEN, with live views, a report
+and pictures.
+
+The loop, one tick per control period (``CONTROL_DT`` = 0.05 s, 20 Hz):
+
+1. tick the tree once (behaviours only set targets: a base twist, joint targets);
+2. in deterministic mode, wait for the background jobs the tick started
+   (:meth:`~bt_envtool.services.ComputeExecutor.wait_pending`): simulated time stands still
+   while the robot thinks, so the same seed gives the same run;
+3. stop when the root succeeded (``reached_goal``) or failed (the outcome the tree wrote,
+   e.g. ``infeasible_no_object``);
+4. step the world by ``CONTROL_DT``; stop when the robot fell (the simulator's support
+   check, ground truth used only to end and score the run) or the time limit passed.
+
+An exception inside a behaviour ends the run with outcome ``error``, its message and the
+behaviour's name; Ctrl-C ends it with ``error`` too; the report is written either way and
+the base is stopped.
+"""
+
+from __future__ import annotations
+
+import importlib
+import logging
+import math
+import sys
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+import py_trees
+from py_trees.behaviour import Behaviour
+from py_trees.common import Access, Status
+
+from bt_envtool.app.report import RunRecorder, build_report, summary_text, write_report
+from bt_envtool.app.run_pictures import write_pictures
+from bt_envtool.app.views import ProgressDisplay, TreeSnapshots, ViewStyle, leaf_description
+from bt_envtool.behaviours import keys
+from bt_envtool.errors import UserInputError
+from bt_envtool.geometry import Pose2D, points_in_convex_polygon
+from bt_envtool.robot_model import PR2_BASE
+from bt_envtool.scenario import Scenario
+from bt_envtool.services import Services, create_services, normalise_seed
+from bt_envtool.skills.affordance import lane_extent
+
+_log = logging.getLogger(__name__)
+
+DEFAULT_TIME_LIMIT_S = 900.0
+DEFAULT_TREE = "trees.escape:create_root"
+VIDEO_PERIOD_S = 0.5
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """How to run an episode.
+
+    Attributes:
+        tree: ``MODULE:FUNCTION`` returning the root behaviour.
+        seed: overrides the scenario's seed.
+        out_dir: where report.json and the pictures go (None: nowhere).
+        view: live tree snapshots on ``stdout`` (``none``: off).
+        progress: the progress line on ``stderr``.
+        video: record third-person frames every 0.5 s of simulated time (run.gif).
+        time_limit_s: simulated time [s] after which the run ends with ``timeout``.
+        deterministic: wait for background compute after every tick (see the module docstring).
+        pictures: write detection.png, plan.png, run.png.
+        tree_params: keyword arguments for the tree function.
+    """
+
+    tree: str = DEFAULT_TREE
+    seed: int | None = None
+    out_dir: Path | None = Path("out")
+    view: ViewStyle = "unicode"
+    progress: bool = True
+    video: bool = False
+    time_limit_s: float = DEFAULT_TIME_LIMIT_S
+    deterministic: bool = True
+    pictures: bool = True
+    tree_params: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class RunResult:
+    """What an episode came to."""
+
+    outcome: str
+    reason: str
+    sim_time_s: float
+    wall_time_s: float
+    report: dict[str, Any]
+    report_path: Path | None
+    recorder: RunRecorder
+    final_pose: Pose2D
+
+
+def load_tree_factory(spec: str) -> Callable[..., Behaviour]:
+    """The function named by ``MODULE:FUNCTION``, or :class:`UserInputError` in one sentence."""
+    module_name, sep, function_name = spec.partition(":")
+    if not sep or not module_name or not function_name:
+        raise UserInputError(f"--tree must look like MODULE:FUNCTION (e.g. {DEFAULT_TREE}), got {spec!r}")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise UserInputError(f"--tree {spec}: cannot import module {module_name!r} ({exc})") from exc
+    factory = getattr(module, function_name, None)
+    if not callable(factory):
+        raise UserInputError(f"--tree {spec}: module {module_name!r} has no function {function_name!r}")
+    return factory  # type: ignore[no-any-return]
+
+
+def build_tree(spec: str = DEFAULT_TREE, params: dict[str, Any] | None = None) -> Behaviour:
+    """Call the tree function; bad parameters or a result that is not a behaviour are
+    user input errors."""
+    factory = load_tree_factory(spec)
+    try:
+        root = factory(**(params or {}))
+    except TypeError as exc:
+        raise UserInputError(f"--tree {spec}: {exc}") from exc
+    if not isinstance(root, Behaviour):
+        raise UserInputError(f"--tree {spec} returned {type(root).__name__}, not a py_trees behaviour")
+    return root
+
+
+def behaviour_in_traceback(exc: BaseException) -> Behaviour | None:
+    """The innermost py_trees behaviour whose method was running when ``exc`` was raised."""
+    found: Behaviour | None = None
+    for frame, _ in traceback.walk_tb(exc.__traceback__):
+        candidate = frame.f_locals.get("self")
+        if isinstance(candidate, Behaviour):
+            found = candidate
+    return found
+
+
+def _describe_exception(exc: BaseException, tree: py_trees.trees.BehaviourTree | None, doing: str) -> str:
+    culprit = behaviour_in_traceback(exc) or (tree.root.tip() if tree is not None else None)
+    where = f" in behaviour {culprit.name!r} ({type(culprit).__name__})" if culprit is not None else ""
+    return f"{type(exc).__name__}{where} while {doing}: {exc}"
+
+
+class _Episode:
+    """One run's state; :meth:`run` is the loop of the module docstring."""
+
+    def __init__(self, scenario: Scenario, options: RunOptions, stdout: TextIO, stderr: TextIO) -> None:
+        from sim_sapien.robot import SapienRobot  # the simulator only where a run needs it
+        from sim_sapien.world import SapienWorld
+
+        self.scenario, self.options = scenario, options
+        py_trees.blackboard.Blackboard.clear()  # a fresh blackboard per episode
+        self.root = build_tree(options.tree, options.tree_params)  # bad input fails before the world is built
+        self.seed = normalise_seed(scenario.seed if options.seed is None else options.seed)
+        t0 = time.perf_counter()
+        self.world = SapienWorld(scenario)
+        self.robot = SapienRobot(self.world)
+        # The first render of a process compiles shaders (seconds): do it before the clock
+        # starts. Rendering changes nothing in the physics, so the run stays the same.
+        self.robot.capture_head()
+        if options.video:
+            self.world.render_third_person()
+        self.setup_s = time.perf_counter() - t0
+        self.wall0 = time.perf_counter()
+        self.services: Services = create_services(scenario.map, self.seed, options.deterministic)
+        self.tree = py_trees.trees.BehaviourTree(self.root)
+        self.recorder = RunRecorder()
+        self.snapshots = TreeSnapshots(stdout, options.view, lambda: self.robot.time)
+        self.progress = ProgressDisplay(stderr, enabled=options.progress)
+        self.ticks = 0
+        self._next_video = 0.0
+
+    def _write_task(self) -> None:
+        client = py_trees.blackboard.Client(name="runner")
+        for key in (keys.GOAL, keys.GOAL_TOLERANCE):
+            client.register_key(key=key, access=Access.WRITE)
+        goal = self.scenario.goal
+        client.set(keys.GOAL, (float(goal.position[0]), float(goal.position[1])))
+        client.set(keys.GOAL_TOLERANCE, float(goal.tolerance))
+        self._reader = py_trees.blackboard.Client(name="runner_outcome")
+        for key in (keys.OUTCOME, keys.REASON):
+            self._reader.register_key(key=key, access=Access.READ)
+
+    def _tree_outcome(self) -> tuple[str, str]:
+        def get(key: str) -> Any:
+            return self._reader.get(key) if self._reader.exists(key) else None
+
+        outcome, reason = get(keys.OUTCOME), get(keys.REASON)
+        if outcome is None:
+            return "error", f"the tree failed without giving an outcome (tip: {leaf_description(self.root)})"
+        return str(outcome), str(reason or "")
+
+    def run(self) -> tuple[str, str]:
+        self._write_task()
+        try:
+            self.tree.setup(robot=self.robot, services=self.services)
+        except Exception as exc:
+            _log.debug("tree setup failed", exc_info=True)
+            return "error", _describe_exception(exc, self.tree, "setting the tree up")
+        self.tree.add_visitor(self.snapshots.visitor)
+        self.tree.add_post_tick_handler(self.snapshots)
+        self.recorder.attach()
+        try:
+            return self._loop()
+        except KeyboardInterrupt:
+            return "error", f"interrupted by the user (Ctrl-C) at t = {self.robot.time:.1f} s"
+        finally:
+            self._stop()
+
+    def _loop(self) -> tuple[str, str]:
+        executor = self.services.executor
+        while True:
+            try:
+                self.tree.tick()
+            except Exception as exc:
+                _log.debug("exception during a tick", exc_info=True)
+                return "error", _describe_exception(exc, self.tree, f"ticking at t = {self.robot.time:.2f} s")
+            self.ticks += 1
+            if executor.deterministic:
+                executor.wait_pending()
+            self.recorder.after_tick(self.robot.time)
+            self._show()
+            status = self.root.status
+            if status == Status.SUCCESS:
+                return "reached_goal", "the tree reached the goal"
+            if status == Status.FAILURE:
+                return self._tree_outcome()
+            self.robot.step(self.services.control_dt)
+            self._record_video()
+            if not self.world.support().supported:
+                return "fell", f"the robot lost its support at t = {self.robot.time:.2f} s"
+            if self.robot.time >= self.options.time_limit_s - 1e-9:
+                return "timeout", f"the simulated time limit of {self.options.time_limit_s:.0f} s was reached"
+
+    def _show(self) -> None:
+        wall = time.perf_counter() - self.wall0
+        self.progress.update(self.robot.time, wall, self.robot.base_pose(), leaf_description(self.root))
+
+    def _record_video(self) -> None:
+        if self.options.video and self.robot.time >= self._next_video - 1e-9:
+            self.recorder.video_frames.append(self.world.render_third_person())
+            self._next_video = self.robot.time + VIDEO_PERIOD_S
+
+    def _stop(self) -> None:
+        self.robot.set_base_velocity(0.0, 0.0, 0.0)
+        try:
+            self.tree.interrupt()
+        except Exception:  # a broken behaviour's terminate() must not hide the real outcome
+            _log.warning("stopping the tree raised", exc_info=True)
+        self.robot.set_base_velocity(0.0, 0.0, 0.0)
+        self.services.shutdown()
+        wall = time.perf_counter() - self.wall0
+        self.progress.update(self.robot.time, wall, self.robot.base_pose(), leaf_description(self.root), force=True)
+        self.progress.close()
+
+    # --- scoring (ground truth) ---------------------------------------------------------
+    def ground_truth(self) -> dict[str, Any]:
+        pose = self.world.pr2.base_pose()
+        goal = self.scenario.goal
+        distance = math.hypot(goal.position[0] - pose.x, goal.position[1] - pose.y)
+        out: dict[str, Any] = {
+            "final_pose": [round(pose.x, 4), round(pose.y, 4), round(pose.yaw, 4)],
+            "distance_to_goal_m": round(distance, 4),
+            "within_goal_tolerance": distance <= goal.tolerance,
+            "supported": bool(self.world.support().supported),
+            "obstructions_crossed": crossed_obstructions(self.scenario, self.recorder.trajectory),
+            "object": self._object_truth(),
+        }
+        return out
+
+    def _object_truth(self) -> dict[str, Any] | None:
+        used_id = self.recorder.get(keys.OBJECT_USED)
+        target = self.recorder.targets.get(int(used_id)) if used_id is not None else None
+        if target is None:
+            return None
+        movable = [o for o in self.scenario.unknown.objects if not o.static]
+        if not movable:
+            return None
+        obj = min(movable, key=lambda o: math.hypot(o.pose[0] - target.center_xy[0], o.pose[1] - target.center_xy[1]))
+        pose = self.world.object_pose(obj.name)
+        yaw = math.atan2(pose[1, 0], pose[0, 0])
+        return {"name": obj.name, "final_pose": [round(float(pose[0, 3]), 4), round(float(pose[1, 3]), 4),
+                                                 round(float(pose[2, 3]), 4), round(yaw, 4)],
+                "across_obstruction": object_across_obstruction(self.scenario, pose, obj.size)}
+
+
+def crossed_obstructions(scenario: Scenario, trajectory: list[tuple[float, float, float, float]]) -> list[str]:
+    """Holes and spills (``hole 0``, ``spill 1``) any wheel contact of the base entered (ground truth)."""
+    contacts = PR2_BASE.wheel_contacts()
+    out: list[str] = []
+    named = [(f"hole {i}", h.polygon) for i, h in enumerate(scenario.unknown.holes)]
+    named += [(f"spill {i}", s.polygon) for i, s in enumerate(scenario.unknown.spills)]
+    if not trajectory:
+        return out
+    traj = np.asarray(trajectory, dtype=float)[::2]
+    c, s = np.cos(traj[:, 3]), np.sin(traj[:, 3])
+    wx = traj[:, 1, None] + c[:, None] * contacts[:, 0] - s[:, None] * contacts[:, 1]
+    wy = traj[:, 2, None] + s[:, None] * contacts[:, 0] + c[:, None] * contacts[:, 1]
+    points = np.column_stack([wx.ravel(), wy.ravel()])
+    for name, polygon in named:
+        if points_in_convex_polygon(points, np.asarray(polygon, dtype=float), margin=-0.01).any():
+            out.append(name)
+    return out
+
+
+def object_across_obstruction(scenario: Scenario, pose: np.ndarray, size: tuple[float, float, float]) -> bool:
+    """Whether a box lying at ``pose`` (4x4) spans a hole or spill along its own long axis,
+    across a strip as wide as the base's wheel track (ground truth)."""
+    length_axis = 0 if size[0] >= size[1] else 1
+    length, width = max(size[0], size[1]), min(size[0], size[1])
+    axis = np.asarray(pose[:2, length_axis], dtype=float)
+    axis /= max(float(np.hypot(*axis)), 1e-9)
+    centre = np.asarray(pose[:2, 3], dtype=float)
+    if abs(float(pose[2, 2])) < 0.95:  # not lying flat
+        return False
+    half = 0.5 * min(width, PR2_BASE.wheel_track)
+    for polygon in [h.polygon for h in scenario.unknown.holes] + [s.polygon for s in scenario.unknown.spills]:
+        s_min, s_max = lane_extent(np.asarray(polygon, dtype=float), centre, axis, half)
+        if s_min <= s_max and s_min >= -0.5 * length and s_max <= 0.5 * length:
+            return True
+    return False
+
+
+def run_episode(scenario: Scenario, options: RunOptions | None = None, stdout: TextIO | None = None,
+                stderr: TextIO | None = None) -> RunResult:
+    """Run one episode and write its report and pictures (when ``options.out_dir`` is set)."""
+    options = options or RunOptions()
+    out_stream = stdout or sys.stdout
+    episode = _Episode(scenario, options, out_stream, stderr or sys.stderr)
+    outcome, reason = episode.run()
+    wall = time.perf_counter() - episode.wall0
+    sim = episode.robot.time
+    pictures: dict[str, str] = {}
+    goal = (float(scenario.goal.position[0]), float(scenario.goal.position[1]))
+    if options.out_dir is not None and options.pictures:
+        used = episode.recorder.get(keys.OBJECT_USED)
+        try:
+            pictures = write_pictures(options.out_dir, episode.recorder, episode.services.costmap, goal, used)
+        except Exception:
+            _log.warning("writing the pictures failed", exc_info=True)
+    report = build_report(
+        outcome=outcome, reason=reason, scenario=scenario.name, scenario_file=scenario.source, seed=episode.seed,
+        sim_time_s=sim, wall_time_s=wall, setup_s=episode.setup_s, ticks=episode.ticks,
+        frames=int(episode.recorder.get(keys.FRAME_SEQ, 0)),
+        deterministic=options.deterministic, recorder=episode.recorder,
+        timings=episode.services.timings.summary(), ground_truth=episode.ground_truth(), pictures=pictures,
+    )
+    report_path = None
+    if options.out_dir is not None:
+        report_path = options.out_dir / "report.json"
+        write_report(report_path, report)
+    out_stream.write(summary_text(report, report_path))
+    out_stream.flush()
+    return RunResult(outcome, reason, sim, wall, report, report_path, episode.recorder, episode.robot.base_pose())

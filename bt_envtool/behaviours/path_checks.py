@@ -1,0 +1,99 @@
+"""Whether the rest of a planned path is still good on the current costmap, and the one
+planning job RelaxedPlan and the exploration driver share.
+
+A path is checked in the planner's own configuration space
+(:func:`~bt_envtool.skills.relaxed_planner.build_config_space`) for the footprint it was
+planned with, so a path is invalid exactly when replanning would not return it: a pose
+ahead of the robot is blocked (its body disc overlaps map or seen-obstacle cells: new
+lethal cells) or lies in an obstruction the plan did not mean to cross. Unscanned space is
+not a problem here (the global plan is optimistic); the follower stops short of it.
+
+Units: metres.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Collection, Sequence
+from dataclasses import replace
+
+import numpy as np
+
+from bt_envtool.errors import StartOccupied
+from bt_envtool.geometry import Pose2D
+from bt_envtool.services import TimingRecorder
+from bt_envtool.skills.costmap import LayeredCostmap
+from bt_envtool.skills.relaxed_planner import PlannerConfig, RelaxedPlan, build_config_space, plan_relaxed
+
+
+def nearest_index(path: Sequence[Pose2D], xy: tuple[float, float], start: int = 0) -> int:
+    """Index of the path pose nearest ``xy`` [m] at or after ``start``."""
+    pts = np.array([(p.x, p.y) for p in path[start:]], dtype=float)
+    if len(pts) == 0:
+        return max(len(path) - 1, 0)
+    return start + int(np.argmin(np.hypot(pts[:, 0] - xy[0], pts[:, 1] - xy[1])))
+
+
+def distance_to_path(path: Sequence[Pose2D], xy: tuple[float, float]) -> float:
+    """Distance [m] from ``xy`` to the path's polyline."""
+    pts = np.array([(p.x, p.y) for p in path], dtype=float)
+    if len(pts) == 1:
+        return float(math.hypot(pts[0, 0] - xy[0], pts[0, 1] - xy[1]))
+    a, b = pts[:-1], pts[1:]
+    ab = b - a
+    denom = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12)
+    t = np.clip(np.einsum("ij,ij->i", np.asarray(xy) - a, ab) / denom, 0.0, 1.0)
+    closest = a + t[:, None] * ab
+    return float(np.min(np.hypot(closest[:, 0] - xy[0], closest[:, 1] - xy[1])))
+
+
+def remaining_path_problem(costmap: LayeredCostmap, path: Sequence[Pose2D], robot_xy: tuple[float, float],
+                           config: PlannerConfig, allowed_obstructions: Collection[int] = (),
+                           skip_radius: float = 0.1) -> str | None:
+    """Why the path ahead of the robot is no longer good, or None when it is.
+
+    The poses from the one nearest the robot to the end are looked up in the configuration
+    space of ``config`` (its body radius, ``unscanned_is_lethal``); poses within
+    ``skip_radius`` [m] of the robot are skipped (the robot stands there). A pose is a
+    problem when it is blocked, or when it lies in an obstruction not in
+    ``allowed_obstructions``.
+    """
+    if not path:
+        return "empty path"
+    cspace = build_config_space(costmap, config)
+    grid = costmap.grid
+    for pose in path[nearest_index(path, robot_xy):]:
+        if math.hypot(pose.x - robot_xy[0], pose.y - robot_xy[1]) < skip_radius:
+            continue
+        row, col = grid.world_to_cell(pose.x, pose.y)
+        if not grid.in_bounds(row, col):
+            return f"({pose.x:.2f}, {pose.y:.2f}) is outside the map"
+        if cspace.blocked[row, col]:
+            return f"the body would touch an obstacle at ({pose.x:.2f}, {pose.y:.2f})"
+        obstruction = int(cspace.obstruction[row, col])
+        if obstruction and obstruction not in allowed_obstructions:
+            return f"the path runs into obstruction {obstruction} at ({pose.x:.2f}, {pose.y:.2f})"
+    return None
+
+
+def plan_path(costmap: LayeredCostmap, start: Pose2D, goal_xy: tuple[float, float], config: PlannerConfig,
+              fallback_body_radius: float | None, timings: TimingRecorder | None = None,
+              timing_name: str = "relaxed_planning") -> tuple[RelaxedPlan, PlannerConfig]:
+    """:func:`plan_relaxed` on ``costmap`` (a copy the caller no longer touches); when the
+    start is blocked for the padded footprint, once more with ``fallback_body_radius``
+    (the robot may stand closer to things than the planner's margin). Returns the plan and
+    the configuration that made it (check the path with that one). Records the call's wall
+    time as ``<timing_name>_open`` (sound result) or ``_blocked`` (crosses an obstruction)."""
+    t0 = time.perf_counter()
+    used = config
+    try:
+        plan = plan_relaxed(costmap, start, goal_xy, config)
+    except StartOccupied:
+        if fallback_body_radius is None or fallback_body_radius >= config.body_radius:
+            raise
+        used = replace(config, body_radius=fallback_body_radius)
+        plan = plan_relaxed(costmap, start, goal_xy, used)
+    if timings is not None:
+        timings.record(f"{timing_name}_{'open' if plan.is_sound else 'blocked'}", time.perf_counter() - t0)
+    return plan, used

@@ -1,0 +1,225 @@
+"""Using an object as a tool (paper III-B, IV-C): which obstruction to resolve, what an
+object must be like to resolve it (inverse affordance), whether a known candidate fits,
+marking a placed object's footprint drivable, and declaring the task infeasible.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+from py_trees.common import Status
+
+from bt_envtool.behaviours import keys
+from bt_envtool.behaviours.base import RobotBehaviour
+from bt_envtool.geometry import Pose2D, points_in_convex_polygon
+from bt_envtool.skills.affordance import AffordanceConfig, AffordanceQuery, ObstructionInfo, inverse_affordance_query
+from bt_envtool.skills.candidates import EvaluationConfig, evaluate_candidates
+from bt_envtool.skills.obstruction_tracking import TrackedObstruction
+from bt_envtool.skills.perception_types import Candidate
+from bt_envtool.skills.relaxed_planner import RelaxedPlan
+
+_log = logging.getLogger(__name__)
+
+
+class ObstructionToResolve(RobotBehaviour):
+    """SUCCESS when the relaxed plan crosses an obstruction (so one must be resolved) and
+    tool-use attempts are left.
+
+    Inputs: /plan/relaxed (RelaxedPlan | None), /task/tool_use_attempts (int).
+    Failure codes: ``tool_use_attempts_exhausted`` after ``max_attempts`` attempts.
+    """
+
+    def __init__(self, name: str = "ObstructionToResolve?", max_attempts: int = 3) -> None:
+        super().__init__(name)
+        self.max_attempts = max_attempts
+        self.reads(keys.PLAN, keys.TOOL_USE_ATTEMPTS)
+
+    def update(self) -> Status:
+        plan: RelaxedPlan | None = self.read(keys.PLAN)
+        if plan is None or plan.is_sound:
+            self.feedback_message = "no plan" if plan is None else "the path is sound: nothing to resolve"
+            return Status.FAILURE
+        attempts = int(self.read(keys.TOOL_USE_ATTEMPTS, 0))
+        if attempts >= self.max_attempts:
+            return self.fail("tool_use_attempts_exhausted", f"{attempts} attempts to resolve obstruction "
+                             f"{plan.obstruction_ids[0]} did not clear the way")
+        self.feedback_message = f"obstruction {plan.obstruction_ids[0]} blocks every path (attempt {attempts + 1})"
+        return Status.SUCCESS
+
+
+class InverseAffordance(RobotBehaviour):
+    """Map the first obstruction the plan crosses to the properties a helpful object must
+    have (paper IV-C): at least the crossing length plus margins, at least the wheel track
+    wide, thin, light and small enough to carry. Counts a tool-use attempt.
+
+    Inputs: /plan/relaxed (RelaxedPlan), /perception/obstructions (list[TrackedObstruction]).
+    Outputs:
+        /manipulation/query (AffordanceQuery), /manipulation/crossing_pose (Pose2D: where
+        the object's centre should go, yaw along the crossing), /manipulation/obstruction_id
+        (int), /manipulation/violation (Violation), /task/tool_use_attempts (int, +1).
+    Failure codes: ``query_unsatisfiable`` (no carriable object could be long or wide
+        enough), ``unknown_obstruction`` (the plan names an obstruction perception lost),
+        ``affordance_failed`` (the crossing cannot be measured, e.g. a degenerate polygon).
+    """
+
+    def __init__(self, name: str = "InverseAffordance", config: AffordanceConfig | None = None) -> None:
+        super().__init__(name)
+        self.config = config or AffordanceConfig()
+        self.reads(keys.PLAN, keys.OBSTRUCTIONS)
+        self.writes(keys.QUERY, keys.CROSSING_POSE, keys.OBSTRUCTION_ID, keys.VIOLATION, keys.TOOL_USE_ATTEMPTS)
+
+    def update(self) -> Status:
+        plan: RelaxedPlan | None = self.read(keys.PLAN)
+        if plan is None or not plan.violations:
+            return self.fail("no_obstruction", "the plan crosses no obstruction")
+        violation = plan.violations[0]
+        reported: list[TrackedObstruction] = list(self.read(keys.OBSTRUCTIONS, []))
+        track = next((t for t in reported if t.report_id == violation.obstruction_id), None)
+        if track is None:
+            return self.fail("unknown_obstruction", f"obstruction {violation.obstruction_id} is not among the reported")
+        info = ObstructionInfo(violation.obstruction_id, track.kind, tuple(map(tuple, track.polygon.tolist())))
+        try:
+            query = inverse_affordance_query(info, violation, self.config)
+        except ValueError as exc:
+            return self.fail("affordance_failed", f"the crossing of obstruction {info.id} cannot be measured: {exc}")
+        attempt = self.increment(keys.TOOL_USE_ATTEMPTS)
+        self.write(keys.QUERY, query)
+        self.write(keys.CROSSING_POSE, query.crossing_pose)
+        self.write(keys.OBSTRUCTION_ID, info.id)
+        self.write(keys.VIOLATION, violation)
+        ok, why = query.satisfiable()
+        if not ok:
+            return self.fail("query_unsatisfiable", f"{track.kind} {info.id} needs {why}")
+        role = "bridge" if track.kind == "hole" else "cover"
+        self.feedback_message = (f"attempt {attempt}: need a {track.kind} {role} >= {query.min_length:.2f} m long, "
+                                 f">= {query.min_width:.2f} m wide")
+        return Status.SUCCESS
+
+
+class SuitableCandidateKnown(RobotBehaviour):
+    """SUCCESS when a known candidate object satisfies the query; the best (paper IV-C
+    cost: smooth, not wider than needed, near, not lying on the floor) becomes the target.
+
+    Inputs:
+        /manipulation/query (AffordanceQuery), /perception/candidates (list[Candidate]),
+        /perception/base_pose (Pose2D), /manipulation/excluded_candidates (frozenset[int]).
+    Outputs: /manipulation/target_candidate_id (int | None), /manipulation/target (Candidate | None).
+    """
+
+    def __init__(self, name: str = "SuitableCandidateKnown?", config: EvaluationConfig | None = None) -> None:
+        super().__init__(name)
+        self.config = config or EvaluationConfig()
+        self.reads(keys.QUERY, keys.CANDIDATES, keys.BASE_POSE, keys.EXCLUDED_CANDIDATES)
+        self.writes(keys.TARGET_CANDIDATE_ID, keys.TARGET)
+
+    def update(self) -> Status:
+        query: AffordanceQuery | None = self.read(keys.QUERY)
+        if query is None:
+            self.feedback_message = "no query"
+            return Status.FAILURE
+        excluded = frozenset(self.read(keys.EXCLUDED_CANDIDATES, frozenset()))
+        candidates: list[Candidate] = [c for c in self.read(keys.CANDIDATES, []) if c.candidate_id not in excluded]
+        pose: Pose2D | None = self.read(keys.BASE_POSE)
+        robot_xy = None if pose is None else (pose.x, pose.y)
+        evaluation = evaluate_candidates(candidates, query, robot_xy, self.config)
+        best = evaluation.best
+        self.write(keys.TARGET, best)
+        self.write(keys.TARGET_CANDIDATE_ID, None if best is None else best.candidate_id)
+        if best is None:
+            why = "; ".join(f"#{r.item.candidate_id} {','.join(r.codes)}" for r in evaluation.rejected)
+            self.feedback_message = f"{len(candidates)} candidate(s), none fits" + (f" ({why})" if why else "")
+            return Status.FAILURE
+        self.feedback_message = (f"candidate {best.candidate_id}: {best.length:.2f} x {best.width:.2f} x "
+                                 f"{best.thickness:.3f} m at ({best.center_xy[0]:.2f}, {best.center_xy[1]:.2f})")
+        return Status.SUCCESS
+
+
+class ManipulationUnavailable(RobotBehaviour):
+    """The placeholder of the manipulation hook (``trees.escape.tool_use_subtree``): always
+    FAILURE with code ``manipulation_unavailable``, so that a run that would need to grasp
+    ends honestly with outcome ``error`` instead of pretending.
+
+    Inputs: /manipulation/target_candidate_id (int | None).
+    """
+
+    def __init__(self, name: str = "ManipulationUnavailable") -> None:
+        super().__init__(name)
+        self.reads(keys.TARGET_CANDIDATE_ID)
+
+    def update(self) -> Status:
+        target = self.read(keys.TARGET_CANDIDATE_ID)
+        return self.fail("manipulation_unavailable",
+                         f"candidate {target} fits, but grasping, carrying and dropping are not wired into the "
+                         "tree yet (trees.escape.tool_use_subtree is a placeholder)")
+
+
+class MarkTraversableAndReplan(RobotBehaviour):
+    """Make the obstruction cells under a placed object drivable (paper IV-D: "marks the new
+    location of the object as traversable space and re-starts the constraint relaxed
+    planning"); the traversable version change makes RelaxedPlan replan on the next tick.
+
+    Inputs:
+        /manipulation/traversable_polygon (ndarray (N, 2) [m] | None): the region the
+        placed object made drivable (convex; already shrunk by the writer's margin).
+        /manipulation/target_candidate_id (int | None).
+    Outputs:
+        /map/costmap (traversable layer), /map/traversable_version (int, +1),
+        /map/version (int, +1), /manipulation/object_used (int | None).
+    Failure codes: ``no_placement``.
+    """
+
+    def __init__(self, name: str = "MarkTraversableAndReplan") -> None:
+        super().__init__(name)
+        self.reads(keys.TRAVERSABLE_POLYGON, keys.TARGET_CANDIDATE_ID)
+        self.writes(keys.COSTMAP, keys.TRAVERSABLE_VERSION, keys.MAP_VERSION, keys.OBJECT_USED)
+
+    def update(self) -> Status:
+        polygon = self.read(keys.TRAVERSABLE_POLYGON)
+        if polygon is None or len(polygon) < 3:
+            return self.fail("no_placement", "no verified placement to mark traversable")
+        costmap = self.services.costmap
+        gx, gy = costmap.grid.cell_centers()
+        inside = points_in_convex_polygon(np.column_stack([gx.ravel(), gy.ravel()]), np.asarray(polygon, dtype=float))
+        inside = inside.reshape(costmap.grid.shape)
+        newly = int(np.count_nonzero(inside & (costmap.obstructions > 0) & ~costmap.traversable))
+        costmap.traversable |= inside
+        self.write(keys.COSTMAP, costmap)
+        self.increment(keys.TRAVERSABLE_VERSION)
+        self.increment(keys.MAP_VERSION)
+        self.write(keys.OBJECT_USED, self.read(keys.TARGET_CANDIDATE_ID))
+        self.feedback_message = f"{newly} obstruction cells made drivable; replanning"
+        return Status.SUCCESS
+
+
+class DeclareInfeasible(RobotBehaviour):
+    """The last resort of Solve: turn the failure that brought the tree here into the run's
+    outcome and return FAILURE (the run ends). ``infeasible_no_object`` when the failure
+    means no object can resolve the obstruction (exploration exhausted, nothing carriable
+    fits, attempts spent), ``error`` for anything else (e.g. ``manipulation_unavailable``,
+    ``no_path_found``).
+
+    Inputs: /task/error (TaskError | None), /task/tick (int), /task/exploration_poses (int).
+    Outputs: /task/outcome (str), /task/reason (str).
+    """
+
+    def __init__(self, name: str = "DeclareInfeasible") -> None:
+        super().__init__(name)
+        self.reads(keys.ERROR, keys.EXPLORATION_POSES)
+        self.writes(keys.OUTCOME, keys.REASON)
+
+    def update(self) -> Status:
+        error: keys.TaskError | None = self.read(keys.ERROR)
+        tick = int(self.read(keys.TICK, 0))
+        if error is None or error.tick != tick:
+            outcome, reason = keys.OUTCOME_ERROR, "no branch of Solve could make progress and none said why"
+        elif error.code in keys.INFEASIBLE_CODES:
+            poses = int(self.read(keys.EXPLORATION_POSES, 0))
+            outcome = keys.INFEASIBLE_NO_OBJECT
+            reason = f"no object can resolve the obstruction ({error.code}: {error.message}; {poses} exploration poses)"
+        else:
+            outcome, reason = keys.OUTCOME_ERROR, f"{error.source} failed with {error.code}: {error.message}"
+        self.write(keys.OUTCOME, outcome)
+        self.write(keys.REASON, reason)
+        self.feedback_message = f"{outcome}: {reason}"
+        return Status.FAILURE

@@ -1,0 +1,266 @@
+"""The paper's Figure 2 as a behaviour tree: escape to the goal, using an object as a tool
+when an obstruction leaves no other way.
+
+::
+
+    Escape [Sequence]                         ticked until SUCCESS (at the goal) or FAILURE
+    ├── Sense [Sequence]                      once per tick: the same data for every decision
+    │   ├── ReadOdometry
+    │   ├── CaptureHeadFrame                  every 4th tick (5 Hz at 20 Hz control)
+    │   ├── TrackObstructions                 holes / spills, reported when stable or close
+    │   ├── UpdateScannedSpace                scanned floor, seen obstacles
+    │   └── UpdateCandidates                  clusters -> persistent candidate objects
+    └── Solve [Selector]
+        ├── AtGoal?
+        ├── Navigate [Sequence]
+        │   ├── RelaxedPlan                   the constraint-relaxed plan, kept current
+        │   ├── PathIsSound?
+        │   └── PathStillValid? [EternalGuard]
+        │       └── FollowPath                stops short of unscanned floor, looks there
+        ├── ToolUseLoop [SuccessIsRunning]    an attempt that ends makes the tree choose again
+        │   └── UseObjectAsTool [Sequence, memory]
+        │       ├── ObstructionToResolve?
+        │       ├── InverseAffordance         the object an obstruction needs
+        │       ├── FindCandidate [Selector]
+        │       │   ├── SuitableCandidateKnown?
+        │       │   └── Explore [Repeat]
+        │       │       └── ExplorationStep [Sequence, memory]
+        │       │           ├── NextExplorationWaypoint
+        │       │           └── VisitWaypoint [Selector]
+        │       │               ├── DriveAndLook [Sequence, memory]
+        │       │               │   ├── PlanPathToWaypoint
+        │       │               │   ├── WaypointPathStillValid? [EternalGuard]
+        │       │               │   │   └── FollowWaypointPath
+        │       │               │   └── LookAround
+        │       │               └── SkipWaypoint
+        │       ├── <tool_use_subtree>        grasp, carry, drop, verify (the manipulation hook)
+        │       └── MarkTraversableAndReplan
+        └── DeclareInfeasible                 the failure that got here becomes the outcome
+
+The paper's loop is the tree being ticked again: after a drop, success or not, the next
+tick senses, replans on the changed world and chooses again. Every retry is bounded
+(tool-use attempts, exploration waypoints, blocked time) and the runner has a time limit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+from py_trees.behaviour import Behaviour
+from py_trees.composites import Selector, Sequence
+from py_trees.decorators import EternalGuard, Repeat, Retry, SuccessIsRunning
+
+from bt_envtool.behaviours import keys
+from bt_envtool.behaviours.exploration import (
+    LookAround,
+    NextExplorationWaypoint,
+    PlanPathToWaypoint,
+    SkipWaypoint,
+)
+from bt_envtool.behaviours.manipulation import (
+    BackOff,
+    CarryToCrossing,
+    CountGraspFailure,
+    Dock,
+    DropObject,
+    GraspObject,
+    MoveArmsTo,
+    PlanCarry,
+    PlanGraspApproach,
+    ReleaseObject,
+    VerifyGrasp,
+    VerifyPlacement,
+)
+from bt_envtool.behaviours.navigation import (
+    DEFAULT_PLANNER,
+    AtGoal,
+    FollowPath,
+    PathIsSound,
+    PathStillValid,
+    RelaxedPlan,
+)
+from bt_envtool.behaviours.sensing import (
+    CaptureHeadFrame,
+    ReadOdometry,
+    TrackObstructions,
+    UpdateCandidates,
+    UpdateScannedSpace,
+)
+from bt_envtool.behaviours.tool_use import (
+    DeclareInfeasible,
+    InverseAffordance,
+    MarkTraversableAndReplan,
+    ObstructionToResolve,
+    SuitableCandidateKnown,
+)
+from bt_envtool.skills.manipulation import ExecutionConfig
+
+
+@dataclass(frozen=True)
+class EscapeParams:
+    """Parameters of :func:`create_root` (all optional).
+
+    Attributes:
+        frame_every_n_ticks: capture a head frame every n-th tick.
+        max_tool_use_attempts: tool-use attempts before the task is declared infeasible.
+        max_exploration_waypoints: exploration waypoints tried before giving up.
+        blocked_timeout_s: simulated time [s] a follower may wait at unscanned floor.
+        look_around_settle_s: time [s] the head gets at each look-around pose.
+    """
+
+    frame_every_n_ticks: int = 4
+    max_tool_use_attempts: int = 3
+    max_exploration_waypoints: int = 40
+    blocked_timeout_s: float = 20.0
+    look_around_settle_s: float = 0.5
+
+    @classmethod
+    def split(cls, params: dict[str, object]) -> tuple[EscapeParams, dict[str, object]]:
+        """These parameters, and the rest (for :func:`tool_use_subtree`)."""
+        known = {f.name for f in fields(cls)}
+        mine = {k: v for k, v in params.items() if k in known}
+        return cls(**mine), {k: v for k, v in params.items() if k not in known}  # type: ignore[arg-type]
+
+
+def sense_subtree(p: EscapeParams) -> Behaviour:
+    sense = Sequence("Sense", memory=False)
+    sense.add_children([
+        ReadOdometry(),
+        CaptureHeadFrame(every_n_ticks=p.frame_every_n_ticks),
+        TrackObstructions(),
+        UpdateScannedSpace(),
+        UpdateCandidates(),
+    ])
+    return sense
+
+
+def guarded_follow(name: str, guard_name: str, path_key: str, version_key: str, allowed_key: str | None,
+                   p: EscapeParams) -> Behaviour:
+    """A FollowPath under an eternal guard that fails as soon as the path ahead is invalid."""
+    condition = PathStillValid(path_key, version_key, allowed_key)
+    follow = FollowPath(name, path_key=path_key, version_key=version_key, blocked_timeout_s=p.blocked_timeout_s)
+    return EternalGuard(name=guard_name, child=follow, condition=condition, blackboard_keys=condition.keys)
+
+
+def navigate_subtree(p: EscapeParams) -> Behaviour:
+    navigate = Sequence("Navigate", memory=False)
+    navigate.add_children([
+        RelaxedPlan(config=DEFAULT_PLANNER),
+        PathIsSound(),
+        guarded_follow("FollowPath", "PathStillValid?", keys.PLAN_PATH, keys.PLAN_VERSION,
+                       keys.OBSTRUCTIONS_TO_RESOLVE, p),
+    ])
+    return navigate
+
+
+def explore_subtree(p: EscapeParams) -> Behaviour:
+    drive_and_look = Sequence("DriveAndLook", memory=True)
+    drive_and_look.add_children([
+        PlanPathToWaypoint(),
+        guarded_follow("FollowWaypointPath", "WaypointPathStillValid?", keys.WAYPOINT_PATH,
+                       keys.WAYPOINT_PATH_VERSION, None, p),
+        LookAround(settle_s=p.look_around_settle_s),
+    ])
+    visit = Selector("VisitWaypoint", memory=False)
+    visit.add_children([drive_and_look, SkipWaypoint()])
+    step = Sequence("ExplorationStep", memory=True)
+    step.add_children([NextExplorationWaypoint(max_attempts=p.max_exploration_waypoints), visit])
+    return Repeat(name="Explore", child=step, num_success=-1)
+
+
+@dataclass(frozen=True)
+class ToolUseParams:
+    """Parameters of the manipulation subtree (:func:`tool_use_subtree`).
+
+    Attributes:
+        grip_effort: finger force limit while holding [N m] (lower it to provoke slips).
+        grasp_retries: grasp attempts (with recovery between them) per tool use.
+        max_grasps_per_candidate: failed grasps before a candidate is given up.
+        carry_speed: base speed while carrying [m/s].
+        nudge_speed: base speed toward the obstruction while dropping [m/s].
+    """
+
+    grip_effort: float = ExecutionConfig().grip_effort
+    grasp_retries: int = 3
+    max_grasps_per_candidate: int = 2
+    carry_speed: float = 0.3
+    nudge_speed: float = ExecutionConfig().nudge_speed
+
+
+def grasp_subtree(p: EscapeParams, t: ToolUseParams) -> Behaviour:
+    """Approach the target and pinch it; on failure let go, back off, tuck, book it, retry."""
+    execution = ExecutionConfig(grip_effort=t.grip_effort, nudge_speed=t.nudge_speed)
+    attempt = Sequence("GraspAttempt", memory=True)
+    attempt.add_children([
+        SuitableCandidateKnown(),
+        PlanGraspApproach(),
+        guarded_follow("FollowApproachPath", "ApproachPathStillValid?", keys.APPROACH_PATH,
+                       keys.APPROACH_PATH_VERSION, None, p),
+        MoveArmsTo("ready", execution=execution),
+        Dock(),
+        GraspObject(execution=execution),
+        VerifyGrasp(),
+    ])
+    recover = Sequence("RecoverFromFailedGrasp", memory=True)
+    recover.add_children([
+        ReleaseObject(execution=execution),
+        BackOff(name="BackOffAfterFailure", distance=0.4),
+        MoveArmsTo("tucked", name="ArmsTuckedAfterFailure", execution=execution),
+        CountGraspFailure(max_per_candidate=t.max_grasps_per_candidate),
+    ])
+    grasp_or_recover = Selector("GraspOrRecover", memory=True)
+    grasp_or_recover.add_children([attempt, recover])
+    return Retry(name="GraspWithRecovery", child=grasp_or_recover, num_failures=t.grasp_retries)
+
+
+def tool_use_subtree(p: EscapeParams | None = None, **params: object) -> Behaviour:
+    """The manipulation of paper IV-D: grasp the target (with recovery), carry it to the
+    crossing with the load's footprint while watching for slips, drop it, back off, tuck,
+    and verify from the camera that it bridges (writing /manipulation/traversable_polygon).
+    Keyword parameters are :class:`ToolUseParams` fields."""
+    known = {f.name for f in fields(ToolUseParams)}
+    unknown = set(params) - known
+    if unknown:
+        raise TypeError(f"unknown escape tree parameter(s): {', '.join(sorted(unknown))}")
+    t = ToolUseParams(**params)  # type: ignore[arg-type]
+    p = p or EscapeParams()
+    execution = ExecutionConfig(grip_effort=t.grip_effort, nudge_speed=t.nudge_speed)
+    use = Sequence("UseObject", memory=True)
+    use.add_children([
+        grasp_subtree(p, t),
+        PlanCarry(),
+        CarryToCrossing(speed=t.carry_speed),
+        DropObject(execution=execution),
+        BackOff(name="BackOffToLook", distance=0.6),
+        MoveArmsTo("tucked", execution=execution),
+        VerifyPlacement(),
+    ])
+    return use
+
+
+def use_object_subtree(p: EscapeParams, **params: object) -> Behaviour:
+    find = Selector("FindCandidate", memory=False)
+    find.add_children([SuitableCandidateKnown(), explore_subtree(p)])
+    use = Sequence("UseObjectAsTool", memory=True)
+    use.add_children([
+        ObstructionToResolve(max_attempts=p.max_tool_use_attempts),
+        InverseAffordance(),
+        find,
+        tool_use_subtree(p, **params),
+        MarkTraversableAndReplan(),
+    ])
+    return SuccessIsRunning(name="ToolUseLoop", child=use)
+
+
+def create_root(**params: object) -> Behaviour:
+    """The escape tree; keyword parameters are :class:`EscapeParams` fields, the rest go to
+    :func:`tool_use_subtree` (unknown ones raise TypeError)."""
+    p, rest = EscapeParams.split(params)
+    solve = Selector("Solve", memory=False)
+    solve.add_children([AtGoal(), navigate_subtree(p), use_object_subtree(p, **rest), DeclareInfeasible()])
+    root = Sequence("Escape", memory=False)
+    root.add_children([sense_subtree(p), solve])
+    return root
+
+
+__all__ = ["EscapeParams", "create_root", "tool_use_subtree"]
