@@ -48,7 +48,7 @@ from dataclasses import dataclass, fields
 
 from py_trees.behaviour import Behaviour
 from py_trees.composites import Selector, Sequence
-from py_trees.decorators import EternalGuard, Repeat, Retry, SuccessIsRunning
+from py_trees.decorators import EternalGuard, Repeat, SuccessIsRunning
 
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.exploration import (
@@ -56,20 +56,6 @@ from bt_envtool.behaviours.exploration import (
     NextExplorationWaypoint,
     PlanPathToWaypoint,
     SkipWaypoint,
-)
-from bt_envtool.behaviours.manipulation import (
-    BackOff,
-    CarryToCrossing,
-    CountGraspFailure,
-    Dock,
-    DropObject,
-    GraspObject,
-    MoveArmsTo,
-    PlanCarry,
-    PlanGraspApproach,
-    ReleaseObject,
-    VerifyGrasp,
-    VerifyPlacement,
 )
 from bt_envtool.behaviours.navigation import (
     DEFAULT_PLANNER,
@@ -89,11 +75,11 @@ from bt_envtool.behaviours.sensing import (
 from bt_envtool.behaviours.tool_use import (
     DeclareInfeasible,
     InverseAffordance,
+    ManipulationUnavailable,
     MarkTraversableAndReplan,
     ObstructionToResolve,
     SuitableCandidateKnown,
 )
-from bt_envtool.skills.manipulation import ExecutionConfig
 
 
 @dataclass(frozen=True)
@@ -168,74 +154,15 @@ def explore_subtree(p: EscapeParams) -> Behaviour:
     return Repeat(name="Explore", child=step, num_success=-1)
 
 
-@dataclass(frozen=True)
-class ToolUseParams:
-    """Parameters of the manipulation subtree (:func:`tool_use_subtree`).
-
-    Attributes:
-        grip_effort: finger force limit while holding [N m] (lower it to provoke slips).
-        grasp_retries: grasp attempts (with recovery between them) per tool use.
-        max_grasps_per_candidate: failed grasps before a candidate is given up.
-        carry_speed: base speed while carrying [m/s].
-        nudge_speed: base speed toward the obstruction while dropping [m/s].
-    """
-
-    grip_effort: float = ExecutionConfig().grip_effort
-    grasp_retries: int = 3
-    max_grasps_per_candidate: int = 2
-    carry_speed: float = 0.3
-    nudge_speed: float = ExecutionConfig().nudge_speed
-
-
-def grasp_subtree(p: EscapeParams, t: ToolUseParams) -> Behaviour:
-    """Approach the target and pinch it; on failure let go, back off, tuck, book it, retry."""
-    execution = ExecutionConfig(grip_effort=t.grip_effort, nudge_speed=t.nudge_speed)
-    attempt = Sequence("GraspAttempt", memory=True)
-    attempt.add_children([
-        SuitableCandidateKnown(),
-        PlanGraspApproach(),
-        guarded_follow("FollowApproachPath", "ApproachPathStillValid?", keys.APPROACH_PATH,
-                       keys.APPROACH_PATH_VERSION, None, p),
-        MoveArmsTo("ready", execution=execution),
-        Dock(),
-        GraspObject(execution=execution),
-        VerifyGrasp(),
-    ])
-    recover = Sequence("RecoverFromFailedGrasp", memory=True)
-    recover.add_children([
-        ReleaseObject(execution=execution),
-        BackOff(name="BackOffAfterFailure", distance=0.4),
-        MoveArmsTo("tucked", name="ArmsTuckedAfterFailure", execution=execution),
-        CountGraspFailure(max_per_candidate=t.max_grasps_per_candidate),
-    ])
-    grasp_or_recover = Selector("GraspOrRecover", memory=True)
-    grasp_or_recover.add_children([attempt, recover])
-    return Retry(name="GraspWithRecovery", child=grasp_or_recover, num_failures=t.grasp_retries)
-
-
 def tool_use_subtree(p: EscapeParams | None = None, **params: object) -> Behaviour:
-    """The manipulation of paper IV-D: grasp the target (with recovery), carry it to the
-    crossing with the load's footprint while watching for slips, drop it, back off, tuck,
-    and verify from the camera that it bridges (writing /manipulation/traversable_polygon).
-    Keyword parameters are :class:`ToolUseParams` fields."""
-    known = {f.name for f in fields(ToolUseParams)}
-    unknown = set(params) - known
-    if unknown:
-        raise TypeError(f"unknown escape tree parameter(s): {', '.join(sorted(unknown))}")
-    t = ToolUseParams(**params)  # type: ignore[arg-type]
-    p = p or EscapeParams()
-    execution = ExecutionConfig(grip_effort=t.grip_effort, nudge_speed=t.nudge_speed)
-    use = Sequence("UseObject", memory=True)
-    use.add_children([
-        grasp_subtree(p, t),
-        PlanCarry(),
-        CarryToCrossing(speed=t.carry_speed),
-        DropObject(execution=execution),
-        BackOff(name="BackOffToLook", distance=0.6),
-        MoveArmsTo("tucked", execution=execution),
-        VerifyPlacement(),
-    ])
-    return use
+    """THE MANIPULATION HOOK: grasp the target candidate (with recovery), carry it to the
+    crossing, drop it, verify the placement (writing /manipulation/traversable_polygon).
+    Until those behaviours exist this is one honest placeholder that fails with
+    ``manipulation_unavailable`` (the run's outcome is then ``error``)."""
+    del p
+    if params:
+        raise TypeError(f"unknown escape tree parameter(s): {', '.join(sorted(params))}")
+    return ManipulationUnavailable()
 
 
 def use_object_subtree(p: EscapeParams, **params: object) -> Behaviour:
