@@ -2,11 +2,14 @@
 SCENARIO ?= damaged_building
 OUT ?= out
 
-.PHONY: setup run test lint
+.PHONY: setup run scene test lint
 setup:
 	@scripts/setup.sh
 
 run: setup
+	.venv/bin/bt-envtool run $(SCENARIO) --out $(OUT)
+
+scene: setup
 	.venv/bin/bt-envtool scene $(SCENARIO) --out $(OUT)
 
 test: setup

@@ -190,8 +190,9 @@ class LookAround(RobotBehaviour):
     def update(self) -> Status:
         now = self.robot.time
         target = self._poses[self._index]
+        # Commanded every tick (a target holds only for the control period it was set in).
+        self.robot.set_joint_targets(JointGroup.HEAD, np.array(target))
         if self._commanded_at is None:
-            self.robot.set_joint_targets(JointGroup.HEAD, np.array(target))
             self._commanded_at = now
         head = self.robot.joint_positions(JointGroup.HEAD)
         reached = float(np.max(np.abs(head - np.asarray(target)))) <= self.tolerance

@@ -1,0 +1,188 @@
+"""Tool-use behaviours: which obstruction, what object, which candidate, marking a placed
+object drivable, and turning a failure into the run's outcome."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from fakes import FakeRobot, scan_everything, services_for, setup, writer
+from py_trees.common import Status
+
+from bt_envtool.behaviours import keys
+from bt_envtool.behaviours.tool_use import (
+    DeclareInfeasible,
+    InverseAffordance,
+    ManipulationUnavailable,
+    MarkTraversableAndReplan,
+    ObstructionToResolve,
+    SuitableCandidateKnown,
+)
+from bt_envtool.geometry import Pose2D, rectangle_corners
+from bt_envtool.services import Services
+from bt_envtool.skills.obstruction_tracking import ObstructionTracker
+from bt_envtool.skills.perception_types import Candidate, ObstructionObservation, RestsOn
+from bt_envtool.skills.relaxed_planner import PlannerConfig, RelaxedPlan, plan_relaxed
+from bt_envtool.skills.static_map import rasterise_convex
+
+START = Pose2D(1.0, 2.0, 0.0)
+HOLE = np.array([(2.8, 0.05), (3.3, 0.05), (3.3, 3.95), (2.8, 3.95)])  # across the whole room
+
+
+def _blocked_plan(services: Services) -> RelaxedPlan:
+    """A reported hole across the room, in the costmap and on the blackboard, and the
+    relaxed plan that crosses it."""
+    tracker = ObstructionTracker()
+    observation = ObstructionObservation("hole", HOLE, 1.95, 1.0, 500, 0.0, 0.0)
+    tracker.update([observation], (3.0, 2.0), 0.0)  # close enough to report at once
+    mask = np.zeros(services.costmap.grid.shape, dtype=bool)
+    rasterise_convex(mask, services.costmap.grid, HOLE)
+    services.costmap.obstructions[mask] = 1
+    writer(keys.OBSTRUCTIONS).set(keys.OBSTRUCTIONS, tracker.reported())
+    scan_everything(services)
+    plan = plan_relaxed(services.costmap, START, (5.0, 2.0), PlannerConfig(unscanned_is_lethal=False))
+    writer(keys.PLAN).set(keys.PLAN, plan)
+    return plan
+
+
+def _candidate(
+    cid: int, length: float, width: float, at: tuple[float, float] = (2.0, 3.0), rests_on: RestsOn = "support"
+) -> Candidate:
+    return Candidate(
+        cid,
+        at,
+        0.0,
+        length,
+        width,
+        0.03,
+        0.48,
+        0.001,
+        rests_on,
+        0.45,
+        rectangle_corners(at, (length, width), 0.0),
+        3,
+        "present",
+        0,
+        0.0,
+        1.0,
+    )
+
+
+def _error() -> keys.TaskError:
+    return writer(keys.ERROR).get(keys.ERROR)
+
+
+def test_obstruction_to_resolve_only_for_an_unsound_plan_and_within_the_attempts() -> None:
+    robot, services = FakeRobot(START), services_for()
+    check = ObstructionToResolve(max_attempts=2)
+    setup(check, robot, services)
+    check.tick_once()
+    assert check.status == Status.FAILURE  # no plan
+    _blocked_plan(services)
+    check.tick_once()
+    assert check.status == Status.SUCCESS
+    writer(keys.TOOL_USE_ATTEMPTS).set(keys.TOOL_USE_ATTEMPTS, 2)
+    check.tick_once()
+    assert check.status == Status.FAILURE
+    assert _error().code == "tool_use_attempts_exhausted"
+
+
+def test_inverse_affordance_asks_for_a_bridge_longer_than_the_hole_and_wider_than_the_wheels() -> None:
+    robot, services = FakeRobot(START), services_for()
+    plan = _blocked_plan(services)
+    affordance = InverseAffordance()
+    setup(affordance, robot, services)
+    affordance.tick_once()
+    assert affordance.status == Status.SUCCESS
+    reader = writer(keys.QUERY, keys.CROSSING_POSE, keys.OBSTRUCTION_ID, keys.TOOL_USE_ATTEMPTS)
+    query = reader.get(keys.QUERY)
+    assert query.kind == "hole" and query.require_flat_top
+    assert query.min_length == pytest.approx(0.5 + 2 * 0.15, abs=0.06)  # crossing + bearing margins
+    assert query.min_width > 0.58  # the wheel track
+    assert reader.get(keys.OBSTRUCTION_ID) == plan.obstruction_ids[0] == 1
+    assert reader.get(keys.CROSSING_POSE).x == pytest.approx(3.05, abs=0.06)
+    assert reader.get(keys.TOOL_USE_ATTEMPTS) == 1
+
+
+def test_suitable_candidate_known_picks_the_fitting_object() -> None:
+    robot, services = FakeRobot(START), services_for()
+    _blocked_plan(services)
+    affordance, known = InverseAffordance(), SuitableCandidateKnown()
+    setup(affordance, robot, services)
+    setup(known, robot, services)
+    affordance.tick_once()
+    client = writer(keys.CANDIDATES, keys.BASE_POSE, keys.EXCLUDED_CANDIDATES)
+    client.set(keys.BASE_POSE, START)
+    client.set(keys.CANDIDATES, [_candidate(1, 0.5, 0.45), _candidate(2, 0.35, 0.35)])
+    known.tick_once()
+    assert known.status == Status.FAILURE
+    assert "too_short" in known.feedback_message
+    client.set(keys.CANDIDATES, [_candidate(1, 0.5, 0.45), _candidate(3, 1.0, 0.8, at=(1.5, 3.0))])
+    known.tick_once()
+    assert known.status == Status.SUCCESS
+    assert writer(keys.TARGET_CANDIDATE_ID).get(keys.TARGET_CANDIDATE_ID) == 3
+    client.set(keys.EXCLUDED_CANDIDATES, frozenset({3}))  # manipulation gave up on it
+    known.tick_once()
+    assert known.status == Status.FAILURE
+
+
+def test_manipulation_placeholder_fails_honestly() -> None:
+    robot, services = FakeRobot(START), services_for()
+    placeholder = ManipulationUnavailable()
+    setup(placeholder, robot, services)
+    placeholder.tick_once()
+    assert placeholder.status == Status.FAILURE
+    assert _error().code == "manipulation_unavailable"
+
+
+def test_mark_traversable_makes_the_covered_obstruction_cells_drivable() -> None:
+    robot, services = FakeRobot(START), services_for()
+    _blocked_plan(services)
+    mark = MarkTraversableAndReplan()
+    setup(mark, robot, services)
+    mark.tick_once()
+    assert mark.status == Status.FAILURE and _error().code == "no_placement"
+    client = writer(keys.TRAVERSABLE_POLYGON, keys.TARGET_CANDIDATE_ID)
+    client.set(keys.TRAVERSABLE_POLYGON, rectangle_corners((3.05, 2.0), (1.0, 0.8), 0.0))
+    client.set(keys.TARGET_CANDIDATE_ID, 3)
+    mark.tick_once()
+    assert mark.status == Status.SUCCESS
+    costmap = services.costmap
+    assert costmap.traversable[costmap.grid.world_to_cell(3.05, 2.0)]
+    assert costmap.active_obstructions()[costmap.grid.world_to_cell(3.05, 2.0)] == 0
+    assert costmap.active_obstructions()[costmap.grid.world_to_cell(3.05, 3.5)] == 1
+    reader = writer(keys.TRAVERSABLE_VERSION, keys.OBJECT_USED)
+    assert reader.get(keys.TRAVERSABLE_VERSION) == 1 and reader.get(keys.OBJECT_USED) == 3
+
+
+@pytest.mark.parametrize(
+    ("code", "outcome"),
+    [
+        ("exploration_exhausted", "infeasible_no_object"),
+        ("tool_use_attempts_exhausted", "infeasible_no_object"),
+        ("manipulation_unavailable", "error"),
+        ("no_path_found", "error"),
+    ],
+)
+def test_declare_infeasible_turns_this_ticks_failure_into_the_outcome(code: str, outcome: str) -> None:
+    robot, services = FakeRobot(START), services_for()
+    declare = DeclareInfeasible()
+    setup(declare, robot, services)
+    client = writer(keys.ERROR, keys.TICK)
+    client.set(keys.TICK, 7)
+    client.set(keys.ERROR, keys.TaskError(code, "because", "Somebody", 7))
+    declare.tick_once()
+    reader = writer(keys.OUTCOME, keys.REASON)
+    assert declare.status == Status.FAILURE
+    assert reader.get(keys.OUTCOME) == outcome
+    assert code in reader.get(keys.REASON)
+
+
+def test_declare_infeasible_ignores_an_old_failure() -> None:
+    robot, services = FakeRobot(START), services_for()
+    declare = DeclareInfeasible()
+    setup(declare, robot, services)
+    client = writer(keys.ERROR, keys.TICK)
+    client.set(keys.TICK, 9)
+    client.set(keys.ERROR, keys.TaskError("exploration_exhausted", "long ago", "Somebody", 3))
+    declare.tick_once()
+    assert writer(keys.OUTCOME).get(keys.OUTCOME) == "error"

@@ -1,0 +1,278 @@
+"""The escape tree's branch and recovery logic, with its leaves replaced by scripted
+children (``py_trees.behaviours.StatusQueue``): the real composites and decorators of
+``trees/escape.py`` decide."""
+
+from __future__ import annotations
+
+import io
+
+import py_trees
+import pytest
+from py_trees.behaviour import Behaviour
+from py_trees.behaviours import StatusQueue
+from py_trees.common import Status
+from py_trees.composites import Composite
+from py_trees.decorators import Decorator
+
+from bt_envtool.app.run import behaviour_in_traceback, build_tree
+from bt_envtool.app.views import TreeSnapshots, progress_line, render_tree
+from bt_envtool.errors import UserInputError
+from bt_envtool.geometry import Pose2D
+from trees.escape import create_root, navigate_subtree, sense_subtree
+
+S, F, R = Status.SUCCESS, Status.FAILURE, Status.RUNNING
+
+
+class Scripted(StatusQueue):
+    """A StatusQueue that counts its ticks."""
+
+    def __init__(self, name: str, queue: list[Status], eventually: Status | None) -> None:
+        super().__init__(name=name, queue=queue, eventually=eventually)
+        self.ticks = 0
+
+    def update(self) -> Status:
+        self.ticks += 1
+        return super().update()
+
+
+def find(root: Behaviour, name: str) -> Behaviour:
+    for node in root.iterate():
+        if node.name == name:
+            return node
+    raise KeyError(name)
+
+
+def replace(root: Behaviour, name: str, new: Behaviour) -> Behaviour:
+    old = find(root, name)
+    parent = old.parent
+    assert parent is not None
+    if isinstance(parent, Composite):
+        parent.replace_child(old, new)
+    else:
+        assert isinstance(parent, Decorator)
+        parent.children[0] = new
+        parent.decorated = new
+        new.parent = parent
+    return new
+
+
+def script(root: Behaviour, name: str, *queue: Status, then: Status | None = None) -> Scripted:
+    eventually = then if then is not None else queue[-1]
+    new = Scripted(name, list(queue), eventually)
+    replace(root, name, new)
+    return new
+
+
+def hook_name(root: Behaviour) -> str:
+    """The manipulation hook: the child of UseObjectAsTool after FindCandidate."""
+    use = find(root, "UseObjectAsTool")
+    names = [c.name for c in use.children]
+    return names[names.index("FindCandidate") + 1]
+
+
+@pytest.fixture
+def root() -> Behaviour:
+    tree = create_root()
+    replace(tree, "Sense", py_trees.behaviours.Success(name="Sense"))
+    return tree
+
+
+def test_while_navigation_runs_the_tool_use_branch_is_not_ticked(root: Behaviour) -> None:
+    script(root, "AtGoal?", F)
+    script(root, "Navigate", R)
+    check = script(root, "ObstructionToResolve?", S)
+    for _ in range(3):
+        root.tick_once()
+    assert root.status == R
+    assert check.ticks == 0
+
+
+def test_reaching_the_goal_ends_the_run_with_success(root: Behaviour) -> None:
+    script(root, "AtGoal?", F, F, S)
+    script(root, "Navigate", R)
+    statuses = []
+    for _ in range(3):
+        root.tick_once()
+        statuses.append(root.status)
+    assert statuses == [R, R, S]
+
+
+def test_an_unsound_plan_runs_one_tool_use_attempt_then_the_tree_chooses_again(root: Behaviour) -> None:
+    script(root, "AtGoal?", F)
+    script(root, "Navigate", F)
+    check = script(root, "ObstructionToResolve?", S)
+    affordance = script(root, "InverseAffordance", S)
+    script(root, "FindCandidate", R, S, then=S)
+    manipulate = script(root, hook_name(root), R, R, S, then=S)
+    mark = script(root, "MarkTraversableAndReplan", S)
+    for _ in range(4):
+        root.tick_once()
+        assert root.status == R  # a finished attempt does not end the run
+    # Attempt 1: find (the first tick finds nothing), manipulate (3 ticks), mark: 4 ticks.
+    assert (check.ticks, affordance.ticks, manipulate.ticks, mark.ticks) == (1, 1, 3, 1)
+    root.tick_once()  # the loop: a new attempt starts from the top
+    assert check.ticks == 2 and affordance.ticks == 2
+
+
+def test_a_plan_that_turns_sound_preempts_the_tool_use_branch(root: Behaviour) -> None:
+    script(root, "AtGoal?", F)
+    script(root, "Navigate", F, F, R)
+    script(root, "ObstructionToResolve?", S)
+    script(root, "InverseAffordance", S)
+    explore = script(root, "FindCandidate", R)
+    root.tick_once()
+    root.tick_once()
+    assert explore.status == R
+    root.tick_once()
+    assert root.status == R
+    assert explore.status == Status.INVALID  # stopped: a detour opened
+
+
+def test_a_failed_tool_use_lands_in_declare_infeasible(root: Behaviour) -> None:
+    script(root, "AtGoal?", F)
+    script(root, "Navigate", F)
+    script(root, "ObstructionToResolve?", S)
+    script(root, "InverseAffordance", S)
+    script(root, "FindCandidate", R, F)
+    declare = script(root, "DeclareInfeasible", F)
+    root.tick_once()
+    assert root.status == R and declare.ticks == 0
+    root.tick_once()
+    assert root.status == F and declare.ticks == 1
+
+
+def test_a_known_candidate_stops_the_exploration(root: Behaviour) -> None:
+    script(root, "AtGoal?", F)
+    script(root, "Navigate", F)
+    script(root, "ObstructionToResolve?", S)
+    script(root, "InverseAffordance", S)
+    script(root, "SuitableCandidateKnown?", F, F, S)
+    step = script(root, "ExplorationStep", R)
+    manipulate = script(root, hook_name(root), R)
+    root.tick_once()
+    root.tick_once()
+    assert step.status == R and manipulate.ticks == 0
+    root.tick_once()
+    assert step.status == Status.INVALID
+    assert manipulate.ticks == 1
+
+
+def test_exploration_repeats_steps_until_one_fails(root: Behaviour) -> None:
+    script(root, "AtGoal?", F)
+    script(root, "Navigate", F)
+    script(root, "ObstructionToResolve?", S)
+    script(root, "InverseAffordance", S)
+    script(root, "SuitableCandidateKnown?", F)
+    step = script(root, "ExplorationStep", S, S, S, F)
+    declare = script(root, "DeclareInfeasible", F)
+    explore = find(root, "Explore")
+    statuses = []
+    for _ in range(4):
+        root.tick_once()
+        statuses.append(explore.status)
+    assert statuses == [R, R, R, F]
+    assert step.ticks == 4 and declare.ticks == 1
+    assert root.status == F
+
+
+def test_a_waypoint_that_cannot_be_reached_is_skipped_and_exploration_goes_on(root: Behaviour) -> None:
+    script(root, "AtGoal?", F)
+    script(root, "Navigate", F)
+    script(root, "ObstructionToResolve?", S)
+    script(root, "InverseAffordance", S)
+    script(root, "SuitableCandidateKnown?", F)
+    script(root, "NextExplorationWaypoint", S)
+    script(root, "PlanPathToWaypoint", F)
+    skip = script(root, "SkipWaypoint", S)
+    look = script(root, "LookAround", S)
+    root.tick_once()
+    assert root.status == R
+    assert skip.ticks == 1 and look.ticks == 0
+    assert find(root, "Explore").status == R
+
+
+def test_the_tree_builds_and_draws_without_a_simulator() -> None:
+    text = render_tree(create_root(), "ascii")
+    lines = [line.strip() for line in text.splitlines()]
+    for name in (
+        "Escape",
+        "Sense",
+        "Solve",
+        "AtGoal?",
+        "Navigate",
+        "RelaxedPlan",
+        "PathIsSound?",
+        "FollowPath",
+        "ToolUseLoop",
+        "UseObjectAsTool",
+        "ObstructionToResolve?",
+        "InverseAffordance",
+        "FindCandidate",
+        "SuitableCandidateKnown?",
+        "Explore",
+        "LookAround",
+        "MarkTraversableAndReplan",
+        "DeclareInfeasible",
+    ):
+        assert any(line.endswith(" " + name) for line in lines), name
+    solve = find(create_root(), "Solve")
+    assert [c.name for c in solve.children] == ["AtGoal?", "Navigate", "ToolUseLoop", "DeclareInfeasible"]
+
+
+def test_sense_and_navigate_draw_as_expected() -> None:
+    from trees.escape import EscapeParams
+
+    p = EscapeParams()
+    assert render_tree(sense_subtree(p), "ascii") == (
+        "[-] Sense\n"
+        "    --> ReadOdometry\n"
+        "    --> CaptureHeadFrame\n"
+        "    --> TrackObstructions\n"
+        "    --> UpdateScannedSpace\n"
+        "    --> UpdateCandidates\n"
+    )
+    assert render_tree(navigate_subtree(p), "ascii") == (
+        "[-] Navigate\n    --> RelaxedPlan\n    --> PathIsSound?\n    -^- PathStillValid?\n        --> FollowPath\n"
+    )
+
+
+def test_unknown_tree_parameters_and_bad_specs_are_user_errors() -> None:
+    with pytest.raises(UserInputError, match="unknown escape tree parameter"):
+        build_tree("trees.escape:create_root", {"no_such_knob": 1})
+    with pytest.raises(UserInputError, match="MODULE:FUNCTION"):
+        build_tree("trees.escape")
+    with pytest.raises(UserInputError, match="no function"):
+        build_tree("trees.escape:nope")
+
+
+class _Broken(py_trees.behaviour.Behaviour):
+    def update(self) -> Status:
+        raise ZeroDivisionError("division by zero")
+
+
+def test_an_exception_names_the_behaviour_that_raised_it() -> None:
+    seq = py_trees.composites.Sequence("Outer", memory=False)
+    seq.add_children([py_trees.behaviours.Success("Fine"), _Broken("Broken")])
+    with pytest.raises(ZeroDivisionError) as info:
+        seq.tick_once()
+    culprit = behaviour_in_traceback(info.value)
+    assert culprit is not None and culprit.name == "Broken"
+
+
+def test_snapshots_are_printed_only_when_statuses_change() -> None:
+    stream = io.StringIO()
+    root = py_trees.composites.Sequence("Root", memory=False)
+    root.add_child(Scripted("Leaf", [R, R, R, S], S))
+    tree = py_trees.trees.BehaviourTree(root)
+    snapshots = TreeSnapshots(stream, "ascii", lambda: 1.25)
+    tree.add_visitor(snapshots.visitor)
+    tree.add_post_tick_handler(snapshots)
+    for _ in range(4):
+        tree.tick()
+    assert snapshots.printed == 2  # running, then success
+    assert stream.getvalue().startswith("--- t = 1.25 s ---\n[-] Root [*]\n    --> Leaf [*]")
+
+
+def test_progress_line() -> None:
+    line = progress_line(12.3, 8.2, Pose2D(3.21, 4.05, 1.5708), "FollowPath: 6.2 m to go")
+    assert line == "t   12.3 s | wall    8.2 s | RTF 1.50 | ( 3.21,  4.05,   90 deg) | FollowPath: 6.2 m to go"
