@@ -18,23 +18,25 @@ when an obstruction leaves no other way.
         │   └── PathStillValid? [EternalGuard]
         │       └── FollowPath                stops short of unscanned floor, looks there
         ├── ToolUseLoop [SuccessIsRunning]    an attempt that ends makes the tree choose again
-        │   └── UseObjectAsTool [Sequence, memory]
-        │       ├── ObstructionToResolve?
-        │       ├── InverseAffordance         the object an obstruction needs
-        │       ├── FindCandidate [Selector]
-        │       │   ├── SuitableCandidateKnown?
-        │       │   └── Explore [Repeat]
-        │       │       └── ExplorationStep [Sequence, memory]
-        │       │           ├── NextExplorationWaypoint
-        │       │           └── VisitWaypoint [Selector]
-        │       │               ├── DriveAndLook [Sequence, memory]
-        │       │               │   ├── PlanPathToWaypoint
-        │       │               │   ├── WaypointPathStillValid? [EternalGuard]
-        │       │               │   │   └── FollowWaypointPath
-        │       │               │   └── LookAround
-        │       │               └── SkipWaypoint
-        │       ├── <tool_use_subtree>        grasp, carry, drop, verify (the manipulation hook)
-        │       └── MarkTraversableAndReplan
+        │   └── AttemptOrRecover [Selector]
+        │       ├── UseObjectAsTool [Sequence, memory]
+        │       │   ├── ObstructionToResolve?     bounded attempts
+        │       │   ├── InverseAffordance         the object an obstruction needs
+        │       │   ├── FindCandidate [Selector]
+        │       │   │   ├── SuitableCandidateKnown?
+        │       │   │   └── Explore [Repeat]
+        │       │   │       └── ExplorationStep [Sequence, memory]
+        │       │   │           ├── NextExplorationWaypoint
+        │       │   │           └── VisitWaypoint [Selector]
+        │       │   │               ├── DriveAndLook [Sequence, memory]
+        │       │   │               │   ├── PlanPathToWaypoint
+        │       │   │               │   ├── WaypointPathStillValid? [EternalGuard]
+        │       │   │               │   │   └── FollowWaypointPath
+        │       │   │               │   └── LookAround
+        │       │   │               └── SkipWaypoint
+        │       │   ├── <tool_use_subtree>    grasp, carry, drop, verify (the manipulation hook)
+        │       │   └── MarkTraversableAndReplan
+        │       └── RecoverableFailure?       a failed attempt loops too, unless nothing can help
         └── DeclareInfeasible                 the failure that got here becomes the outcome
 
 The paper's loop is the tree being ticked again: after a drop, success or not, the next
@@ -78,6 +80,7 @@ from bt_envtool.behaviours.tool_use import (
     ManipulationUnavailable,
     MarkTraversableAndReplan,
     ObstructionToResolve,
+    RecoverableFailure,
     SuitableCandidateKnown,
 )
 
@@ -176,7 +179,9 @@ def use_object_subtree(p: EscapeParams, **params: object) -> Behaviour:
         tool_use_subtree(p, **params),
         MarkTraversableAndReplan(),
     ])
-    return SuccessIsRunning(name="ToolUseLoop", child=use)
+    attempt = Selector("AttemptOrRecover", memory=False)
+    attempt.add_children([use, RecoverableFailure()])
+    return SuccessIsRunning(name="ToolUseLoop", child=attempt)
 
 
 def create_root(**params: object) -> Behaviour:

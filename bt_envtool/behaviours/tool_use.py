@@ -192,6 +192,39 @@ class MarkTraversableAndReplan(RobotBehaviour):
         return Status.SUCCESS
 
 
+# Failures after which another tool-use attempt cannot help.
+FINAL_CODES = keys.INFEASIBLE_CODES | {"manipulation_unavailable", "affordance_failed", "unknown_obstruction",
+                                      "no_obstruction"}
+
+
+class RecoverableFailure(RobotBehaviour):
+    """After a failed tool-use attempt: SUCCESS when the failure of this tick may be
+    retried, so the loop starts a new attempt on the world as it now is (paper III-B: the
+    framework loops whether the use of the object succeeded or not): the object that
+    slipped is re-perceived where it fell and grasped again, a candidate manipulation gave
+    up on is skipped for the next, or exploration goes on. FAILURE when the failure is
+    final (:data:`FINAL_CODES`: nothing can resolve the obstruction, manipulation is
+    unavailable) or nobody said why; attempts are bounded by ObstructionToResolve?.
+
+    Inputs: /task/error (TaskError | None), /task/tick (int).
+    """
+
+    def __init__(self, name: str = "RecoverableFailure?") -> None:
+        super().__init__(name)
+        self.reads(keys.ERROR)
+
+    def update(self) -> Status:
+        error: keys.TaskError | None = self.read(keys.ERROR)
+        if error is None or error.tick != int(self.read(keys.TICK, 0)):
+            self.feedback_message = "the attempt failed without an error code"
+            return Status.FAILURE
+        if error.code in FINAL_CODES:
+            self.feedback_message = f"final: {error.code}"
+            return Status.FAILURE
+        self.feedback_message = f"{error.code} in {error.source}: trying again"
+        return Status.SUCCESS
+
+
 class DeclareInfeasible(RobotBehaviour):
     """The last resort of Solve: turn the failure that brought the tree here into the run's
     outcome and return FAILURE (the run ends). ``infeasible_no_object`` when the failure

@@ -16,6 +16,8 @@ from py_trees.decorators import Decorator
 
 from bt_envtool.app.run import behaviour_in_traceback, build_tree
 from bt_envtool.app.views import TreeSnapshots, progress_line, render_tree
+from bt_envtool.behaviours import keys
+from bt_envtool.behaviours.base import RobotBehaviour
 from bt_envtool.errors import UserInputError
 from bt_envtool.geometry import Pose2D
 from trees.escape import create_root, navigate_subtree, sense_subtree
@@ -141,6 +143,43 @@ def test_a_failed_tool_use_lands_in_declare_infeasible(root: Behaviour) -> None:
     assert root.status == F and declare.ticks == 1
 
 
+class FailsWith(RobotBehaviour):
+    """Fails with ``code`` on the blackboard, as a failing manipulation behaviour does."""
+
+    def __init__(self, name: str, code: str) -> None:
+        super().__init__(name)
+        self.code = code
+
+    def update(self) -> Status:
+        return self.fail(self.code, "scripted failure")
+
+
+def _tick_numbered(root: Behaviour, tick: int) -> None:
+    client = py_trees.blackboard.Client(name="ticker")
+    client.register_key(key=keys.TICK, access=py_trees.common.Access.WRITE)
+    client.set(keys.TICK, tick)
+    root.tick_once()
+
+
+@pytest.mark.parametrize(("code", "loops"), [("object_slipped", True), ("drop_misplaced", True),
+                                             ("manipulation_unavailable", False), ("exploration_exhausted", False)])
+def test_a_failed_attempt_loops_unless_the_failure_is_final(root: Behaviour, code: str, loops: bool) -> None:
+    script(root, "AtGoal?", F)
+    script(root, "Navigate", F)
+    check = script(root, "ObstructionToResolve?", S)
+    script(root, "InverseAffordance", S)
+    script(root, "FindCandidate", S)
+    replace(root, hook_name(root), FailsWith("Manipulate", code))
+    declare = script(root, "DeclareInfeasible", F)
+    _tick_numbered(root, 1)
+    if loops:
+        assert root.status == R and declare.ticks == 0
+        _tick_numbered(root, 2)
+        assert check.ticks == 2  # a new attempt on the world as it now is
+    else:
+        assert root.status == F and declare.ticks == 1
+
+
 def test_a_known_candidate_stops_the_exploration(root: Behaviour) -> None:
     script(root, "AtGoal?", F)
     script(root, "Navigate", F)
@@ -217,6 +256,8 @@ def test_the_tree_builds_and_draws_without_a_simulator() -> None:
         assert any(line.endswith(" " + name) for line in lines), name
     solve = find(create_root(), "Solve")
     assert [c.name for c in solve.children] == ["AtGoal?", "Navigate", "ToolUseLoop", "DeclareInfeasible"]
+    attempt = find(solve, "AttemptOrRecover")
+    assert [c.name for c in attempt.children] == ["UseObjectAsTool", "RecoverableFailure?"]
 
 
 def test_sense_and_navigate_draw_as_expected() -> None:
