@@ -8,7 +8,8 @@ typo is an ``AttributeError`` at import, not a silent new key.
     goal (tuple[float, float], [m], world xy of the base centre; written by the runner),
     goal_tolerance ([m], runner), tick (int, ticks so far), outcome (str | None: why the run
     ended when the tree says so: ``infeasible_no_object``, ``error``), reason (str),
-    error (:class:`TaskError` | None: the latest failure with its code), and counters
+    error (:class:`TaskError` | None: the latest failure with its code), attempt_tick
+    (int: the tick the current tool-use attempt began), and counters
     (int): exploration_poses, grasp_attempts, slips, drops, tool_use_attempts.
 ``/perception``
     base_pose (Pose2D, odometry this tick), base_velocity (ndarray (3,): vx, vy [m/s] base
@@ -60,6 +61,7 @@ GRASP_ATTEMPTS = "/task/grasp_attempts"
 SLIPS = "/task/slips"
 DROPS = "/task/drops"
 TOOL_USE_ATTEMPTS = "/task/tool_use_attempts"
+ATTEMPT_TICK = "/task/attempt_tick"
 COUNTERS = (EXPLORATION_POSES, GRASP_ATTEMPTS, SLIPS, DROPS, TOOL_USE_ATTEMPTS)
 
 # --- /perception ---------------------------------------------------------------------
@@ -122,6 +124,17 @@ GRASP_FAILURES = "/manipulation/grasp_failures"
 CARRY_ROUTE = "/manipulation/carry_route"
 DROP_POSE = "/manipulation/drop_pose"
 PLACED = "/manipulation/placed"
+
+
+def relevant_error(error: TaskError | None, tick: int, attempt_tick: int | None) -> TaskError | None:
+    """The failure that explains what fails now: one of this tick, or one raised since the
+    current tool-use attempt began (a recovery may have run between the failure and the
+    give-up); None when the latest error is older."""
+    if error is None:
+        return None
+    if error.tick == tick or (attempt_tick is not None and error.tick >= attempt_tick):
+        return error
+    return None
 
 
 @dataclass(frozen=True)

@@ -57,7 +57,8 @@ class InverseAffordance(RobotBehaviour):
     Outputs:
         /manipulation/query (AffordanceQuery), /manipulation/crossing_pose (Pose2D: where
         the object's centre should go, yaw along the crossing), /manipulation/obstruction_id
-        (int), /manipulation/violation (Violation), /task/tool_use_attempts (int, +1).
+        (int), /manipulation/violation (Violation), /task/tool_use_attempts (int, +1),
+        /task/attempt_tick (int: this tick, when the attempt began).
     Failure codes: ``query_unsatisfiable`` (no carriable object could be long or wide
         enough), ``unknown_obstruction`` (the plan names an obstruction perception lost),
         ``affordance_failed`` (the crossing cannot be measured, e.g. a degenerate polygon).
@@ -67,7 +68,8 @@ class InverseAffordance(RobotBehaviour):
         super().__init__(name)
         self.config = config or AffordanceConfig()
         self.reads(keys.PLAN, keys.OBSTRUCTIONS)
-        self.writes(keys.QUERY, keys.CROSSING_POSE, keys.OBSTRUCTION_ID, keys.VIOLATION, keys.TOOL_USE_ATTEMPTS)
+        self.writes(keys.QUERY, keys.CROSSING_POSE, keys.OBSTRUCTION_ID, keys.VIOLATION, keys.TOOL_USE_ATTEMPTS,
+                    keys.ATTEMPT_TICK)
 
     def update(self) -> Status:
         plan: RelaxedPlan | None = self.read(keys.PLAN)
@@ -84,6 +86,7 @@ class InverseAffordance(RobotBehaviour):
         except ValueError as exc:
             return self.fail("affordance_failed", f"the crossing of obstruction {info.id} cannot be measured: {exc}")
         attempt = self.increment(keys.TOOL_USE_ATTEMPTS)
+        self.write(keys.ATTEMPT_TICK, int(self.read(keys.TICK, 0)))
         self.write(keys.QUERY, query)
         self.write(keys.CROSSING_POSE, query.crossing_pose)
         self.write(keys.OBSTRUCTION_ID, info.id)
@@ -206,16 +209,16 @@ class RecoverableFailure(RobotBehaviour):
     final (:data:`FINAL_CODES`: nothing can resolve the obstruction, manipulation is
     unavailable) or nobody said why; attempts are bounded by ObstructionToResolve?.
 
-    Inputs: /task/error (TaskError | None), /task/tick (int).
+    Inputs: /task/error (TaskError | None), /task/tick (int), /task/attempt_tick (int).
     """
 
     def __init__(self, name: str = "RecoverableFailure?") -> None:
         super().__init__(name)
-        self.reads(keys.ERROR)
+        self.reads(keys.ERROR, keys.ATTEMPT_TICK)
 
     def update(self) -> Status:
-        error: keys.TaskError | None = self.read(keys.ERROR)
-        if error is None or error.tick != int(self.read(keys.TICK, 0)):
+        error = keys.relevant_error(self.read(keys.ERROR), int(self.read(keys.TICK, 0)), self.read(keys.ATTEMPT_TICK))
+        if error is None:
             self.feedback_message = "the attempt failed without an error code"
             return Status.FAILURE
         if error.code in FINAL_CODES:
@@ -232,19 +235,19 @@ class DeclareInfeasible(RobotBehaviour):
     fits, attempts spent), ``error`` for anything else (e.g. ``manipulation_unavailable``,
     ``no_path_found``).
 
-    Inputs: /task/error (TaskError | None), /task/tick (int), /task/exploration_poses (int).
+    Inputs: /task/error (TaskError | None), /task/tick (int), /task/attempt_tick (int),
+        /task/exploration_poses (int).
     Outputs: /task/outcome (str), /task/reason (str).
     """
 
     def __init__(self, name: str = "DeclareInfeasible") -> None:
         super().__init__(name)
-        self.reads(keys.ERROR, keys.EXPLORATION_POSES)
+        self.reads(keys.ERROR, keys.EXPLORATION_POSES, keys.ATTEMPT_TICK)
         self.writes(keys.OUTCOME, keys.REASON)
 
     def update(self) -> Status:
-        error: keys.TaskError | None = self.read(keys.ERROR)
-        tick = int(self.read(keys.TICK, 0))
-        if error is None or error.tick != tick:
+        error = keys.relevant_error(self.read(keys.ERROR), int(self.read(keys.TICK, 0)), self.read(keys.ATTEMPT_TICK))
+        if error is None:
             outcome, reason = keys.OUTCOME_ERROR, "no branch of Solve could make progress and none said why"
         elif error.code in keys.INFEASIBLE_CODES:
             poses = int(self.read(keys.EXPLORATION_POSES, 0))

@@ -186,3 +186,17 @@ def test_declare_infeasible_ignores_an_old_failure() -> None:
     client.set(keys.ERROR, keys.TaskError("exploration_exhausted", "long ago", "Somebody", 3))
     declare.tick_once()
     assert writer(keys.OUTCOME).get(keys.OUTCOME) == "error"
+
+
+def test_declare_infeasible_uses_a_failure_from_earlier_in_the_attempt() -> None:
+    robot, services = FakeRobot(START), services_for()
+    declare = DeclareInfeasible()
+    setup(declare, robot, services)
+    client = writer(keys.ERROR, keys.TICK, keys.ATTEMPT_TICK)
+    client.set(keys.ATTEMPT_TICK, 4)
+    client.set(keys.TICK, 9)
+    client.set(keys.ERROR, keys.TaskError("grasp_failed", "it slid out", "GraspObject", 6))
+    declare.tick_once()
+    reader = writer(keys.OUTCOME, keys.REASON)
+    assert reader.get(keys.OUTCOME) == "error"
+    assert "GraspObject failed with grasp_failed" in reader.get(keys.REASON)

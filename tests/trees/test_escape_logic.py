@@ -317,3 +317,15 @@ def test_snapshots_are_printed_only_when_statuses_change() -> None:
 def test_progress_line() -> None:
     line = progress_line(12.3, 8.2, Pose2D(3.21, 4.05, 1.5708), "FollowPath: 6.2 m to go")
     assert line == "t   12.3 s | wall    8.2 s | RTF 1.50 | ( 3.21,  4.05,   90 deg) | FollowPath: 6.2 m to go"
+
+
+def test_every_key_the_tree_registers_is_named_in_the_key_catalogue() -> None:
+    from bt_envtool.behaviours.base import registered_keys
+    from bt_envtool.behaviours.exploration import EXPLORE_COVERAGE
+
+    catalogue = {v for k, v in vars(keys).items() if k.isupper() and isinstance(v, str) and v.startswith("/")}
+    catalogue.add(EXPLORE_COVERAGE)
+    used = registered_keys(create_root().iterate())
+    assert set(used) <= catalogue, sorted(set(used) - catalogue)
+    assert used[keys.PLAN]["write"] == ["RelaxedPlan"]
+    assert "DeclareInfeasible" in used[keys.OUTCOME]["write"]
