@@ -168,6 +168,9 @@ class _Episode:
         self.progress = ProgressDisplay(stderr, enabled=options.progress)
         self.ticks = 0
         self._next_video = 0.0
+        half = 0.5 * min(PR2_BASE.body_length, PR2_BASE.body_width) - 0.06
+        grid = np.linspace(-half, half, 12)
+        self._body_samples = [(x, y) for x in grid for y in grid]
 
     def _write_task(self) -> None:
         client = py_trees.blackboard.Client(name="runner")
@@ -228,8 +231,26 @@ class _Episode:
             self._record_video()
             if not self.world.support().supported:
                 return "fell", f"the robot lost its support at t = {self.robot.time:.2f} s"
+            hit = self._base_in_static_map()
+            if hit is not None:
+                return "error", (f"the base drove into the static map at ({hit[0]:.2f}, {hit[1]:.2f}) "
+                                 f"at t = {self.robot.time:.2f} s (tip: {leaf_description(self.root)})")
             if self.robot.time >= self.options.time_limit_s - 1e-9:
                 return "timeout", f"the simulated time limit of {self.options.time_limit_s:.0f} s was reached"
+
+    def _base_in_static_map(self) -> tuple[float, float] | None:
+        """A point of the base body (shrunk by 6 cm: more than a map cell) that lies in a
+        static map cell, or None. The base is driven stiffly enough to push through walls,
+        so a behaviour that drives without looking must end the run, not tunnel on."""
+        pose = self.world.pr2.base_pose()
+        xy = np.array([pose.to_world(p) for p in self._body_samples])
+        rows, cols, ok = self.services.costmap.grid.points_to_cells(xy)
+        inside = np.zeros(len(xy), dtype=bool)
+        inside[ok] = self.services.costmap.static[rows[ok], cols[ok]]
+        if not inside.any():
+            return None
+        first = xy[int(np.argmax(inside))]
+        return float(first[0]), float(first[1])
 
     def _show(self) -> None:
         wall = time.perf_counter() - self.wall0

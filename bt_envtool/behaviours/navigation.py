@@ -12,6 +12,11 @@ Replanning policy of :class:`RelaxedPlan` (a replan takes one tick in determinis
   next tick): any other change of ``/map/version`` (obstacles seen or cleared, an
   obstruction grew). A running tool-use branch is then not interrupted unless the new plan
   changes the decision (e.g. it is sound: a detour opened).
+
+When planning fails (no path even across obstructions, the start or goal blocked), the
+failure stands, FAILURE every tick with its code, until the map, the goal or the robot's
+position changes: retrying each tick would make the branch RUNNING every other tick and
+keep restarting whatever runs below it.
 """
 
 from __future__ import annotations
@@ -104,6 +109,8 @@ class RelaxedPlan(RobotBehaviour):
         self._attempted_map_version = -1
         self._checked_map_version = -1
         self._used_config = config
+        self._job_start_xy = (math.nan, math.nan)
+        self._failure: tuple[tuple[int, int, tuple[float, float]], tuple[float, float], str, str] | None = None
 
     def update(self) -> Status:
         goal = self.read(keys.GOAL)
@@ -123,6 +130,9 @@ class RelaxedPlan(RobotBehaviour):
             self.feedback_message = f"replanning in the background ({self._job_reason})"
             return Status.SUCCESS
         plan: Plan | None = self.read(keys.PLAN)
+        standing = self._standing_failure(pose, goal_xy) if plan is None else None
+        if standing is not None:
+            return standing
         reason, preempt = self._replan_reason(plan, pose, goal_xy)
         if reason is not None:
             self._start(pose, goal_xy, reason, preempt)
@@ -134,6 +144,17 @@ class RelaxedPlan(RobotBehaviour):
         assert plan is not None
         self.feedback_message = self._describe(plan)
         return Status.SUCCESS
+
+    def _standing_failure(self, pose: Pose2D, goal_xy: tuple[float, float]) -> Status | None:
+        """FAILURE again (with a fresh error) while nothing changed since planning failed."""
+        if self._failure is None:
+            return None
+        inputs, start_xy, code, message = self._failure
+        now = (int(self.read(keys.MAP_VERSION, 0)), int(self.read(keys.TRAVERSABLE_VERSION, 0)), goal_xy)
+        if now == inputs and math.hypot(pose.x - start_xy[0], pose.y - start_xy[1]) < 0.2:
+            return self.fail(code, message)
+        self._failure = None
+        return None
 
     def _replan_reason(self, plan: Plan | None, pose: Pose2D,
                        goal_xy: tuple[float, float]) -> tuple[str | None, bool]:
@@ -162,6 +183,7 @@ class RelaxedPlan(RobotBehaviour):
         costmap = self.read(keys.COSTMAP)
         inputs = (int(self.read(keys.MAP_VERSION, 0)), int(self.read(keys.TRAVERSABLE_VERSION, 0)), goal_xy)
         self._job_inputs = inputs
+        self._job_start_xy = (pose.x, pose.y)
         self._attempted_map_version = inputs[0]
         self._job_preempts = preempt
         self._job_reason = reason
@@ -178,11 +200,13 @@ class RelaxedPlan(RobotBehaviour):
         assert error is not None
         if self._job_preempts or self.read(keys.PLAN) is None:
             self._clear()
+            self._failure = (self._job_inputs, self._job_start_xy, error.code, str(error))
             return self.fail_from(error)
         _log.info("%s: background replan failed (%s); keeping the current plan", self.name, error)
         return None
 
     def _adopt(self, plan: Plan, used: PlannerConfig) -> None:
+        self._failure = None
         self._plan_inputs = self._job_inputs
         self._checked_map_version = self._job_inputs[0]
         self._used_config = used

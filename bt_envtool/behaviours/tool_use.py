@@ -161,6 +161,8 @@ class MarkTraversableAndReplan(RobotBehaviour):
     """Make the obstruction cells under a placed object drivable (paper IV-D: "marks the new
     location of the object as traversable space and re-starts the constraint relaxed
     planning"); the traversable version change makes RelaxedPlan replan on the next tick.
+    Obstacle marks under it are cleared too: they are the object itself, seen while it was
+    carried or falling, and a scan never clears them (a board's top is not bare floor).
 
     Inputs:
         /manipulation/traversable_polygon (ndarray (N, 2) [m] | None): the region the
@@ -187,6 +189,7 @@ class MarkTraversableAndReplan(RobotBehaviour):
         inside = inside.reshape(costmap.grid.shape)
         newly = int(np.count_nonzero(inside & (costmap.obstructions > 0) & ~costmap.traversable))
         costmap.traversable |= inside
+        costmap.obstacles &= ~inside
         self.write(keys.COSTMAP, costmap)
         self.increment(keys.TRAVERSABLE_VERSION)
         self.increment(keys.MAP_VERSION)
@@ -195,9 +198,11 @@ class MarkTraversableAndReplan(RobotBehaviour):
         return Status.SUCCESS
 
 
-# Failures after which another tool-use attempt cannot help.
+# Failures after which another tool-use attempt cannot help: nothing can resolve the
+# obstruction, there is no manipulation, or the goal cannot be reached even across
+# obstructions (e.g. a dropped object now blocks the way: the paper's task-level failure).
 FINAL_CODES = keys.INFEASIBLE_CODES | {"manipulation_unavailable", "affordance_failed", "unknown_obstruction",
-                                      "no_obstruction"}
+                                      "no_obstruction", "no_path_found", "start_occupied", "goal_occupied"}
 
 
 class RecoverableFailure(RobotBehaviour):

@@ -224,3 +224,20 @@ def test_path_still_valid_fails_when_an_obstacle_lands_on_the_path_ahead() -> No
     client.set(keys.BASE_POSE, Pose2D(4.0, 2.0))  # past it: the rest of the path is fine
     client.set(keys.PLAN_VERSION, 2)
     assert guard(client)
+
+
+def test_a_failed_plan_stands_until_something_changes() -> None:
+    robot, services = FakeRobot(START), services_for()
+    wall = np.zeros(services.costmap.grid.shape, dtype=bool)
+    rasterise_convex(wall, services.costmap.grid, [(2.9, 0.0), (3.1, 0.0), (3.1, 4.0), (2.9, 4.0)])
+    services.costmap.obstacles |= wall  # the room is cut in two
+    plan = _planned(robot, services)
+    assert plan.status == Status.FAILURE
+    assert writer(keys.ERROR).get(keys.ERROR).code == "no_path_found"
+    for _ in range(3):  # no replanning (which would be RUNNING) while nothing changed
+        assert _tick(plan, robot, services) == Status.FAILURE
+    assert writer(keys.ERROR).get(keys.ERROR).tick == round(robot.time / 0.05) - 1  # a fresh error each tick
+    services.costmap.obstacles &= ~wall
+    _bump(keys.MAP_VERSION)
+    assert _tick(plan, robot, services) == Status.RUNNING
+    assert _tick(plan, robot, services) == Status.SUCCESS

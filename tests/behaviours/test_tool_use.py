@@ -137,6 +137,7 @@ def test_manipulation_placeholder_fails_honestly() -> None:
 def test_mark_traversable_makes_the_covered_obstruction_cells_drivable() -> None:
     robot, services = FakeRobot(START), services_for()
     _blocked_plan(services)
+    services.costmap.obstacles[services.costmap.grid.world_to_cell(3.3, 2.2)] = True  # the falling board, seen
     mark = MarkTraversableAndReplan()
     setup(mark, robot, services)
     mark.tick_once()
@@ -150,6 +151,7 @@ def test_mark_traversable_makes_the_covered_obstruction_cells_drivable() -> None
     assert costmap.traversable[costmap.grid.world_to_cell(3.05, 2.0)]
     assert costmap.active_obstructions()[costmap.grid.world_to_cell(3.05, 2.0)] == 0
     assert costmap.active_obstructions()[costmap.grid.world_to_cell(3.05, 3.5)] == 1
+    assert not costmap.obstacles.any()
     reader = writer(keys.TRAVERSABLE_VERSION, keys.OBJECT_USED)
     assert reader.get(keys.TRAVERSABLE_VERSION) == 1 and reader.get(keys.OBJECT_USED) == 3
 
