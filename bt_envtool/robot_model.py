@@ -7,7 +7,6 @@ y left, z up. Values are taken from the real PR2 URDF shipped by ``example-robot
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,6 +25,7 @@ class BaseGeometry:
     wheel_offset: float = 0.049  # |y| of each of a caster's two wheels from its axis
     wheel_half_width: float = 0.017  # half the wheel width
     wheel_radius: float = 0.074
+    wheel_contact_half_length: float = 0.02  # along the wheel's rolling direction
 
     @property
     def wheel_track(self) -> float:
@@ -47,6 +47,13 @@ class BaseGeometry:
         return float(np.max(np.hypot(*self.wheel_contacts().T)))
 
     @property
+    def support_half_extents(self) -> tuple[float, float]:
+        """Half length and half width [m] of the rectangle holding the wheel contacts (base
+        frame): the casters' axes plus the wheels' contact patch along x, the wheel track
+        across."""
+        return (self.caster_offset + self.wheel_contact_half_length, self.wheel_track / 2)
+
+    @property
     def body_radius(self) -> float:
         """Circumscribed radius [m] of the body footprint (rotation-invariant)."""
         return 0.5 * math.hypot(self.body_length, self.body_width)
@@ -60,13 +67,9 @@ HEAD_CAMERA_HEIGHT = 480
 HEAD_CAMERA_FOVX = math.radians(57.0)
 
 # Arm keyframes [rad], in the order shoulder_pan, shoulder_lift, upper_arm_roll, elbow_flex,
-# forearm_roll, wrist_flex, wrist_roll. The left arm's; the right arm mirrors it (see
-# :func:`mirror_arm`). "Tucked" is the standard PR2 tuck (pr2_tuck_arms_action): the arms
-# folded in front of the torso, out of the head camera's view and inside the base footprint.
+# forearm_roll, wrist_flex, wrist_roll. "Tucked" is the standard PR2 tuck
+# (pr2_tuck_arms_action): the arms folded in front of the torso, one above the other, out of
+# the head camera's view and inside the base footprint. It is not symmetric: mirroring the
+# left tuck makes the forearms cross at the same height.
 ARM_TUCKED_LEFT: tuple[float, ...] = (0.06, 1.25, 1.79, -1.68, -1.73, -0.10, -0.09)
-_MIRROR = (-1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0)
-
-
-def mirror_arm(q_left: Sequence[float]) -> FloatArray:
-    """The right-arm joint vector mirroring a left-arm one about the sagittal plane."""
-    return np.asarray(q_left, dtype=float) * np.asarray(_MIRROR)
+ARM_TUCKED_RIGHT: tuple[float, ...] = (-0.023593, 1.10728, -1.5566882, -2.124408, -1.4175, -1.8417, 0.21436)

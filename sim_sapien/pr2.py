@@ -26,7 +26,7 @@ import sapien
 
 from bt_envtool.geometry import FloatArray, Pose2D, wrap_angle
 from bt_envtool.robot import JointGroup
-from bt_envtool.robot_model import ARM_TUCKED_LEFT, mirror_arm
+from bt_envtool.robot_model import ARM_TUCKED_LEFT, ARM_TUCKED_RIGHT
 from sim_sapien.pr2_description import VIRTUAL_JOINTS, write_prepared_urdf
 
 _log = logging.getLogger(__name__)
@@ -83,7 +83,9 @@ class DriveGains:
 class PR2Config:
     """Declarative PR2 set-up (gains measured in ``shared/notes/sapien-pr2.md``)."""
 
-    base: DriveGains = DriveGains(1e6, 5e4, 1e7)
+    # Force limit [N, N m]: ample for 0.5 m/s^2 with 140 kg, but a real motor's, so the base
+    # stalls against a wall instead of being driven through it.
+    base: DriveGains = DriveGains(1e6, 5e4, 5e3)
     torso: DriveGains = DriveGains(1e6, 1e4, 1e5)
     head: DriveGains = DriveGains(200.0, 20.0, 50.0)
     arm: DriveGains = DriveGains(2e3, 2e2, 500.0)
@@ -96,7 +98,8 @@ class PR2Config:
     parallel_link: DriveGains = DriveGains(10.0, 0.5, 5.0)
     laser_tilt: DriveGains = DriveGains(50.0, 5.0, 10.0)
     # Keyframes: arm joint positions [rad] in ARM_JOINTS order (left arm; the right arm mirrors).
-    arm_tucked: tuple[float, ...] = ARM_TUCKED_LEFT
+    arm_tucked_left: tuple[float, ...] = ARM_TUCKED_LEFT
+    arm_tucked_right: tuple[float, ...] = ARM_TUCKED_RIGHT
     head_start: tuple[float, float] = (0.0, 0.75)
     gripper_open: float = 0.5
     max_base_speed: float = 1.0  # [m/s] clamp of commanded twist
@@ -214,8 +217,8 @@ class PR2:
         values = dict(zip(VIRTUAL_JOINTS, (start.x, start.y, start.yaw), strict=True))
         values["torso_lift_joint"] = torso
         values.update(zip(GROUP_JOINTS[JointGroup.HEAD], self.config.head_start, strict=True))
-        values.update(zip(GROUP_JOINTS[JointGroup.LEFT_ARM], self.config.arm_tucked, strict=True))
-        values.update(zip(GROUP_JOINTS[JointGroup.RIGHT_ARM], mirror_arm(self.config.arm_tucked), strict=True))
+        values.update(zip(GROUP_JOINTS[JointGroup.LEFT_ARM], self.config.arm_tucked_left, strict=True))
+        values.update(zip(GROUP_JOINTS[JointGroup.RIGHT_ARM], self.config.arm_tucked_right, strict=True))
         for side in (JointGroup.LEFT_GRIPPER, JointGroup.RIGHT_GRIPPER):
             values[GROUP_JOINTS[side][0]] = self.config.gripper_open
             for name, sign in GRIPPER_FOLLOWERS[side]:
@@ -284,6 +287,8 @@ class PR2:
             self._interp_t += timestep
             self._apply(timestep)
             self.scene.step()
+        # Targets reached: the next period holds them (it must not replay the ramp).
+        self._targets_from = dict(self._targets)
         return n
 
     def _apply(self, dt: float) -> None:

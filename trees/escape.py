@@ -50,7 +50,7 @@ from dataclasses import dataclass, fields
 
 from py_trees.behaviour import Behaviour
 from py_trees.composites import Selector, Sequence
-from py_trees.decorators import EternalGuard, Repeat, SuccessIsRunning
+from py_trees.decorators import EternalGuard, Inverter, Repeat, Retry, SuccessIsRunning
 
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.exploration import (
@@ -58,6 +58,21 @@ from bt_envtool.behaviours.exploration import (
     NextExplorationWaypoint,
     PlanPathToWaypoint,
     SkipWaypoint,
+)
+from bt_envtool.behaviours.manipulation import (
+    BackOff,
+    CarryToCrossing,
+    CountGraspFailure,
+    Dock,
+    DropObject,
+    GraspObject,
+    IsHolding,
+    MoveArmsTo,
+    PlanCarry,
+    PlanGraspApproach,
+    ReleaseObject,
+    VerifyGrasp,
+    VerifyPlacement,
 )
 from bt_envtool.behaviours.navigation import (
     DEFAULT_PLANNER,
@@ -77,12 +92,12 @@ from bt_envtool.behaviours.sensing import (
 from bt_envtool.behaviours.tool_use import (
     DeclareInfeasible,
     InverseAffordance,
-    ManipulationUnavailable,
     MarkTraversableAndReplan,
     ObstructionToResolve,
     RecoverableFailure,
     SuitableCandidateKnown,
 )
+from bt_envtool.skills.manipulation import ExecutionConfig
 
 
 @dataclass(frozen=True)
@@ -113,18 +128,21 @@ class EscapeParams:
 
 def sense_subtree(p: EscapeParams) -> Behaviour:
     sense = Sequence("Sense", memory=False)
-    sense.add_children([
-        ReadOdometry(),
-        CaptureHeadFrame(every_n_ticks=p.frame_every_n_ticks),
-        TrackObstructions(),
-        UpdateScannedSpace(),
-        UpdateCandidates(),
-    ])
+    sense.add_children(
+        [
+            ReadOdometry(),
+            CaptureHeadFrame(every_n_ticks=p.frame_every_n_ticks),
+            TrackObstructions(),
+            UpdateScannedSpace(),
+            UpdateCandidates(),
+        ]
+    )
     return sense
 
 
-def guarded_follow(name: str, guard_name: str, path_key: str, version_key: str, allowed_key: str | None,
-                   p: EscapeParams) -> Behaviour:
+def guarded_follow(
+    name: str, guard_name: str, path_key: str, version_key: str, allowed_key: str | None, p: EscapeParams
+) -> Behaviour:
     """A FollowPath under an eternal guard that fails as soon as the path ahead is invalid."""
     condition = PathStillValid(path_key, version_key, allowed_key)
     follow = FollowPath(name, path_key=path_key, version_key=version_key, blocked_timeout_s=p.blocked_timeout_s)
@@ -133,23 +151,29 @@ def guarded_follow(name: str, guard_name: str, path_key: str, version_key: str, 
 
 def navigate_subtree(p: EscapeParams) -> Behaviour:
     navigate = Sequence("Navigate", memory=False)
-    navigate.add_children([
-        RelaxedPlan(config=DEFAULT_PLANNER),
-        PathIsSound(),
-        guarded_follow("FollowPath", "PathStillValid?", keys.PLAN_PATH, keys.PLAN_VERSION,
-                       keys.OBSTRUCTIONS_TO_RESOLVE, p),
-    ])
+    navigate.add_children(
+        [
+            RelaxedPlan(config=DEFAULT_PLANNER),
+            PathIsSound(),
+            guarded_follow(
+                "FollowPath", "PathStillValid?", keys.PLAN_PATH, keys.PLAN_VERSION, keys.OBSTRUCTIONS_TO_RESOLVE, p
+            ),
+        ]
+    )
     return navigate
 
 
 def explore_subtree(p: EscapeParams) -> Behaviour:
     drive_and_look = Sequence("DriveAndLook", memory=True)
-    drive_and_look.add_children([
-        PlanPathToWaypoint(),
-        guarded_follow("FollowWaypointPath", "WaypointPathStillValid?", keys.WAYPOINT_PATH,
-                       keys.WAYPOINT_PATH_VERSION, None, p),
-        LookAround(settle_s=p.look_around_settle_s),
-    ])
+    drive_and_look.add_children(
+        [
+            PlanPathToWaypoint(),
+            guarded_follow(
+                "FollowWaypointPath", "WaypointPathStillValid?", keys.WAYPOINT_PATH, keys.WAYPOINT_PATH_VERSION, None, p
+            ),
+            LookAround(settle_s=p.look_around_settle_s),
+        ]
+    )
     visit = Selector("VisitWaypoint", memory=False)
     visit.add_children([drive_and_look, SkipWaypoint()])
     step = Sequence("ExplorationStep", memory=True)
@@ -157,30 +181,107 @@ def explore_subtree(p: EscapeParams) -> Behaviour:
     return Repeat(name="Explore", child=step, num_success=-1)
 
 
+@dataclass(frozen=True)
+class ToolUseParams:
+    """Parameters of the manipulation subtree (:func:`tool_use_subtree`).
+
+    Attributes:
+        grip_effort: finger force limit while holding [N m] (lower it to provoke slips).
+        grasp_retries: grasp attempts (with recovery between them) per tool use.
+        max_grasps_per_candidate: failed grasps before a candidate is given up.
+        carry_speed: base speed while carrying [m/s].
+        nudge_speed: base speed toward the obstruction while dropping [m/s].
+    """
+
+    grip_effort: float = ExecutionConfig().grip_effort
+    grasp_retries: int = 3
+    max_grasps_per_candidate: int = 2
+    carry_speed: float = 0.3
+    nudge_speed: float = ExecutionConfig().nudge_speed
+
+
+def grasp_subtree(p: EscapeParams, t: ToolUseParams) -> Behaviour:
+    """Approach the target and pinch it; on failure let go, back off, tuck, book it, retry."""
+    execution = ExecutionConfig(grip_effort=t.grip_effort, nudge_speed=t.nudge_speed)
+    attempt = Sequence("GraspAttempt", memory=True)
+    attempt.add_children(
+        [
+            SuitableCandidateKnown(),
+            PlanGraspApproach(),
+            guarded_follow(
+                "FollowApproachPath", "ApproachPathStillValid?", keys.APPROACH_PATH, keys.APPROACH_PATH_VERSION, None, p
+            ),
+            MoveArmsTo("ready", execution=execution),
+            Dock(),
+            GraspObject(execution=execution),
+            VerifyGrasp(),
+        ]
+    )
+    recover = Sequence("RecoverFromFailedGrasp", memory=True)
+    recover.add_children(
+        [
+            ReleaseObject(execution=execution),
+            BackOff(name="BackOffAfterFailure", distance=0.4, only_if_docked=True),
+            MoveArmsTo("tucked", name="ArmsTuckedAfterFailure", execution=execution),
+            CountGraspFailure(max_per_candidate=t.max_grasps_per_candidate),
+        ]
+    )
+    grasp_or_recover = Selector("GraspOrRecover", memory=True)
+    grasp_or_recover.add_children([attempt, recover])
+    return Retry(name="GraspWithRecovery", child=grasp_or_recover, num_failures=t.grasp_retries)
+
+
 def tool_use_subtree(p: EscapeParams | None = None, **params: object) -> Behaviour:
-    """THE MANIPULATION HOOK: grasp the target candidate (with recovery), carry it to the
-    crossing, drop it, verify the placement (writing /manipulation/traversable_polygon).
-    Until those behaviours exist this is one honest placeholder that fails with
-    ``manipulation_unavailable`` (the run's outcome is then ``error``)."""
-    del p
-    if params:
-        raise TypeError(f"unknown escape tree parameter(s): {', '.join(sorted(params))}")
-    return ManipulationUnavailable()
+    """The manipulation of paper IV-D: grasp the target (with recovery), carry it to the
+    crossing with the load's footprint while watching for slips, drop it, back off, tuck,
+    and verify from the camera that it bridges (writing /manipulation/traversable_polygon).
+    Keyword parameters are :class:`ToolUseParams` fields."""
+    known = {f.name for f in fields(ToolUseParams)}
+    unknown = set(params) - known
+    if unknown:
+        raise TypeError(f"unknown escape tree parameter(s): {', '.join(sorted(unknown))}")
+    t = ToolUseParams(**params)  # type: ignore[arg-type]
+    p = p or EscapeParams()
+    execution = ExecutionConfig(grip_effort=t.grip_effort, nudge_speed=t.nudge_speed)
+    use = Sequence("UseObject", memory=True)
+    use.add_children(
+        [
+            grasp_subtree(p, t),
+            PlanCarry(),
+            CarryToCrossing(speed=t.carry_speed),
+            DropObject(execution=execution),
+            BackOff(name="BackOffToLook", distance=0.6),
+            MoveArmsTo("tucked", execution=execution),
+            VerifyPlacement(),
+        ]
+    )
+    return use
 
 
 def use_object_subtree(p: EscapeParams, **params: object) -> Behaviour:
+    """One attempt at using an object (paper Fig. 2's right branch), looped: an attempt that
+    fails for a reason that may pass (a slip, a misplaced drop, a grasp that did not work
+    out) is closed (the hands put down what they hold, the arms tucked) and the next tick
+    starts over on the world as it now is; a final failure ends in DeclareInfeasible. The
+    attempt counter and exploration bound the loop."""
     find = Selector("FindCandidate", memory=False)
     find.add_children([SuitableCandidateKnown(), explore_subtree(p)])
     use = Sequence("UseObjectAsTool", memory=True)
-    use.add_children([
-        ObstructionToResolve(max_attempts=p.max_tool_use_attempts),
-        InverseAffordance(),
-        find,
-        tool_use_subtree(p, **params),
-        MarkTraversableAndReplan(),
-    ])
-    attempt = Selector("AttemptOrRecover", memory=False)
-    attempt.add_children([use, RecoverableFailure()])
+    use.add_children(
+        [
+            ObstructionToResolve(max_attempts=p.max_tool_use_attempts),
+            InverseAffordance(),
+            find,
+            tool_use_subtree(p, **params),
+            MarkTraversableAndReplan(),
+        ]
+    )
+    put_down = Selector("PutDownIfHolding", memory=True)
+    put_down.add_children([Inverter(name="HandsEmpty?", child=IsHolding()), DropObject(name="PutDown")])
+    recover = Sequence("RecoverFailedAttempt", memory=True)
+    recover.add_children([RecoverableFailure(), put_down, MoveArmsTo("tucked", name="ArmsTuckedAfterAttempt")])
+    attempt = Selector("AttemptOrRecover", memory=True)
+    attempt.add_children([use, recover])
     return SuccessIsRunning(name="ToolUseLoop", child=attempt)
 
 

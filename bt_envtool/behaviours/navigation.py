@@ -46,7 +46,11 @@ _log = logging.getLogger(__name__)
 # The planner keeps this much more than the body radius from lethal cells: the follower
 # cuts corners by up to ~4 cm, and the footprint check ahead uses the bare body radius.
 BODY_PADDING = 0.06  # [m]
-DEFAULT_PLANNER = PlannerConfig(body_radius=PR2_BASE.body_radius + BODY_PADDING, unscanned_is_lethal=False)
+DEFAULT_PLANNER = PlannerConfig(
+    body_radius=PR2_BASE.body_radius + BODY_PADDING,
+    support_half_extents=PR2_BASE.support_half_extents,
+    unscanned_is_lethal=False,
+)
 
 
 class AtGoal(RobotBehaviour):
@@ -92,15 +96,26 @@ class RelaxedPlan(RobotBehaviour):
         ``planning_timeout``) when no plan can be had; ``no_goal``.
     """
 
-    def __init__(self, name: str = "RelaxedPlan", config: PlannerConfig = DEFAULT_PLANNER,
-                 fallback_body_radius: float | None = PR2_BASE.body_radius, off_path_distance: float = 0.75) -> None:
+    def __init__(
+        self,
+        name: str = "RelaxedPlan",
+        config: PlannerConfig = DEFAULT_PLANNER,
+        fallback_body_radius: float | None = PR2_BASE.body_radius,
+        off_path_distance: float = 0.75,
+    ) -> None:
         super().__init__(name)
         self.config = config
         self.fallback_body_radius = fallback_body_radius
         self.off_path_distance = off_path_distance
         self.reads(keys.GOAL, keys.BASE_POSE, keys.COSTMAP, keys.MAP_VERSION, keys.TRAVERSABLE_VERSION)
-        self.writes(keys.PLAN, keys.PLAN_PATH, keys.PLAN_VERSION, keys.PLAN_MAP_VERSION, keys.OBSTRUCTIONS_TO_RESOLVE,
-                    keys.VIOLATIONS)
+        self.writes(
+            keys.PLAN,
+            keys.PLAN_PATH,
+            keys.PLAN_VERSION,
+            keys.PLAN_MAP_VERSION,
+            keys.OBSTRUCTIONS_TO_RESOLVE,
+            keys.VIOLATIONS,
+        )
         self._job: Job[tuple[Plan, PlannerConfig]] = Job()
         self._job_preempts = False
         self._job_reason = ""
@@ -156,8 +171,7 @@ class RelaxedPlan(RobotBehaviour):
         self._failure = None
         return None
 
-    def _replan_reason(self, plan: Plan | None, pose: Pose2D,
-                       goal_xy: tuple[float, float]) -> tuple[str | None, bool]:
+    def _replan_reason(self, plan: Plan | None, pose: Pose2D, goal_xy: tuple[float, float]) -> tuple[str | None, bool]:
         map_version = int(self.read(keys.MAP_VERSION, 0))
         traversable_version = int(self.read(keys.TRAVERSABLE_VERSION, 0))
         if plan is None:
@@ -169,8 +183,9 @@ class RelaxedPlan(RobotBehaviour):
         if plan.is_sound:
             if map_version != self._checked_map_version:
                 self._checked_map_version = map_version
-                problem = remaining_path_problem(self.read(keys.COSTMAP), plan.poses, (pose.x, pose.y),
-                                                 self._used_config)
+                problem = remaining_path_problem(
+                    self.read(keys.COSTMAP), plan.poses, (pose.x, pose.y), self._used_config
+                )
                 if problem is not None:
                     return problem, True
             if distance_to_path(plan.poses, (pose.x, pose.y)) > self.off_path_distance:
@@ -187,8 +202,16 @@ class RelaxedPlan(RobotBehaviour):
         self._attempted_map_version = inputs[0]
         self._job_preempts = preempt
         self._job_reason = reason
-        self._job.start(self.services, plan_path, costmap.copy(), pose, goal_xy, self.config,
-                        self.fallback_body_radius, self.services.timings)
+        self._job.start(
+            self.services,
+            plan_path,
+            costmap.copy(),
+            pose,
+            goal_xy,
+            self.config,
+            self.fallback_body_radius,
+            self.services.timings,
+        )
         _log.debug("%s: planning (%s, %s)", self.name, reason, "pre-empting" if preempt else "background")
 
     def _finish(self, finished: object) -> Status | None:
@@ -289,10 +312,19 @@ class FollowPath(RobotBehaviour):
         floor for ``blocked_timeout_s`` [s] of simulated time.
     """
 
-    def __init__(self, name: str = "FollowPath", path_key: str = keys.PLAN_PATH, version_key: str = keys.PLAN_VERSION,
-                 follower: FollowerConfig | None = None, check_radius: float = PR2_BASE.body_radius,
-                 look_ahead: float = 1.8, extra_check: float = 0.3, blocked_timeout_s: float = 20.0,
-                 turn_to_look: float = 0.6, turn_rate: float = 0.6) -> None:
+    def __init__(
+        self,
+        name: str = "FollowPath",
+        path_key: str = keys.PLAN_PATH,
+        version_key: str = keys.PLAN_VERSION,
+        follower: FollowerConfig | None = None,
+        check_radius: float = PR2_BASE.body_radius,
+        look_ahead: float = 1.8,
+        extra_check: float = 0.3,
+        blocked_timeout_s: float = 20.0,
+        turn_to_look: float = 0.6,
+        turn_rate: float = 0.6,
+    ) -> None:
         super().__init__(name)
         self.path_key, self.version_key = path_key, version_key
         self.follower_config = follower or FollowerConfig()
@@ -320,11 +352,21 @@ class FollowPath(RobotBehaviour):
             self._following, self._index, self._blocked_since = version, 0, None
         pose: Pose2D = self.read(keys.BASE_POSE)
         velocity = self.read(keys.BASE_VELOCITY, np.zeros(3))
-        free, first = free_distance_ahead(self.read(keys.COSTMAP), path, self._index,
-                                          self._follower.check_distance + self.extra_check, self.check_radius,
-                                          (pose.x, pose.y))
-        cmd = self._follower.command(pose, velocity, self.services.control_dt, clear_ahead=first is None,
-                                     clear_distance=None if first is None else free)
+        free, first = free_distance_ahead(
+            self.read(keys.COSTMAP),
+            path,
+            self._index,
+            self._follower.check_distance + self.extra_check,
+            self.check_radius,
+            (pose.x, pose.y),
+        )
+        cmd = self._follower.command(
+            pose,
+            velocity,
+            self.services.control_dt,
+            clear_ahead=first is None,
+            clear_distance=None if first is None else free,
+        )
         self._index = cmd.path_index
         turn = self._turn_to_look(pose, cmd, first)
         self.robot.set_base_velocity(cmd.vx, cmd.vy, cmd.wz if turn is None else turn)
@@ -358,13 +400,16 @@ class FollowPath(RobotBehaviour):
             self._blocked_since = now
         elif now - self._blocked_since > self.blocked_timeout_s:
             stop_base(self.robot)
-            return self.fail("path_blocked", f"unscanned floor at ({first[0]:.2f}, {first[1]:.2f}) stayed unseen "
-                             f"for {self.blocked_timeout_s:.0f} s")
+            return self.fail(
+                "path_blocked",
+                f"unscanned floor at ({first[0]:.2f}, {first[1]:.2f}) stayed unseen for {self.blocked_timeout_s:.0f} s",
+            )
         self.feedback_message = f"looking at unscanned floor at ({first[0]:.2f}, {first[1]:.2f})"
         return Status.RUNNING
 
-    def _point_head(self, pose: Pose2D, path: Sequence[Pose2D], cmd: FollowCommand,
-                    first: tuple[float, float] | None) -> None:
+    def _point_head(
+        self, pose: Pose2D, path: Sequence[Pose2D], cmd: FollowCommand, first: tuple[float, float] | None
+    ) -> None:
         target = first if first is not None else point_along(path, cmd.path_s + self.look_ahead)
         if math.hypot(target[0] - pose.x, target[1] - pose.y) < 0.3:
             return  # too close to point at (the end of the path): keep the head where it is
@@ -388,8 +433,9 @@ class PathStillValid:
     ``allowed_key`` (tuple[int, ...]: obstructions the path may cross) when given.
     """
 
-    def __init__(self, path_key: str, version_key: str, allowed_key: str | None = None,
-                 body_radius: float = PR2_BASE.body_radius) -> None:
+    def __init__(
+        self, path_key: str, version_key: str, allowed_key: str | None = None, body_radius: float = PR2_BASE.body_radius
+    ) -> None:
         self.path_key, self.version_key, self.allowed_key = path_key, version_key, allowed_key
         self.config = replace(DEFAULT_PLANNER, body_radius=body_radius)
         self._cache: tuple[object, object, bool] | None = None

@@ -16,7 +16,7 @@ from py_trees.common import Status
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour
 from bt_envtool.geometry import Pose2D
-from bt_envtool.robot import CameraFrame
+from bt_envtool.robot import ARM_GROUPS, CameraFrame, JointGroup
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.skills.candidates import ClusterConfig, find_object_clusters
 from bt_envtool.skills.costmap import LayeredCostmap
@@ -25,6 +25,7 @@ from bt_envtool.skills.obstruction_detection import DetectionConfig, detect_obst
 from bt_envtool.skills.obstruction_tracking import TrackedObstruction
 from bt_envtool.skills.perception_types import ObjectCluster, OrientedBox, robot_self_filter
 from bt_envtool.skills.scanned_space import ScanConfig, update_scanned_space
+from bt_envtool.skills.self_model import arm_boxes
 from bt_envtool.skills.static_map import rasterise_convex
 
 
@@ -86,7 +87,14 @@ class CaptureHeadFrame(RobotBehaviour):
         self.services.timings.record("frame_capture", time.perf_counter() - t0)
         carried: OrientedBox | None = self.read(keys.HELD_OBJECT_BOX)
         self.write(keys.FRAME, frame)
-        self.write(keys.SELF_FILTER, robot_self_filter(frame.base_pose, carried=carried))
+        r = self.robot
+        arms = arm_boxes(
+            r.kinematics,
+            frame.base_pose,
+            {g: r.joint_positions(g) for g in ARM_GROUPS},
+            float(r.joint_positions(JointGroup.TORSO)[0]),
+        )
+        self.write(keys.SELF_FILTER, robot_self_filter(frame.base_pose, carried=carried) + arms)
         seq = self.increment(keys.FRAME_SEQ)
         self.feedback_message = f"frame {seq} at t={frame.stamp:.2f} s"
         return Status.SUCCESS
@@ -193,8 +201,12 @@ class UpdateScannedSpace(_FrameConsumer):
         /map/scan_version (int): +1 when cells were newly scanned.
     """
 
-    def __init__(self, name: str = "UpdateScannedSpace", scan: ScanConfig | None = None,
-                 footprint_radius: float = START_FOOTPRINT_RADIUS) -> None:
+    def __init__(
+        self,
+        name: str = "UpdateScannedSpace",
+        scan: ScanConfig | None = None,
+        footprint_radius: float = START_FOOTPRINT_RADIUS,
+    ) -> None:
         super().__init__(name)
         self.scan = scan or ScanConfig()
         self.footprint_radius = footprint_radius
@@ -222,13 +234,15 @@ class UpdateScannedSpace(_FrameConsumer):
             self.increment(keys.SCAN_VERSION)
         self.feedback_message = (
             f"+{change.newly_scanned} scanned, +{change.obstacles_added}/-{change.obstacles_cleared} obstacle cells"
-            if change.skipped is None else f"frame skipped: {change.skipped}"
+            if change.skipped is None
+            else f"frame skipped: {change.skipped}"
         )
         return Status.SUCCESS
 
 
-def _cluster_view(frame: CameraFrame, grid: GridSpec, static: np.ndarray, config: ClusterConfig,
-                  exclude: list[OrientedBox]) -> tuple[list[ObjectCluster], float]:
+def _cluster_view(
+    frame: CameraFrame, grid: GridSpec, static: np.ndarray, config: ClusterConfig, exclude: list[OrientedBox]
+) -> tuple[list[ObjectCluster], float]:
     t0 = time.perf_counter()
     clusters = find_object_clusters(frame, grid, static, config, exclude)
     return clusters, time.perf_counter() - t0
@@ -269,8 +283,9 @@ class UpdateCandidates(_FrameConsumer):
             changed |= bool(tracker.check_absence(frame, exclude))
             if not self._job.running:  # a view still being clustered: skip this one
                 costmap = self.services.costmap
-                self._job.start(self.services, _cluster_view, frame, costmap.grid, costmap.static.copy(),
-                                self.clustering, exclude)
+                self._job.start(
+                    self.services, _cluster_view, frame, costmap.grid, costmap.static.copy(), self.clustering, exclude
+                )
         if changed or not self.blackboard.exists(keys.CANDIDATES):
             self.write(keys.CANDIDATES, tracker.candidates())
             self.increment(keys.CANDIDATES_VERSION)

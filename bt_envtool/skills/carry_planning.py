@@ -146,6 +146,16 @@ def _component_of(free: BoolGrid, cell: tuple[int, int]) -> BoolGrid:
     return labels == lab if lab else np.zeros_like(free)
 
 
+def _back_out(grid: GridSpec, blocked: BoolGrid, start: Pose2D, distance: float) -> Pose2D | None:
+    """The first pose straight behind ``start`` (within ``distance`` [m]) whose cell is free."""
+    for back in np.arange(0.0, distance + 1e-9, grid.resolution / 2):
+        p = Pose2D(start.x - back * math.cos(start.yaw), start.y - back * math.sin(start.yaw), start.yaw)
+        cell = grid.world_to_cell(p.x, p.y)
+        if grid.in_bounds(*cell) and not blocked[cell]:
+            return p
+    return None
+
+
 def plan_carry_route(
     costmap: LayeredCostmap,
     start: Pose2D,
@@ -154,28 +164,34 @@ def plan_carry_route(
     planner: PlannerConfig,
     load_exempt: BoolGrid | None = None,
     heading_tolerance: float = math.radians(2.0),
+    back_out: float = 0.3,
 ) -> CarryRoute:
     """A route for the loaded robot from ``start`` to ``goal`` (both poses with heading):
     translate at the start heading to a turn spot, turn, translate at the goal heading.
 
-    Crossing an obstruction while carrying is never allowed (the plan must be sound).
+    The robot has just docked at the object's support, closer than the planner's margins
+    allow: when the start is blocked, the route first backs straight out (up to
+    ``back_out`` [m]) to the nearest free pose behind it. Crossing an obstruction while
+    carrying is never allowed (the plan must be sound).
 
     Raises:
-        StartOccupied: the loaded footprint does not fit at the start.
+        StartOccupied: the loaded footprint does not fit at the start, nor behind it.
         NoPathFound: no route (no reachable turn spot, or a leg needs an obstruction).
     """
     grid = costmap.grid
     unscanned = planner.unscanned_is_lethal
     b_start = blocked_at_heading(costmap, footprint, start.yaw, load_exempt, unscanned)
-    s_cell = grid.world_to_cell(start.x, start.y)
-    if not grid.in_bounds(*s_cell) or b_start[s_cell]:
+    free_start = _back_out(grid, b_start, start, back_out)
+    if free_start is None:
         raise StartOccupied(
-            f"carry start ({start.x:.2f}, {start.y:.2f}): the loaded footprint overlaps an obstacle",
+            f"carry start ({start.x:.2f}, {start.y:.2f}): the loaded footprint overlaps an obstacle there "
+            f"and within {back_out:.2f} m behind",
             x=start.x,
             y=start.y,
         )
+    prefix = (start,) if free_start != start else ()
     if abs(wrap_angle(goal.yaw - start.yaw)) <= heading_tolerance:
-        leg = _translate(costmap, start, goal, start.yaw, b_start, planner)
+        leg = _translate(costmap, free_start, goal, start.yaw, b_start, planner, prefix)
         return CarryRoute((leg,))
     b_goal = blocked_at_heading(costmap, footprint, goal.yaw, load_exempt, unscanned)
     g_cell = grid.world_to_cell(goal.x, goal.y)
@@ -184,7 +200,7 @@ def plan_carry_route(
             f"carry goal ({goal.x:.2f}, {goal.y:.2f}): the loaded footprint does not fit there", x=goal.x, y=goal.y
         )
     clear = costmap.active_obstructions() == 0
-    reach_start = _component_of(~b_start & clear, s_cell)
+    reach_start = _component_of(~b_start & clear, grid.world_to_cell(free_start.x, free_start.y))
     reach_goal = _component_of(~b_goal & clear, g_cell)
     spots = turn_spots(costmap, footprint, load_exempt, unscanned) & reach_start & reach_goal
     if not spots.any():
@@ -193,7 +209,7 @@ def plan_carry_route(
             f"from ({start.x:.2f}, {start.y:.2f}) to ({goal.x:.2f}, {goal.y:.2f})"
         )
     spot = _best_spot(grid, spots, start, goal)
-    first = _translate(costmap, start, Pose2D(spot[0], spot[1], start.yaw), start.yaw, b_start, planner)
+    first = _translate(costmap, free_start, Pose2D(spot[0], spot[1], start.yaw), start.yaw, b_start, planner, prefix)
     turn = CarryLeg("turn", goal.yaw, (Pose2D(spot[0], spot[1], goal.yaw),))
     last = _translate(costmap, Pose2D(spot[0], spot[1], goal.yaw), goal, goal.yaw, b_goal, planner)
     return CarryRoute((first, turn, last))
@@ -208,7 +224,13 @@ def _best_spot(grid: GridSpec, spots: BoolGrid, start: Pose2D, goal: Pose2D) -> 
 
 
 def _translate(
-    costmap: LayeredCostmap, start: Pose2D, goal: Pose2D, yaw: float, blocked: BoolGrid, planner: PlannerConfig
+    costmap: LayeredCostmap,
+    start: Pose2D,
+    goal: Pose2D,
+    yaw: float,
+    blocked: BoolGrid,
+    planner: PlannerConfig,
+    prefix: tuple[Pose2D, ...] = (),
 ) -> CarryLeg:
     plan: RelaxedPlan = plan_relaxed(costmap, start, (goal.x, goal.y), planner, blocked=blocked)
     if not plan.is_sound:
@@ -216,7 +238,7 @@ def _translate(
             f"carrying from ({start.x:.2f}, {start.y:.2f}) to ({goal.x:.2f}, {goal.y:.2f}) would "
             f"cross obstruction(s) {list(plan.obstruction_ids)}"
         )
-    poses = tuple(Pose2D(p.x, p.y, yaw) for p in plan.poses)
+    poses = tuple(Pose2D(p.x, p.y, yaw) for p in (*prefix, *plan.poses))
     return CarryLeg("translate", yaw, poses)
 
 

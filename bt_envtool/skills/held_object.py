@@ -6,10 +6,10 @@ Two senses, both the robot's own:
 * the fingers: each gripper must keep touching something with its fingers at the angle
   they settled at when the object was lifted; fingers that close further, or a lost
   contact, mean the object is sliding out;
-* the head camera: the object is in view in front of the robot. Its far edge and the
-  height of its far part, measured in the base frame, must stay where they were after the
-  lift; a shift beyond ``slip_distance`` is a slip (the grip moved on the object, or the
-  object pitched in it).
+* the head camera: the object is in view in front of the robot. The height of its top
+  face at its far end and its sideways position, in the base frame, must stay where they
+  were after the lift; a shift beyond ``slip_distance`` is a slip (the object pitched in the
+  grip, or slid sideways).
 
 The monitor reports :class:`~bt_envtool.errors.ObjectSlipped` with the object's last seen
 pose. Units: metres, radians.
@@ -40,26 +40,27 @@ class SlipConfig:
     Attributes:
         finger_closing: fingers closing this much beyond their hold angle [rad] = slipping.
         contact_grace_ticks: contact may flicker for this many consecutive ticks.
-        slip_distance: camera-measured shift of the object [m] that counts as a slip.
-        view_margin: the box searched for the object's points is its expected box grown by
-            this [m].
-        min_points: fewer object points than this in a frame: not seen (no verdict).
-        far_band: the far part is the last ``far_band`` [m] of the object along x.
+        slip_distance: camera-measured shift of the object [m] that counts as a slip (its far
+            end dropping or rising, or its sideways position).
+        view_margin: the object's top is searched in its expected footprint grown by this [m],
+        band: within this height [m] of its expected top.
+        min_points: fewer top points than this in a frame: not seen (no verdict).
     """
 
     finger_closing: float = 0.04
     contact_grace_ticks: int = 6
-    slip_distance: float = 0.04
-    view_margin: float = 0.15
+    slip_distance: float = 0.05
+    view_margin: float = 0.10
+    band: float = 0.10
     min_points: int = 150
-    far_band: float = 0.2
 
 
 @dataclass(frozen=True)
 class HeldView:
-    """The held object as one frame saw it (base frame)."""
+    """The held object as one frame saw it (base frame): the height of its top face at its
+    far end (a plane fitted to the top's points, extrapolated), its lateral centre, and
+    how many top points were seen."""
 
-    far_edge_x: float
     far_top_z: float
     center_y: float
     n_points: int
@@ -75,17 +76,22 @@ def base_frame_points(frame: CameraFrame, base: Pose2D) -> FloatArray:
 
 
 def measure_held(frame: CameraFrame, expected: OrientedBox, config: SlipConfig | None = None) -> HeldView | None:
-    """Where the held object is, from its points near the expected box (base frame)."""
+    """The held object's top face near where it should be (base frame), or None when too
+    little of it is in view."""
     c = config or SlipConfig()
     pts = base_frame_points(frame, frame.base_pose)
-    sx, sy, sz = (v + 2 * c.view_margin for v in expected.size)
-    grown = OrientedBox(expected.center, (sx, sy, sz), expected.yaw)
-    pts = pts[grown.contains(pts)]
+    top = expected.center[2] + expected.size[2] / 2
+    sx, sy = expected.size[0] + 2 * c.view_margin, expected.size[1] + 2 * c.view_margin
+    region = OrientedBox((expected.center[0], expected.center[1], top), (sx, sy, 2 * c.band), expected.yaw)
+    pts = pts[region.contains(pts)]
     if len(pts) < c.min_points:
         return None
-    far_x = float(np.percentile(pts[:, 0], 98))
-    far = pts[pts[:, 0] > far_x - c.far_band]
-    return HeldView(far_x, float(np.percentile(far[:, 2], 90)), float(np.median(pts[:, 1])), len(pts))
+    # Along the object's axis: a plane z = a + b u through the top's points, read at the far end.
+    cu, su = np.cos(expected.yaw), np.sin(expected.yaw)
+    u = (pts[:, 0] - expected.center[0]) * cu + (pts[:, 1] - expected.center[1]) * su
+    b, a = np.polyfit(u, pts[:, 2], 1)
+    far = float(a + b * expected.size[0] / 2)
+    return HeldView(far, float(np.median(pts[:, 1])), len(pts))
 
 
 class HeldObjectMonitor:
@@ -117,16 +123,12 @@ class HeldObjectMonitor:
         if view is None:
             return None
         base = frame.base_pose
-        cx, cy = base.to_world((view.far_edge_x - self.expected.size[0] / 2, view.center_y))
+        cx, cy = base.to_world((self.expected.center[0], view.center_y))
         self.last_seen_world = Pose2D(float(cx), float(cy), base.yaw + self.expected.yaw)
         if self.reference is None:
             self.reference = view
             return view
-        shift = max(
-            abs(view.far_edge_x - self.reference.far_edge_x),
-            abs(view.far_top_z - self.reference.far_top_z),
-            abs(view.center_y - self.reference.center_y),
-        )
+        shift = max(abs(view.far_top_z - self.reference.far_top_z), abs(view.center_y - self.reference.center_y))
         if shift > self.config.slip_distance:
             self._slipped(f"the camera sees the object {shift:.3f} m from where it was held")
         return view

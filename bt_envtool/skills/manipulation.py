@@ -334,7 +334,7 @@ def release_script(motion: ReleaseMotion, config: ExecutionConfig | None = None)
         grippers={g: c.open_angle for g in GRIPPERS}, base_twist=(0.0, 0.0, 0.0), phase="releasing"
     )
     t0 = state.time
-    for _ in range(int(round(0.4 / c.dt))):
+    for _ in range(round(0.4 / c.dt)):
         state = yield MotionCommand(phase="releasing")
     yield from stream_paths(motion.retract, c.cartesian_rate, c, "pulling the hands back")
     return state.time - t0

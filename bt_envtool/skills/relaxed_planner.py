@@ -103,6 +103,14 @@ class PlannerConfig:
         penalty: cost [m-equivalent] charged for each obstruction entry.
         body_radius: radius [m] of the disc the body sweeps (larger while carrying).
         support_radius: radius [m] of the disc holding the wheel contacts.
+        support_half_extents: when given, the support is instead the rectangle (half length,
+            half width [m], base frame) holding the wheels, and a configuration is in an
+            obstruction only when that rectangle overlaps it at every one of
+            ``support_headings`` headings: the holonomic base can take the heading that
+            clears (the follower drives along the path, which is how the base crosses a
+            board lying along it). Less conservative than the disc, which a 0.8 m board
+            holds with 4.6 cm to spare.
+        support_headings: headings sampled over a quarter turn (the rectangle's symmetry).
         unscanned_is_lethal: treat unobserved cells as lethal (outside the map always is).
         time_budget_s: wall-clock budget [s] for the whole call, layers included.
         goal_tolerance: any configuration within this distance [m] of the goal is a goal.
@@ -111,6 +119,8 @@ class PlannerConfig:
     penalty: float = 1e4
     body_radius: float = PR2_BASE.body_radius
     support_radius: float = PR2_BASE.support_radius
+    support_half_extents: tuple[float, float] | None = None
+    support_headings: int = 6
     unscanned_is_lethal: bool = True
     time_budget_s: float = 2.0
     goal_tolerance: float = 0.0
@@ -120,6 +130,15 @@ class PlannerConfig:
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0.0:
                 raise ValueError(f"PlannerConfig.{name} must be a finite value >= 0, got {value!r}")
+        if self.support_half_extents is not None and (
+            len(self.support_half_extents) != 2
+            or not all(math.isfinite(v) and v >= 0 for v in self.support_half_extents)
+        ):
+            raise ValueError(
+                f"PlannerConfig.support_half_extents must be two values >= 0, got {self.support_half_extents!r}"
+            )
+        if self.support_headings < 1:
+            raise ValueError(f"PlannerConfig.support_headings must be >= 1, got {self.support_headings}")
 
 
 @dataclass(frozen=True)
@@ -205,6 +224,34 @@ def _dilate(mask: NDArray[np.bool_], radius: float, resolution: float, outside: 
     return out.astype(bool)
 
 
+def rectangle_kernel(half_length: float, half_width: float, yaw: float, resolution: float) -> NDArray[np.uint8]:
+    """Cells a rectangle (half extents [m]) at heading ``yaw`` [rad] overlaps when centred
+    on a cell centre: rasterised at 1/8 cell and grown by half a cell, so a cell counts when
+    the rectangle reaches into its square."""
+    c, s_ = math.cos(yaw), math.sin(yaw)
+    corners = np.array([[sx * half_length, sy * half_width] for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1))])
+    world = corners @ np.array([[c, s_], [-s_, c]])
+    reach = math.ceil(np.max(np.abs(world)) / resolution + 0.5)
+    size, scale = 2 * reach + 1, 8
+    hi = np.zeros((size * scale, size * scale), dtype=np.uint8)
+    cv2.fillConvexPoly(hi, np.round((world / resolution + reach + 0.5) * scale).astype(np.int32), 1)
+    hi = cv2.dilate(hi, np.ones((scale + 1, scale + 1), np.uint8))
+    return (hi.reshape(size, scale, size, scale).max(axis=(1, 3)) > 0).astype(np.uint8)
+
+
+def _support_overlaps(mask: NDArray[np.bool_], config: PlannerConfig, resolution: float) -> NDArray[np.bool_]:
+    """Configurations whose support overlaps a True cell (see PlannerConfig)."""
+    if config.support_half_extents is None:
+        return _dilate(mask, config.support_radius, resolution, outside=False)
+    hl, hw = config.support_half_extents
+    out = np.ones(mask.shape, dtype=bool)
+    for k in range(config.support_headings):
+        yaw = 0.5 * math.pi * k / config.support_headings
+        kernel = rectangle_kernel(hl, hw, yaw, resolution)
+        out &= cv2.dilate(mask.astype(np.uint8), kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
+    return out
+
+
 def build_config_space(
     costmap: LayeredCostmap, config: PlannerConfig, blocked: NDArray[np.bool_] | None = None
 ) -> ConfigSpace:
@@ -224,7 +271,7 @@ def build_config_space(
         r0, r1 = max(rows.min() - pad, 0), min(rows.max() + pad + 1, grid.height)
         c0, c1 = max(cols.min() - pad, 0), min(cols.max() + pad + 1, grid.width)
         crop = active[r0:r1, c0:c1]
-        inside = _dilate(crop > 0, config.support_radius, grid.resolution, outside=False)
+        inside = _support_overlaps(crop > 0, config, grid.resolution)
         _, (ir, ic) = ndimage.distance_transform_edt(crop == 0, return_indices=True)
         obstruction[r0:r1, c0:c1] = np.where(inside, crop[ir, ic], 0)
     return ConfigSpace(grid=grid, blocked=blocked, obstruction=obstruction)

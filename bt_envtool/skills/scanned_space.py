@@ -18,7 +18,10 @@ classified by height and binned into grid cells with ``np.bincount``:
   mark the cell in ``obstacles``.
 * **clearing**: a cell marked as obstacle is cleared when this frame shows at least
   ``min_floor_points_to_clear`` floor points and no other point in it, so a moved
-  object's old place clears once it is seen empty.
+  object's old place clears once it is seen empty; or when it shows at least as many
+  points and all of them low (above the floor, at most ``obstacle_min_height``): a board
+  seen while it fell, lying flat now, is no longer an obstacle (it stays unscanned: only
+  the traversable override makes it drivable).
 * **below the floor** (``z < -floor_tol``): never scanned; holes are obstruction territory
   (the obstruction layer), not free floor.
 * **low points** (``floor_tol < z <= obstacle_min_height``), e.g. a 3 cm board lying on
@@ -153,6 +156,27 @@ def _cells(
     return cells
 
 
+def _low_only(
+    costmap: LayeredCostmap,
+    grid: GridSpec,
+    pts: NDArray[np.float32],
+    other_idx: NDArray[np.intp],
+    obstacle_count: NDArray[np.intp],
+    cfg: ScanConfig,
+    exclude: Sequence[OrientedBox],
+) -> NDArray[np.bool_]:
+    """Obstacle cells this frame shows holding only low points (a flat object lying there)."""
+    z = pts[other_idx, 2]
+    low_idx = other_idx[(z > cfg.floor_tol) & (z <= cfg.obstacle_min_height)]
+    cell, ok = cell_indices(grid, pts[low_idx, :2])
+    flat_obstacles = costmap.obstacles.reshape(-1)
+    low_idx = low_idx[ok][flat_obstacles[cell[ok]]]
+    if not len(low_idx):
+        return np.zeros(grid.shape, dtype=bool)
+    low_count = np.bincount(_cells(grid, pts, low_idx, exclude), minlength=grid.width * grid.height)
+    return costmap.obstacles & (low_count.reshape(grid.shape) >= cfg.min_floor_points_to_clear) & (obstacle_count == 0)
+
+
 def update_scanned_space(
     costmap: LayeredCostmap,
     frame: CameraFrame,
@@ -212,6 +236,7 @@ def update_scanned_space(
     seen_floor = (floor_count >= cfg.min_floor_points) & pure
     seen_obstacle = obstacle_count >= cfg.min_obstacle_points
     clear = costmap.obstacles & (floor_count >= cfg.min_floor_points_to_clear) & pure
+    clear |= _low_only(costmap, grid, pts, other_idx, obstacle_count, cfg, exclude)
     newly_scanned = seen_floor & ~costmap.scanned
     added = seen_obstacle & ~costmap.obstacles
     costmap.scanned |= seen_floor

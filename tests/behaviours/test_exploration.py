@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from fakes import FakeRobot, scan_everything, services_for, setup, writer
 from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
@@ -15,6 +14,7 @@ from bt_envtool.robot import CameraFrame, JointGroup
 from bt_envtool.services import Services
 from bt_envtool.skills.exploration import ExplorationWaypoint
 from bt_envtool.skills.head_scan import scan_sequence
+from tests.behaviours.fakes import FakeRobot, scan_everything, services_for, setup, writer
 
 START = Pose2D(1.0, 2.0, 0.0)
 

@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-from fakes import FakeRobot, scan_everything, services_for, setup, writer
 from py_trees.behaviour import Behaviour
 from py_trees.common import Status
 
@@ -16,6 +15,7 @@ from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import JointGroup
 from bt_envtool.services import Services
 from bt_envtool.skills.static_map import rasterise_convex
+from tests.behaviours.fakes import FakeRobot, scan_everything, services_for, setup, writer
 
 START = Pose2D(1.0, 2.0, 0.0)
 GOAL = (5.0, 2.0)

@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from fakes import FakeRobot, services_for, setup, writer
 from py_trees.common import Status
-from synthetic_frames import Pit, Scene, board_on_pedestal, head_view, room_walls
 
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import SetupError
@@ -19,6 +17,8 @@ from bt_envtool.behaviours.sensing import (
 )
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import CameraFrame
+from tests.behaviours.fakes import FakeRobot, services_for, setup, writer
+from tests.skills.synthetic_frames import Pit, Scene, board_on_pedestal, head_view, room_walls
 
 START = Pose2D(1.0, 2.0, 0.0)
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from fakes import FakeRobot, scan_everything, services_for, setup, writer
 from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
@@ -23,6 +22,7 @@ from bt_envtool.skills.obstruction_tracking import ObstructionTracker
 from bt_envtool.skills.perception_types import Candidate, ObstructionObservation, RestsOn
 from bt_envtool.skills.relaxed_planner import PlannerConfig, RelaxedPlan, plan_relaxed
 from bt_envtool.skills.static_map import rasterise_convex
+from tests.behaviours.fakes import FakeRobot, scan_everything, services_for, setup, writer
 
 START = Pose2D(1.0, 2.0, 0.0)
 HOLE = np.array([(2.8, 0.05), (3.3, 0.05), (3.3, 3.95), (2.8, 3.95)])  # across the whole room

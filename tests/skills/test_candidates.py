@@ -11,7 +11,6 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import pytest
-from synthetic_frames import KINECT, Box, Scene, board_on_pedestal, head_view, room_walls, static_grid
 
 from bt_envtool.geometry import Pose2D, wrap_angle
 from bt_envtool.robot import CameraFrame
@@ -31,6 +30,7 @@ from bt_envtool.skills.perception_types import (
     inside_any_box,
     robot_self_filter,
 )
+from tests.skills.synthetic_frames import KINECT, Box, Scene, board_on_pedestal, head_view, room_walls, static_grid
 
 GRID = GridSpec.covering(12.0, 8.0, 0.05)
 WALLS = room_walls(12.0, 8.0)

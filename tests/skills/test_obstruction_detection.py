@@ -10,16 +10,6 @@ from collections.abc import Callable
 
 import numpy as np
 import pytest
-from synthetic_frames import (
-    Box,
-    Pit,
-    Scene,
-    board_on_pedestal,
-    head_view,
-    polygon_edge_error,
-    room_walls,
-    spill_box,
-)
 
 from bt_envtool.geometry import Pose2D, points_in_convex_polygon, rectangle_corners
 from bt_envtool.robot import CameraFrame
@@ -31,6 +21,16 @@ from bt_envtool.skills.obstruction_detection import (
     detect_obstructions,
 )
 from bt_envtool.skills.perception_types import OrientedBox
+from tests.skills.synthetic_frames import (
+    Box,
+    Pit,
+    Scene,
+    board_on_pedestal,
+    head_view,
+    polygon_edge_error,
+    room_walls,
+    spill_box,
+)
 
 HOLE = Pit(center=(4.25, 6.0), size=(0.5, 1.6))  # x in [4.0, 4.5], y in [5.2, 6.8]
 SPILL_CENTER, SPILL_SIZE = (3.0, 4.6), (0.6, 0.5)

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from synthetic_frames import Pit, Scene, head_view, polygon_edge_error, room_walls
 
 from bt_envtool.geometry import polygon_area, rectangle_corners
 from bt_envtool.skills.obstruction_detection import detect_obstructions
 from bt_envtool.skills.obstruction_tracking import ObstructionTracker, TrackerConfig
 from bt_envtool.skills.perception_types import ObstructionKind, ObstructionObservation
+from tests.skills.synthetic_frames import Pit, Scene, head_view, polygon_edge_error, room_walls
 
 FAR_AWAY = (-50.0, -50.0)
 

@@ -397,3 +397,23 @@ def test_equals_the_baseline_on_the_benchmark_maps() -> None:
         reference = baseline.plan_baseline(costmap, start, goal, config)
         assert plan.cost == pytest.approx(reference.cost, abs=1e-6)
         assert plan.is_sound is not blocked
+
+
+def test_a_board_the_wheels_fit_on_is_crossable_with_the_wheel_rectangle_not_the_disc():
+    """A 0.72 m board bridging a hole across a 2 m corridor, laid 1 degree off the corridor
+    axis: the wheels (0.58 m track) fit on it with 7 cm to spare on each side, the
+    rotation-invariant support disc (0.71 m across) does not."""
+    grid = GridSpec.covering(6.0, 2.0, 0.05)
+    cm = LayeredCostmap(grid, np.zeros(grid.shape, dtype=bool))
+    cm.scanned[:] = True
+    xs, ys = grid.cell_centers()
+    cm.obstructions[(xs > 2.75) & (xs < 3.25)] = 1  # the hole spans the full width
+    yaw = math.radians(1.0)
+    u = (xs - 3.0) * math.cos(yaw) + (ys - 1.0) * math.sin(yaw)
+    v = -(xs - 3.0) * math.sin(yaw) + (ys - 1.0) * math.cos(yaw)
+    cm.traversable[(np.abs(u) < 0.49) & (np.abs(v) < 0.35)] = True  # the board, shrunk 1 cm
+    start, goal = Pose2D(0.8, 1.0, 0.0), (5.2, 1.0)
+    rect = PlannerConfig(body_radius=0.3, support_half_extents=PR2_BASE.support_half_extents)
+    assert plan_relaxed(cm, start, goal, rect).is_sound
+    disc = PlannerConfig(body_radius=0.3)
+    assert not plan_relaxed(cm, start, goal, disc).is_sound

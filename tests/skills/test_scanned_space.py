@@ -9,7 +9,14 @@ import math
 
 import numpy as np
 import pytest
-from synthetic_frames import (
+
+from bt_envtool.geometry import Pose2D
+from bt_envtool.robot import CameraFrame
+from bt_envtool.skills.costmap import LayeredCostmap
+from bt_envtool.skills.grid import GridSpec
+from bt_envtool.skills.perception_types import OrientedBox
+from bt_envtool.skills.scanned_space import ScanConfig, update_scanned_space
+from tests.skills.synthetic_frames import (
     KINECT,
     Box,
     Pit,
@@ -20,13 +27,6 @@ from synthetic_frames import (
     static_grid,
     visible_from,
 )
-
-from bt_envtool.geometry import Pose2D
-from bt_envtool.robot import CameraFrame
-from bt_envtool.skills.costmap import LayeredCostmap
-from bt_envtool.skills.grid import GridSpec
-from bt_envtool.skills.perception_types import OrientedBox
-from bt_envtool.skills.scanned_space import ScanConfig, update_scanned_space
 
 GRID = GridSpec.covering(12.0, 8.0, 0.05)
 WALLS = room_walls(12.0, 8.0)
@@ -178,3 +178,17 @@ def test_bad_frames_change_nothing(depth: np.ndarray, points: np.ndarray, caplog
 def test_invalid_scan_config_is_refused(kwargs: dict[str, float]) -> None:
     with pytest.raises(ValueError):
         ScanConfig(**kwargs)  # type: ignore[arg-type]
+
+
+def test_a_board_seen_falling_stops_being_an_obstacle_once_it_lies_flat() -> None:
+    costmap = _costmap()
+    view = ((2.0, 4.0), (4.0, 4.0, 0.0))
+    falling = Box((4.0, 4.0, 0.25), (1.0, 0.8, 0.03), 0.3, (0.7, 0.55, 0.35))  # mid-air, tilted
+    update_scanned_space(costmap, head_view(Scene(boxes=[falling, *WALLS]), *view))
+    middle = _cells_of(3.9, 3.9, 4.1, 4.1)
+    assert costmap.obstacles[middle].all()
+    flat = Box((4.0, 4.0, 0.015), (1.0, 0.8, 0.03), 0.0, (0.7, 0.55, 0.35))
+    update = update_scanned_space(costmap, head_view(Scene(boxes=[flat, *WALLS]), *view))
+    assert update.obstacles_cleared > 0
+    assert not costmap.obstacles[middle].any()
+    assert not costmap.scanned[middle].any()  # drivable only through the traversable override

@@ -161,8 +161,15 @@ def _tick_numbered(root: Behaviour, tick: int) -> None:
     root.tick_once()
 
 
-@pytest.mark.parametrize(("code", "loops"), [("object_slipped", True), ("drop_misplaced", True),
-                                             ("manipulation_unavailable", False), ("exploration_exhausted", False)])
+@pytest.mark.parametrize(
+    ("code", "loops"),
+    [
+        ("object_slipped", True),
+        ("drop_misplaced", True),
+        ("manipulation_unavailable", False),
+        ("exploration_exhausted", False),
+    ],
+)
 def test_a_failed_attempt_loops_unless_the_failure_is_final(root: Behaviour, code: str, loops: bool) -> None:
     script(root, "AtGoal?", F)
     script(root, "Navigate", F)
@@ -170,14 +177,18 @@ def test_a_failed_attempt_loops_unless_the_failure_is_final(root: Behaviour, cod
     script(root, "InverseAffordance", S)
     script(root, "FindCandidate", S)
     replace(root, hook_name(root), FailsWith("Manipulate", code))
+    put_down = script(root, "PutDownIfHolding", S)
+    tuck = script(root, "ArmsTuckedAfterAttempt", S)
     declare = script(root, "DeclareInfeasible", F)
     _tick_numbered(root, 1)
     if loops:
         assert root.status == R and declare.ticks == 0
+        assert put_down.ticks == 1 and tuck.ticks == 1  # the hands put down what they held, arms tucked
         _tick_numbered(root, 2)
         assert check.ticks == 2  # a new attempt on the world as it now is
     else:
         assert root.status == F and declare.ticks == 1
+        assert put_down.ticks == 0
 
 
 def test_a_known_candidate_stops_the_exploration(root: Behaviour) -> None:
@@ -257,7 +268,19 @@ def test_the_tree_builds_and_draws_without_a_simulator() -> None:
     solve = find(create_root(), "Solve")
     assert [c.name for c in solve.children] == ["AtGoal?", "Navigate", "ToolUseLoop", "DeclareInfeasible"]
     attempt = find(solve, "AttemptOrRecover")
-    assert [c.name for c in attempt.children] == ["UseObjectAsTool", "RecoverableFailure?"]
+    assert [c.name for c in attempt.children] == ["UseObjectAsTool", "RecoverFailedAttempt"]
+    recover = find(solve, "RecoverFailedAttempt")
+    assert [c.name for c in recover.children] == ["RecoverableFailure?", "PutDownIfHolding", "ArmsTuckedAfterAttempt"]
+    use = find(solve, "UseObject")
+    assert [c.name for c in use.children] == [
+        "GraspWithRecovery",
+        "PlanCarry",
+        "CarryToCrossing",
+        "DropObject",
+        "BackOffToLook",
+        "ArmsTucked",
+        "VerifyPlacement",
+    ]
 
 
 def test_sense_and_navigate_draw_as_expected() -> None:
