@@ -22,9 +22,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bt_envtool.scenario_loader import load_scenario, resolve_scenario  # noqa: E402
-from sim_sapien.camera import CameraConfig  # noqa: E402
-from sim_sapien.world import SapienWorld, WorldConfig  # noqa: E402
+from bt_envtool.scenario_loader import load_scenario, resolve_scenario
+from sim_sapien.camera import CameraConfig
+from sim_sapien.world import SapienWorld, WorldConfig
 
 
 def _frame_times(world: SapienWorld, frames: int) -> tuple[float, list[float]]:

@@ -44,25 +44,49 @@ def _build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="run a scenario headless with the behaviour tree; exit 0 = goal reached")
     run.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO, help="shipped name or path to a YAML file")
-    run.add_argument("--tree", default=DEFAULT_TREE, metavar="MODULE:FUNCTION",
-                     help=f"the function that builds the tree (default: {DEFAULT_TREE})")
+    run.add_argument(
+        "--tree",
+        default=DEFAULT_TREE,
+        metavar="MODULE:FUNCTION",
+        help=f"the function that builds the tree (default: {DEFAULT_TREE})",
+    )
     run.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     run.add_argument("--out", type=Path, default=Path("out"), help="report and pictures go here (default: out)")
-    run.add_argument("--view", choices=("ascii", "unicode", "none"), default="unicode",
-                     help="live tree snapshots on stdout (default: unicode)")
+    run.add_argument(
+        "--view",
+        choices=("ascii", "unicode", "none"),
+        default="unicode",
+        help="live tree snapshots on stdout (default: unicode)",
+    )
     run.add_argument("--video", action="store_true", help="also write run.gif (third-person view every 0.5 s)")
-    run.add_argument("--time-limit", type=_positive_float, default=DEFAULT_TIME_LIMIT_S, metavar="S",
-                     help=f"simulated-time limit [s] (default: {DEFAULT_TIME_LIMIT_S:.0f})")
+    run.add_argument(
+        "--time-limit",
+        type=_positive_float,
+        default=DEFAULT_TIME_LIMIT_S,
+        metavar="S",
+        help=f"simulated-time limit [s] (default: {DEFAULT_TIME_LIMIT_S:.0f})",
+    )
     run.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
-    run.add_argument("--async-compute", action="store_true",
-                     help="let the world run on while the robot plans (like a real robot; not reproducible)")
+    run.add_argument(
+        "--async-compute",
+        action="store_true",
+        help="let the world run on while the robot plans (like a real robot; not reproducible)",
+    )
 
     tree = sub.add_parser("tree", help="draw a behaviour tree (no simulator needed)")
-    tree.add_argument("--tree", default=DEFAULT_TREE, metavar="MODULE:FUNCTION",
-                      help=f"the function that builds the tree (default: {DEFAULT_TREE})")
+    tree.add_argument(
+        "--tree",
+        default=DEFAULT_TREE,
+        metavar="MODULE:FUNCTION",
+        help=f"the function that builds the tree (default: {DEFAULT_TREE})",
+    )
     tree.add_argument("--format", choices=TREE_FORMATS, default="unicode", help="output format (default: unicode)")
-    tree.add_argument("--out", type=Path, default=None,
-                      help="write to this file (default: stdout for text formats, tree.<format> for png/svg)")
+    tree.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="write to this file (default: stdout for text formats, tree.<format> for png/svg)",
+    )
     return parser
 
 
@@ -109,9 +133,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from bt_envtool.scenario_loader import load_scenario, resolve_scenario
 
     scenario = load_scenario(resolve_scenario(args.scenario))
-    options = RunOptions(tree=args.tree, seed=args.seed, out_dir=args.out, view=args.view, video=args.video,
-                         time_limit_s=args.time_limit, progress=not args.no_progress,
-                         deterministic=not args.async_compute)
+    options = RunOptions(
+        tree=args.tree,
+        seed=args.seed,
+        out_dir=args.out,
+        view=args.view,
+        video=args.video,
+        time_limit_s=args.time_limit,
+        progress=not args.no_progress,
+        deterministic=not args.async_compute,
+    )
     result = run_episode(scenario, options)
     return EXIT_OK if result.outcome == "reached_goal" else EXIT_FAILED
 

@@ -45,8 +45,19 @@ TIMING_UNITS = {
 OUTCOMES = ("reached_goal", "infeasible_no_object", "fell", "timeout", "error")
 
 _RECORDED_KEYS = (
-    keys.BASE_POSE, keys.FRAME, keys.FRAME_SEQ, keys.OBSTRUCTIONS, keys.CANDIDATES, keys.CANDIDATES_VERSION,
-    keys.PLAN, keys.PLAN_VERSION, keys.COSTMAP, keys.TARGET, keys.OBJECT_USED, keys.OUTCOME, keys.REASON,
+    keys.BASE_POSE,
+    keys.FRAME,
+    keys.FRAME_SEQ,
+    keys.OBSTRUCTIONS,
+    keys.CANDIDATES,
+    keys.CANDIDATES_VERSION,
+    keys.PLAN,
+    keys.PLAN_VERSION,
+    keys.COSTMAP,
+    keys.TARGET,
+    keys.OBJECT_USED,
+    keys.OUTCOME,
+    keys.REASON,
     *keys.COUNTERS,
 )
 
@@ -164,10 +175,24 @@ def object_section(candidate: Candidate | None) -> dict[str, Any] | None:
     }
 
 
-def build_report(*, outcome: str, reason: str, scenario: str, scenario_file: str, seed: int, sim_time_s: float,
-                 wall_time_s: float, setup_s: float, ticks: int, frames: int, deterministic: bool,
-                 recorder: RunRecorder, timings: dict[str, TimingSummary], ground_truth: dict[str, Any],
-                 pictures: dict[str, str]) -> dict[str, Any]:
+def build_report(
+    *,
+    outcome: str,
+    reason: str,
+    scenario: str,
+    scenario_file: str,
+    seed: int,
+    sim_time_s: float,
+    wall_time_s: float,
+    setup_s: float,
+    ticks: int,
+    frames: int,
+    deterministic: bool,
+    recorder: RunRecorder,
+    timings: dict[str, TimingSummary],
+    ground_truth: dict[str, Any],
+    pictures: dict[str, str],
+) -> dict[str, Any]:
     """The run report (``report.json``): see the README's "Run report" section."""
     if outcome not in OUTCOMES:
         raise ValueError(f"unknown outcome {outcome!r}")
@@ -208,7 +233,8 @@ def summary_text(report: dict[str, Any], report_path: Path | None) -> str:
     lines = [
         f"{report['scenario']}: {report['outcome']}" + (f" ({report['reason']})" if report["reason"] else ""),
         f"  simulated {report['sim_time_s']:.1f} s in {report['wall_time_s']:.1f} s wall"
-        + (f" (RTF {rtf:.2f})" if rtf is not None else "") + f", camera {report['camera_hz'] or 0:.1f} Hz",
+        + (f" (RTF {rtf:.2f})" if rtf is not None else "")
+        + f", camera {report['camera_hz'] or 0:.1f} Hz",
     ]
     obstructions = report["obstructions"]
     if obstructions:
@@ -217,15 +243,22 @@ def summary_text(report: dict[str, Any], report_path: Path | None) -> str:
     else:
         lines.append("  obstructions found: none")
     counts = report["counts"]
-    lines.append(f"  exploration poses {counts['exploration_poses']}, grasp attempts {counts['grasp_attempts']}, "
-                 f"slips {counts['slips']}, drops {counts['drops']}, frames {counts['frames']}")
+    lines.append(
+        f"  exploration poses {counts['exploration_poses']}, grasp attempts {counts['grasp_attempts']}, "
+        f"slips {counts['slips']}, drops {counts['drops']}, frames {counts['frames']}"
+    )
     used = report["object_used"]
-    lines.append("  object used: none" if used is None else
-                 f"  object used: candidate {used['candidate_id']} ({used['length_m']:.2f} x {used['width_m']:.2f} m)")
+    lines.append(
+        "  object used: none"
+        if used is None
+        else f"  object used: candidate {used['candidate_id']} ({used['length_m']:.2f} x {used['width_m']:.2f} m)"
+    )
     gt = report["ground_truth"]
     if gt:
-        lines.append(f"  ground truth: {gt['distance_to_goal_m']:.2f} m from the goal"
-                     + ("" if gt.get("supported", True) else ", NOT supported"))
+        lines.append(
+            f"  ground truth: {gt['distance_to_goal_m']:.2f} m from the goal"
+            + ("" if gt.get("supported", True) else ", NOT supported")
+        )
     if report_path is not None:
         lines.append(f"  report: {report_path}")
     return "\n".join(lines) + "\n"

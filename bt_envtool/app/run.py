@@ -233,8 +233,10 @@ class _Episode:
                 return "fell", f"the robot lost its support at t = {self.robot.time:.2f} s"
             hit = self._base_in_static_map()
             if hit is not None:
-                return "error", (f"the base drove into the static map at ({hit[0]:.2f}, {hit[1]:.2f}) "
-                                 f"at t = {self.robot.time:.2f} s (tip: {leaf_description(self.root)})")
+                return "error", (
+                    f"the base drove into the static map at ({hit[0]:.2f}, {hit[1]:.2f}) "
+                    f"at t = {self.robot.time:.2f} s (tip: {leaf_description(self.root)})"
+                )
             if self.robot.time >= self.options.time_limit_s - 1e-9:
                 return "timeout", f"the simulated time limit of {self.options.time_limit_s:.0f} s was reached"
 
@@ -299,9 +301,16 @@ class _Episode:
         obj = min(movable, key=lambda o: math.hypot(o.pose[0] - target.center_xy[0], o.pose[1] - target.center_xy[1]))
         pose = self.world.object_pose(obj.name)
         yaw = math.atan2(pose[1, 0], pose[0, 0])
-        return {"name": obj.name, "final_pose": [round(float(pose[0, 3]), 4), round(float(pose[1, 3]), 4),
-                                                 round(float(pose[2, 3]), 4), round(yaw, 4)],
-                "across_obstruction": object_across_obstruction(self.scenario, pose, obj.size)}
+        return {
+            "name": obj.name,
+            "final_pose": [
+                round(float(pose[0, 3]), 4),
+                round(float(pose[1, 3]), 4),
+                round(float(pose[2, 3]), 4),
+                round(yaw, 4),
+            ],
+            "across_obstruction": object_across_obstruction(self.scenario, pose, obj.size),
+        }
 
 
 def crossed_obstructions(scenario: Scenario, trajectory: list[tuple[float, float, float, float]]) -> list[str]:
@@ -341,8 +350,9 @@ def object_across_obstruction(scenario: Scenario, pose: np.ndarray, size: tuple[
     return False
 
 
-def run_episode(scenario: Scenario, options: RunOptions | None = None, stdout: TextIO | None = None,
-                stderr: TextIO | None = None) -> RunResult:
+def run_episode(
+    scenario: Scenario, options: RunOptions | None = None, stdout: TextIO | None = None, stderr: TextIO | None = None
+) -> RunResult:
     """Run one episode and write its report and pictures (when ``options.out_dir`` is set)."""
     options = options or RunOptions()
     out_stream = stdout or sys.stdout
@@ -359,11 +369,21 @@ def run_episode(scenario: Scenario, options: RunOptions | None = None, stdout: T
         except Exception:
             _log.warning("writing the pictures failed", exc_info=True)
     report = build_report(
-        outcome=outcome, reason=reason, scenario=scenario.name, scenario_file=scenario.source, seed=episode.seed,
-        sim_time_s=sim, wall_time_s=wall, setup_s=episode.setup_s, ticks=episode.ticks,
+        outcome=outcome,
+        reason=reason,
+        scenario=scenario.name,
+        scenario_file=scenario.source,
+        seed=episode.seed,
+        sim_time_s=sim,
+        wall_time_s=wall,
+        setup_s=episode.setup_s,
+        ticks=episode.ticks,
         frames=int(episode.recorder.get(keys.FRAME_SEQ, 0)),
-        deterministic=options.deterministic, recorder=episode.recorder,
-        timings=episode.services.timings.summary(), ground_truth=episode.ground_truth(), pictures=pictures,
+        deterministic=options.deterministic,
+        recorder=episode.recorder,
+        timings=episode.services.timings.summary(),
+        ground_truth=episode.ground_truth(),
+        pictures=pictures,
     )
     report_path = None
     if options.out_dir is not None:

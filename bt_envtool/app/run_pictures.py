@@ -42,8 +42,9 @@ _COLOURS = {
 }
 
 
-def project_points(frame: CameraFrame,
-                   points_world: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+def project_points(
+    frame: CameraFrame, points_world: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Pixel coordinates (N, 2) of world points (N, 3) and which lie in front of the camera."""
     pose = np.asarray(frame.camera_to_world, dtype=float)
     cam = (np.asarray(points_world, dtype=float) - pose[:3, 3]) @ pose[:3, :3]
@@ -97,8 +98,9 @@ def to_pixel(grid: GridSpec, x: float, y: float) -> tuple[int, int]:
     return round(col), round(row)
 
 
-def _polyline(img: RGBImage, grid: GridSpec, xy: Sequence[tuple[float, float]], colour: tuple[int, int, int],
-              thickness: int) -> None:
+def _polyline(
+    img: RGBImage, grid: GridSpec, xy: Sequence[tuple[float, float]], colour: tuple[int, int, int], thickness: int
+) -> None:
     if len(xy) < 2:
         return
     pts = np.array([to_pixel(grid, x, y) for x, y in xy], dtype=np.int32)
@@ -117,13 +119,22 @@ def plan_picture(snapshot: PlanSnapshot, goal: tuple[float, float]) -> RGBImage:
     cv2.circle(img, to_pixel(grid, *xy[0]), 7, _COLOURS["start"], -1, cv2.LINE_AA)
     cv2.circle(img, to_pixel(grid, *goal), 7, _COLOURS["goal"], -1, cv2.LINE_AA)
     what = "sound" if snapshot.plan.is_sound else "crosses " + ", ".join(map(str, snapshot.plan.obstruction_ids))
-    cv2.putText(img, f"relaxed plan at t={snapshot.stamp:.1f} s: {what}", (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6,
-                (0, 0, 0), 2, cv2.LINE_AA)
+    cv2.putText(
+        img,
+        f"relaxed plan at t={snapshot.stamp:.1f} s: {what}",
+        (8, 22),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        0.6,
+        (0, 0, 0),
+        2,
+        cv2.LINE_AA,
+    )
     return img
 
 
-def run_picture(recorder: RunRecorder, costmap: LayeredCostmap, goal: tuple[float, float],
-                used_candidate: int | None) -> RGBImage:
+def run_picture(
+    recorder: RunRecorder, costmap: LayeredCostmap, goal: tuple[float, float], used_candidate: int | None
+) -> RGBImage:
     """The final costmap, the base's trajectory (blue), candidate positions over time
     (dots, darker = later; the used object's in magenta), start and goal."""
     img = costmap_picture(costmap)
@@ -157,8 +168,13 @@ def save_gif(path: Path, frames: Sequence[RGBImage], frame_ms: int = 100, max_wi
     images[0].save(path, save_all=True, append_images=images[1:], duration=frame_ms, loop=0, optimize=True)
 
 
-def write_pictures(out_dir: Path, recorder: RunRecorder, final_costmap: LayeredCostmap,
-                   goal: tuple[float, float], used_candidate: int | None) -> dict[str, str]:
+def write_pictures(
+    out_dir: Path,
+    recorder: RunRecorder,
+    final_costmap: LayeredCostmap,
+    goal: tuple[float, float],
+    used_candidate: int | None,
+) -> dict[str, str]:
     """Write the pictures there is material for; returns name -> file name."""
     out_dir.mkdir(parents=True, exist_ok=True)
     written: dict[str, str] = {}

@@ -26,15 +26,22 @@ from bt_envtool.geometry import Pose2D
 ViewStyle = Literal["ascii", "unicode", "none"]
 
 
-def render_tree(root: Behaviour, style: ViewStyle, visited: dict[uuid.UUID, Status] | None = None,
-                previously_visited: dict[uuid.UUID, Status] | None = None, show_status: bool = False) -> str:
+def render_tree(
+    root: Behaviour,
+    style: ViewStyle,
+    visited: dict[uuid.UUID, Status] | None = None,
+    previously_visited: dict[uuid.UUID, Status] | None = None,
+    show_status: bool = False,
+) -> str:
     """The tree as text; with ``visited`` only the nodes ticked this time show their status
     and feedback message (py_trees' live-view convention)."""
     if style == "ascii":
-        return py_trees.display.ascii_tree(root, show_status=show_status, visited=visited,
-                                           previously_visited=previously_visited)
-    return py_trees.display.unicode_tree(root, show_status=show_status, visited=visited,
-                                         previously_visited=previously_visited)
+        return py_trees.display.ascii_tree(
+            root, show_status=show_status, visited=visited, previously_visited=previously_visited
+        )
+    return py_trees.display.unicode_tree(
+        root, show_status=show_status, visited=visited, previously_visited=previously_visited
+    )
 
 
 def status_signature(visited: dict[uuid.UUID, Status], tip: Behaviour | None) -> tuple[object, ...]:

@@ -61,13 +61,15 @@ class RobotBehaviour(py_trees.behaviour.Behaviour):
         robot, services = kwargs.get("robot"), kwargs.get("services")
         if robot is None or services is None:
             missing = [n for n, v in (("robot", robot), ("services", services)) if v is None]
-            raise SetupError(f"{self.name}: setup() needs {' and '.join(missing)} "
-                             "(tree.setup(robot=..., services=...))")
+            raise SetupError(
+                f"{self.name}: setup() needs {' and '.join(missing)} (tree.setup(robot=..., services=...))"
+            )
         if not isinstance(robot, Robot):
             raise SetupError(f"{self.name}: robot {type(robot).__name__} does not implement bt_envtool.robot.Robot")
         if not isinstance(services, Services):
-            raise SetupError(f"{self.name}: services must be bt_envtool.services.Services, "
-                             f"got {type(services).__name__}")
+            raise SetupError(
+                f"{self.name}: services must be bt_envtool.services.Services, got {type(services).__name__}"
+            )
         self._robot, self._services = robot, services
 
     @property

@@ -32,9 +32,13 @@ EXPLORE_COVERAGE = "/explore/coverage"  # float in [0, 1]: seen share of the sea
 DEFAULT_EXPLORATION = ExplorationConfig(body_radius=DEFAULT_PLANNER.body_radius)
 
 
-def _plan_waypoints(costmap: LayeredCostmap, pose: Pose2D, config: ExplorationConfig,
-                    visited: list[tuple[float, float]],
-                    timings: TimingRecorder) -> tuple[list[ExplorationWaypoint], float]:
+def _plan_waypoints(
+    costmap: LayeredCostmap,
+    pose: Pose2D,
+    config: ExplorationConfig,
+    visited: list[tuple[float, float]],
+    timings: TimingRecorder,
+) -> tuple[list[ExplorationWaypoint], float]:
     t0 = time.perf_counter()
     waypoints = plan_exploration(costmap, pose, config, visited)
     seen = coverage(costmap, (pose.x, pose.y), config.body_radius, config.support_radius, visited)
@@ -55,8 +59,12 @@ class NextExplorationWaypoint(RobotBehaviour):
         ``max_attempts`` waypoints.
     """
 
-    def __init__(self, name: str = "NextExplorationWaypoint", config: ExplorationConfig = DEFAULT_EXPLORATION,
-                 max_attempts: int = 40) -> None:
+    def __init__(
+        self,
+        name: str = "NextExplorationWaypoint",
+        config: ExplorationConfig = DEFAULT_EXPLORATION,
+        max_attempts: int = 40,
+    ) -> None:
         super().__init__(name)
         self.config = config
         self.max_attempts = max_attempts
@@ -73,27 +81,33 @@ class NextExplorationWaypoint(RobotBehaviour):
             waypoints, seen = finished.result()
             self.write(EXPLORE_COVERAGE, seen)
             if not waypoints:
-                return self.fail("exploration_exhausted", f"the reachable floor is explored ({100 * seen:.0f} % of it "
-                                 "seen) and no object fits")
+                return self.fail(
+                    "exploration_exhausted",
+                    f"the reachable floor is explored ({100 * seen:.0f} % of it seen) and no object fits",
+                )
             waypoint = waypoints[0]
             self.write(keys.WAYPOINT, waypoint)
             attempt = self.increment(keys.EXPLORE_ATTEMPTS)
-            self.feedback_message = (f"waypoint {attempt}: {waypoint.kind} at ({waypoint.pose.x:.2f}, "
-                                     f"{waypoint.pose.y:.2f}), {waypoint.gain_m2:.1f} m^2 new, "
-                                     f"{len(waypoints) - 1} more")
+            self.feedback_message = (
+                f"waypoint {attempt}: {waypoint.kind} at ({waypoint.pose.x:.2f}, "
+                f"{waypoint.pose.y:.2f}), {waypoint.gain_m2:.1f} m^2 new, "
+                f"{len(waypoints) - 1} more"
+            )
             return Status.SUCCESS
         if self._job.running:
             self.feedback_message = "planning exploration waypoints"
             return Status.RUNNING
         attempts = int(self.read(keys.EXPLORE_ATTEMPTS, 0))
         if attempts >= self.max_attempts:
-            return self.fail("exploration_exhausted",
-                             f"the budget of {self.max_attempts} exploration waypoints is spent")
+            return self.fail(
+                "exploration_exhausted", f"the budget of {self.max_attempts} exploration waypoints is spent"
+            )
         pose: Pose2D = self.read(keys.BASE_POSE)
         visited = list(self.read(keys.VISITED, []))
         costmap: LayeredCostmap = self.read(keys.COSTMAP)
-        self._job.start(self.services, _plan_waypoints, costmap.copy(), pose, self.config, visited,
-                        self.services.timings)
+        self._job.start(
+            self.services, _plan_waypoints, costmap.copy(), pose, self.config, visited, self.services.timings
+        )
         self.feedback_message = "planning exploration waypoints"
         return Status.RUNNING
 
@@ -111,8 +125,13 @@ class PlanPathToWaypoint(RobotBehaviour):
     Failure codes: ``waypoint_unreachable`` (only across an obstruction), or the planner's.
     """
 
-    def __init__(self, name: str = "PlanPathToWaypoint", config: PlannerConfig = DEFAULT_PLANNER,
-                 goal_tolerance: float = 0.2, fallback_body_radius: float | None = PR2_BASE.body_radius) -> None:
+    def __init__(
+        self,
+        name: str = "PlanPathToWaypoint",
+        config: PlannerConfig = DEFAULT_PLANNER,
+        goal_tolerance: float = 0.2,
+        fallback_body_radius: float | None = PR2_BASE.body_radius,
+    ) -> None:
         super().__init__(name)
         self.config = replace(config, goal_tolerance=goal_tolerance)
         self.fallback_body_radius = fallback_body_radius
@@ -127,8 +146,17 @@ class PlanPathToWaypoint(RobotBehaviour):
             return
         pose: Pose2D = self.read(keys.BASE_POSE)
         costmap: LayeredCostmap = self.read(keys.COSTMAP)
-        self._job.start(self.services, plan_path, costmap.copy(), pose, (waypoint.pose.x, waypoint.pose.y),
-                        self.config, self.fallback_body_radius, self.services.timings, "waypoint_planning")
+        self._job.start(
+            self.services,
+            plan_path,
+            costmap.copy(),
+            pose,
+            (waypoint.pose.x, waypoint.pose.y),
+            self.config,
+            self.fallback_body_radius,
+            self.services.timings,
+            "waypoint_planning",
+        )
 
     def update(self) -> Status:
         waypoint: ExplorationWaypoint | None = self.read(keys.WAYPOINT)
@@ -144,8 +172,11 @@ class PlanPathToWaypoint(RobotBehaviour):
         assert result is not None
         plan, _ = result
         if not plan.is_sound:
-            return self.fail("waypoint_unreachable", f"the waypoint at ({waypoint.pose.x:.2f}, {waypoint.pose.y:.2f}) "
-                             f"is only reachable across obstruction {plan.obstruction_ids[0]}")
+            return self.fail(
+                "waypoint_unreachable",
+                f"the waypoint at ({waypoint.pose.x:.2f}, {waypoint.pose.y:.2f}) "
+                f"is only reachable across obstruction {plan.obstruction_ids[0]}",
+            )
         last = plan.poses[-1]
         self.write(keys.WAYPOINT_PATH, (*plan.poses[:-1], Pose2D(last.x, last.y, waypoint.pose.yaw)))
         self.increment(keys.WAYPOINT_PATH_VERSION)
@@ -170,8 +201,9 @@ class LookAround(RobotBehaviour):
         (list[tuple[float, float]] [m], + where it looked from and the waypoint).
     """
 
-    def __init__(self, name: str = "LookAround", settle_s: float = 0.5, tolerance: float = 0.05,
-                 max_pose_s: float = 3.0) -> None:
+    def __init__(
+        self, name: str = "LookAround", settle_s: float = 0.5, tolerance: float = 0.05, max_pose_s: float = 3.0
+    ) -> None:
         super().__init__(name)
         self.settle_s, self.tolerance, self.max_pose_s = settle_s, tolerance, max_pose_s
         self._poses: list[tuple[float, float]] = []
@@ -203,8 +235,9 @@ class LookAround(RobotBehaviour):
             self._commanded_at = None
             if self._index == len(self._poses):
                 return self._done()
-        self.feedback_message = (f"head pose {self._index + 1}/{len(self._poses)}: pan {target[0]:+.2f}, "
-                                 f"tilt {target[1]:.2f} rad")
+        self.feedback_message = (
+            f"head pose {self._index + 1}/{len(self._poses)}: pan {target[0]:+.2f}, tilt {target[1]:.2f} rad"
+        )
         return Status.RUNNING
 
     def _done(self) -> Status:

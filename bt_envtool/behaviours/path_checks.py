@@ -48,9 +48,14 @@ def distance_to_path(path: Sequence[Pose2D], xy: tuple[float, float]) -> float:
     return float(np.min(np.hypot(closest[:, 0] - xy[0], closest[:, 1] - xy[1])))
 
 
-def remaining_path_problem(costmap: LayeredCostmap, path: Sequence[Pose2D], robot_xy: tuple[float, float],
-                           config: PlannerConfig, allowed_obstructions: Collection[int] = (),
-                           skip_radius: float = 0.1) -> str | None:
+def remaining_path_problem(
+    costmap: LayeredCostmap,
+    path: Sequence[Pose2D],
+    robot_xy: tuple[float, float],
+    config: PlannerConfig,
+    allowed_obstructions: Collection[int] = (),
+    skip_radius: float = 0.1,
+) -> str | None:
     """Why the path ahead of the robot is no longer good, or None when it is.
 
     The poses from the one nearest the robot to the end are looked up in the configuration
@@ -63,7 +68,7 @@ def remaining_path_problem(costmap: LayeredCostmap, path: Sequence[Pose2D], robo
         return "empty path"
     cspace = build_config_space(costmap, config)
     grid = costmap.grid
-    for pose in path[nearest_index(path, robot_xy):]:
+    for pose in path[nearest_index(path, robot_xy) :]:
         if math.hypot(pose.x - robot_xy[0], pose.y - robot_xy[1]) < skip_radius:
             continue
         row, col = grid.world_to_cell(pose.x, pose.y)
@@ -77,9 +82,15 @@ def remaining_path_problem(costmap: LayeredCostmap, path: Sequence[Pose2D], robo
     return None
 
 
-def plan_path(costmap: LayeredCostmap, start: Pose2D, goal_xy: tuple[float, float], config: PlannerConfig,
-              fallback_body_radius: float | None, timings: TimingRecorder | None = None,
-              timing_name: str = "relaxed_planning") -> tuple[RelaxedPlan, PlannerConfig]:
+def plan_path(
+    costmap: LayeredCostmap,
+    start: Pose2D,
+    goal_xy: tuple[float, float],
+    config: PlannerConfig,
+    fallback_body_radius: float | None,
+    timings: TimingRecorder | None = None,
+    timing_name: str = "relaxed_planning",
+) -> tuple[RelaxedPlan, PlannerConfig]:
     """:func:`plan_relaxed` on ``costmap`` (a copy the caller no longer touches); when the
     start is blocked for the padded footprint, once more with ``fallback_body_radius``
     (the robot may stand closer to things than the planner's margin). Returns the plan and

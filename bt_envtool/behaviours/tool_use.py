@@ -42,8 +42,10 @@ class ObstructionToResolve(RobotBehaviour):
             return Status.FAILURE
         attempts = int(self.read(keys.TOOL_USE_ATTEMPTS, 0))
         if attempts >= self.max_attempts:
-            return self.fail("tool_use_attempts_exhausted", f"{attempts} attempts to resolve obstruction "
-                             f"{plan.obstruction_ids[0]} did not clear the way")
+            return self.fail(
+                "tool_use_attempts_exhausted",
+                f"{attempts} attempts to resolve obstruction {plan.obstruction_ids[0]} did not clear the way",
+            )
         self.feedback_message = f"obstruction {plan.obstruction_ids[0]} blocks every path (attempt {attempts + 1})"
         return Status.SUCCESS
 
@@ -68,8 +70,14 @@ class InverseAffordance(RobotBehaviour):
         super().__init__(name)
         self.config = config or AffordanceConfig()
         self.reads(keys.PLAN, keys.OBSTRUCTIONS)
-        self.writes(keys.QUERY, keys.CROSSING_POSE, keys.OBSTRUCTION_ID, keys.VIOLATION, keys.TOOL_USE_ATTEMPTS,
-                    keys.ATTEMPT_TICK)
+        self.writes(
+            keys.QUERY,
+            keys.CROSSING_POSE,
+            keys.OBSTRUCTION_ID,
+            keys.VIOLATION,
+            keys.TOOL_USE_ATTEMPTS,
+            keys.ATTEMPT_TICK,
+        )
 
     def update(self) -> Status:
         plan: RelaxedPlan | None = self.read(keys.PLAN)
@@ -95,8 +103,10 @@ class InverseAffordance(RobotBehaviour):
         if not ok:
             return self.fail("query_unsatisfiable", f"{track.kind} {info.id} needs {why}")
         role = "bridge" if track.kind == "hole" else "cover"
-        self.feedback_message = (f"attempt {attempt}: need a {track.kind} {role} >= {query.min_length:.2f} m long, "
-                                 f">= {query.min_width:.2f} m wide")
+        self.feedback_message = (
+            f"attempt {attempt}: need a {track.kind} {role} >= {query.min_length:.2f} m long, "
+            f">= {query.min_width:.2f} m wide"
+        )
         return Status.SUCCESS
 
 
@@ -133,8 +143,10 @@ class SuitableCandidateKnown(RobotBehaviour):
             why = "; ".join(f"#{r.item.candidate_id} {','.join(r.codes)}" for r in evaluation.rejected)
             self.feedback_message = f"{len(candidates)} candidate(s), none fits" + (f" ({why})" if why else "")
             return Status.FAILURE
-        self.feedback_message = (f"candidate {best.candidate_id}: {best.length:.2f} x {best.width:.2f} x "
-                                 f"{best.thickness:.3f} m at ({best.center_xy[0]:.2f}, {best.center_xy[1]:.2f})")
+        self.feedback_message = (
+            f"candidate {best.candidate_id}: {best.length:.2f} x {best.width:.2f} x "
+            f"{best.thickness:.3f} m at ({best.center_xy[0]:.2f}, {best.center_xy[1]:.2f})"
+        )
         return Status.SUCCESS
 
 
@@ -152,9 +164,11 @@ class ManipulationUnavailable(RobotBehaviour):
 
     def update(self) -> Status:
         target = self.read(keys.TARGET_CANDIDATE_ID)
-        return self.fail("manipulation_unavailable",
-                         f"candidate {target} fits, but grasping, carrying and dropping are not wired into the "
-                         "tree yet (trees.escape.tool_use_subtree is a placeholder)")
+        return self.fail(
+            "manipulation_unavailable",
+            f"candidate {target} fits, but grasping, carrying and dropping are not wired into the "
+            "tree yet (trees.escape.tool_use_subtree is a placeholder)",
+        )
 
 
 class MarkTraversableAndReplan(RobotBehaviour):
@@ -201,8 +215,15 @@ class MarkTraversableAndReplan(RobotBehaviour):
 # Failures after which another tool-use attempt cannot help: nothing can resolve the
 # obstruction, there is no manipulation, or the goal cannot be reached even across
 # obstructions (e.g. a dropped object now blocks the way: the paper's task-level failure).
-FINAL_CODES = keys.INFEASIBLE_CODES | {"manipulation_unavailable", "affordance_failed", "unknown_obstruction",
-                                      "no_obstruction", "no_path_found", "start_occupied", "goal_occupied"}
+FINAL_CODES = keys.INFEASIBLE_CODES | {
+    "manipulation_unavailable",
+    "affordance_failed",
+    "unknown_obstruction",
+    "no_obstruction",
+    "no_path_found",
+    "start_occupied",
+    "goal_occupied",
+}
 
 
 class RecoverableFailure(RobotBehaviour):

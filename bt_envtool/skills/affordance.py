@@ -167,8 +167,9 @@ class AffordanceQuery:
         """Mass [kg] of a solid box of these extents [m] at the assumed density."""
         return length * width * thickness * self.assumed_density
 
-    def accepts(self, length: float, width: float, thickness: float,
-                mass_estimate: float | None = None) -> tuple[bool, str]:
+    def accepts(
+        self, length: float, width: float, thickness: float, mass_estimate: float | None = None
+    ) -> tuple[bool, str]:
         """Whether an object of these extents [m] and mass [kg] resolves the obstruction.
 
         ``mass_estimate`` defaults to :meth:`estimate_mass`. Returns ``(True, "ok")`` or
@@ -193,8 +194,9 @@ class AffordanceQuery:
         return (not problems, "; ".join(problems) or "ok")
 
 
-def inverse_affordance_query(obstruction: ObstructionInfo, violation: Violation,
-                             config: AffordanceConfig | None = None) -> AffordanceQuery:
+def inverse_affordance_query(
+    obstruction: ObstructionInfo, violation: Violation, config: AffordanceConfig | None = None
+) -> AffordanceQuery:
     """The object properties that resolve ``obstruction`` where the plan crosses it.
 
     Raises:
@@ -213,13 +215,16 @@ def inverse_affordance_query(obstruction: ObstructionInfo, violation: Violation,
     direction = np.asarray(violation.exit_xy, dtype=float) - entry
     norm = float(np.hypot(*direction))
     if norm < 1e-9:
-        raise ValueError(f"obstruction {obstruction.id}: entry and exit coincide at {tuple(entry)}; "
-                         "no crossing direction")
+        raise ValueError(
+            f"obstruction {obstruction.id}: entry and exit coincide at {tuple(entry)}; no crossing direction"
+        )
     u = direction / norm
     s_min, s_max = lane_extent(polygon, entry, u, 0.5 * config.lane_width)
     if s_max < s_min:
-        raise ValueError(f"obstruction {obstruction.id}: the wheel lane from {violation.entry_xy} to "
-                         f"{violation.exit_xy} misses its polygon")
+        raise ValueError(
+            f"obstruction {obstruction.id}: the wheel lane from {violation.entry_xy} to "
+            f"{violation.exit_xy} misses its polygon"
+        )
     centre = entry + 0.5 * (s_min + s_max) * u
     crossing_length = s_max - s_min
     need = rule(crossing_length, config)

@@ -108,22 +108,35 @@ class ExplorationConfig:
     gain_resolution: float = 0.1
 
     def __post_init__(self) -> None:
-        positive = ("body_radius", "sensor_range", "min_waypoint_spacing", "wall_offset", "wall_spacing",
-                    "rotate_spacing", "frontier_spacing", "gain_resolution")
+        positive = (
+            "body_radius",
+            "sensor_range",
+            "min_waypoint_spacing",
+            "wall_offset",
+            "wall_spacing",
+            "rotate_spacing",
+            "frontier_spacing",
+            "gain_resolution",
+        )
         non_negative = ("support_radius", "sensor_min_range", "min_frontier_length", "min_gain_m2", "revisit_radius")
         for name in positive + non_negative:
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ValueError(f"ExplorationConfig.{name} must be a finite number, got {value!r}")
             if value < 0.0 or (name in positive and value == 0.0):
-                raise ValueError(f"ExplorationConfig.{name} must be {'> 0' if name in positive else '>= 0'}, "
-                                 f"got {value!r}")
+                raise ValueError(
+                    f"ExplorationConfig.{name} must be {'> 0' if name in positive else '>= 0'}, got {value!r}"
+                )
         if self.sensor_min_range >= self.sensor_range:
-            raise ValueError(f"ExplorationConfig.sensor_min_range ({self.sensor_min_range}) must be below "
-                             f"sensor_range ({self.sensor_range})")
+            raise ValueError(
+                f"ExplorationConfig.sensor_min_range ({self.sensor_min_range}) must be below "
+                f"sensor_range ({self.sensor_range})"
+            )
         if self.wall_offset < self.body_radius:
-            raise ValueError(f"ExplorationConfig.wall_offset ({self.wall_offset}) must be >= body_radius "
-                             f"({self.body_radius}): the body would touch the wall")
+            raise ValueError(
+                f"ExplorationConfig.wall_offset ({self.wall_offset}) must be >= body_radius "
+                f"({self.body_radius}): the body would touch the wall"
+            )
         if not isinstance(self.max_waypoints, int) or isinstance(self.max_waypoints, bool) or self.max_waypoints < 1:
             raise ValueError(f"ExplorationConfig.max_waypoints must be an integer >= 1, got {self.max_waypoints!r}")
         if not 0.0 < self.coverage_goal <= 1.0:
@@ -161,8 +174,12 @@ def disc_kernel(radius: float, resolution: float) -> NDArray[np.uint8]:
 
 def _dilate(mask: BoolGrid, radius: float, resolution: float, outside: bool) -> BoolGrid:
     """Configurations whose disc of ``radius`` [m] overlaps a True cell (``outside``: beyond the map)."""
-    out = cv2.dilate(mask.astype(np.uint8), disc_kernel(radius, resolution), borderType=cv2.BORDER_CONSTANT,
-                     borderValue=1 if outside else 0)
+    out = cv2.dilate(
+        mask.astype(np.uint8),
+        disc_kernel(radius, resolution),
+        borderType=cv2.BORDER_CONSTANT,
+        borderValue=1 if outside else 0,
+    )
     return out.astype(bool)
 
 
@@ -175,8 +192,9 @@ def _disc_cells(grid: GridSpec, xy: tuple[float, float], radius: float) -> BoolG
     return np.asarray(np.hypot(dx, dy) < radius)
 
 
-def _free_configurations(costmap: LayeredCostmap, lethal: BoolGrid, body_radius: float,
-                         support_radius: float) -> BoolGrid:
+def _free_configurations(
+    costmap: LayeredCostmap, lethal: BoolGrid, body_radius: float, support_radius: float
+) -> BoolGrid:
     res = costmap.grid.resolution
     blocked = _dilate(lethal, body_radius, res, outside=True)
     active = costmap.active_obstructions() > 0
@@ -203,8 +221,12 @@ def _component_of(free: BoolGrid, grid: GridSpec, xy: tuple[float, float], snap_
     return np.asarray(labels == labels[seed])
 
 
-def reachable_floor(costmap: LayeredCostmap, robot_xy: tuple[float, float], body_radius: float = PR2_BASE.body_radius,
-                    support_radius: float = PR2_BASE.support_radius) -> BoolGrid:
+def reachable_floor(
+    costmap: LayeredCostmap,
+    robot_xy: tuple[float, float],
+    body_radius: float = PR2_BASE.body_radius,
+    support_radius: float = PR2_BASE.support_radius,
+) -> BoolGrid:
     """Configurations the base could reach from ``robot_xy`` [m] if unscanned space were
     free: the body disc off map and obstacle cells, the support disc off active
     obstructions (optimistic; see the module docstring)."""
@@ -212,8 +234,12 @@ def reachable_floor(costmap: LayeredCostmap, robot_xy: tuple[float, float], body
     return _component_of(free, costmap.grid, robot_xy, snap_radius=0.5 * body_radius)
 
 
-def reachable_now(costmap: LayeredCostmap, robot_xy: tuple[float, float], body_radius: float = PR2_BASE.body_radius,
-                  support_radius: float = PR2_BASE.support_radius) -> BoolGrid:
+def reachable_now(
+    costmap: LayeredCostmap,
+    robot_xy: tuple[float, float],
+    body_radius: float = PR2_BASE.body_radius,
+    support_radius: float = PR2_BASE.support_radius,
+) -> BoolGrid:
     """Configurations the base can drive to now: like :func:`reachable_floor` but unscanned
     cells are lethal, except those under the body disc at ``robot_xy`` (it stands there;
     the disc is grown by half a cell diagonal so that the robot's own cell is free)."""
@@ -225,8 +251,9 @@ def reachable_now(costmap: LayeredCostmap, robot_xy: tuple[float, float], body_r
     return _component_of(free, costmap.grid, robot_xy, snap_radius=2.0 * costmap.grid.resolution)
 
 
-def searchable_floor(costmap: LayeredCostmap, reachable: BoolGrid,
-                     body_radius: float = PR2_BASE.body_radius) -> BoolGrid:
+def searchable_floor(
+    costmap: LayeredCostmap, reachable: BoolGrid, body_radius: float = PR2_BASE.body_radius
+) -> BoolGrid:
     """Floor cells (not map, obstacle or active obstruction) that the body disc sweeps
     over the ``reachable`` configurations."""
     swept = _dilate(reachable, body_radius, costmap.grid.resolution, outside=False)
@@ -234,8 +261,9 @@ def searchable_floor(costmap: LayeredCostmap, reachable: BoolGrid,
     return np.asarray(swept & floor)
 
 
-def _seen_floor(costmap: LayeredCostmap, robot_xy: tuple[float, float], visited: Sequence[tuple[float, float]],
-                body_radius: float) -> BoolGrid:
+def _seen_floor(
+    costmap: LayeredCostmap, robot_xy: tuple[float, float], visited: Sequence[tuple[float, float]], body_radius: float
+) -> BoolGrid:
     """Known cells plus the floor under the body now and at visited positions."""
     seen = costmap.known()
     for xy in (robot_xy, *visited):
@@ -243,9 +271,13 @@ def _seen_floor(costmap: LayeredCostmap, robot_xy: tuple[float, float], visited:
     return np.asarray(seen)
 
 
-def coverage(costmap: LayeredCostmap, robot_xy: tuple[float, float], body_radius: float = PR2_BASE.body_radius,
-             support_radius: float = PR2_BASE.support_radius,
-             visited: Sequence[tuple[float, float]] = ()) -> float:
+def coverage(
+    costmap: LayeredCostmap,
+    robot_xy: tuple[float, float],
+    body_radius: float = PR2_BASE.body_radius,
+    support_radius: float = PR2_BASE.support_radius,
+    visited: Sequence[tuple[float, float]] = (),
+) -> float:
     """Fraction in [0, 1] of the searchable floor that is seen (module docstring); 1.0 when
     there is no searchable floor at all."""
     search = searchable_floor(costmap, reachable_floor(costmap, robot_xy, body_radius, support_radius), body_radius)
@@ -271,8 +303,9 @@ class _Candidates:
         self.yaws.append(yaw)
 
 
-def _one_per_block(rows: NDArray[np.intp], cols: NDArray[np.intp], block: int,
-                   score: NDArray[np.float64] | None = None) -> NDArray[np.intp]:
+def _one_per_block(
+    rows: NDArray[np.intp], cols: NDArray[np.intp], block: int, score: NDArray[np.float64] | None = None
+) -> NDArray[np.intp]:
     """Indices of one cell per ``block`` x ``block`` tile: the highest ``score``, else the
     one nearest the tile centre."""
     if rows.size == 0:
@@ -287,8 +320,9 @@ def _one_per_block(rows: NDArray[np.intp], cols: NDArray[np.intp], block: int,
     return np.asarray(order[first], dtype=np.intp)
 
 
-def _wall_and_rotate_candidates(costmap: LayeredCostmap, now: BoolGrid, config: ExplorationConfig,
-                                out: _Candidates) -> None:
+def _wall_and_rotate_candidates(
+    costmap: LayeredCostmap, now: BoolGrid, config: ExplorationConfig, out: _Candidates
+) -> None:
     res = costmap.grid.resolution
     wall_dist = ndimage.distance_transform_edt(~(costmap.static | costmap.obstacles)) * res
     band = now & (np.abs(wall_dist - config.wall_offset) <= 0.75 * res)
@@ -302,8 +336,9 @@ def _wall_and_rotate_candidates(costmap: LayeredCostmap, now: BoolGrid, config: 
         out.add(rows[k], cols[k], "rotate", None)
 
 
-def _frontier_candidates(costmap: LayeredCostmap, now: BoolGrid, unseen: BoolGrid, config: ExplorationConfig,
-                         out: _Candidates) -> None:
+def _frontier_candidates(
+    costmap: LayeredCostmap, now: BoolGrid, unseen: BoolGrid, config: ExplorationConfig, out: _Candidates
+) -> None:
     """Frontier cells are known floor cells next to unseen searchable floor; each piece
     of a frontier (``frontier_spacing`` long) gets the reachable configuration nearest it.
     Its yaw here points at the frontier cell; the final yaw faces the unseen floor it sees."""
@@ -348,8 +383,9 @@ def _ray_offsets(range_cells: float) -> tuple[NDArray[np.intp], NDArray[np.intp]
     return dr, dc, np.asarray(dist, dtype=np.float64)
 
 
-def _visible_sets(costmap: LayeredCostmap, xy: NDArray[np.float64], config: ExplorationConfig
-                  ) -> tuple[NDArray[np.bool_], int]:
+def _visible_sets(
+    costmap: LayeredCostmap, xy: NDArray[np.float64], config: ExplorationConfig
+) -> tuple[NDArray[np.bool_], int]:
     """For each candidate position (K x 2) [m], which coarse cells it sees (K x N bool),
     and the coarsening factor. Rays start at the centre of the coarse cell holding the
     candidate (an error below half a coarse cell)."""
@@ -385,8 +421,8 @@ def _path_distances(now: BoolGrid, grid: GridSpec, cells: list[tuple[int, int]])
     index[coarse] = np.arange(int(coarse.sum()))
     src, dst, length = [], [], []
     for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
-        a = index[max(-dr, 0): hc - max(dr, 0), max(-dc, 0): wc - max(dc, 0)]
-        b = index[max(-dr, 0) + dr: hc - max(dr, 0) + dr, max(-dc, 0) + dc: wc - max(dc, 0) + dc]
+        a = index[max(-dr, 0) : hc - max(dr, 0), max(-dc, 0) : wc - max(dc, 0)]
+        b = index[max(-dr, 0) + dr : hc - max(dr, 0) + dr, max(-dc, 0) + dc : wc - max(dc, 0) + dc]
         ok = (a >= 0) & (b >= 0)
         src.append(a[ok])
         dst.append(b[ok])
@@ -426,14 +462,15 @@ def _order_route(dist: NDArray[np.float64]) -> list[int]:
                 new_after = dist[order[i], order[j + 1]] if j + 1 < n else 0.0
                 delta = dist[order[i - 1], order[j]] + new_after - dist[order[i - 1], order[i]] - after
                 if delta < -1e-9:
-                    order[i: j + 1] = order[i: j + 1][::-1]
+                    order[i : j + 1] = order[i : j + 1][::-1]
                     improved = True
     return order
 
 
 # --- planning -------------------------------------------------------------------------------------------
-def _select(seen: NDArray[np.bool_], weight: NDArray[np.float64], xy: NDArray[np.float64],
-            config: ExplorationConfig) -> list[tuple[int, float]]:
+def _select(
+    seen: NDArray[np.bool_], weight: NDArray[np.float64], xy: NDArray[np.float64], config: ExplorationConfig
+) -> list[tuple[int, float]]:
     """Greedy set cover: (candidate, marginal gain [m^2]) in selection order."""
     remaining = weight.astype(np.float64).copy()
     seen_f = seen.astype(np.float64)
@@ -450,8 +487,9 @@ def _select(seen: NDArray[np.bool_], weight: NDArray[np.float64], xy: NDArray[np
     return chosen
 
 
-def _facing_unseen(seen_k: NDArray[np.bool_], weight: NDArray[np.float64], f: int, grid: GridSpec,
-                   x: float, y: float, fallback: float) -> float:
+def _facing_unseen(
+    seen_k: NDArray[np.bool_], weight: NDArray[np.float64], f: int, grid: GridSpec, x: float, y: float, fallback: float
+) -> float:
     """Yaw [rad] from (x, y) towards the unseen floor it sees: the area-weighted mean of the
     unit directions to those cells (``fallback`` when it sees none)."""
     wc = -(-grid.width // f)
@@ -467,9 +505,14 @@ def _facing_unseen(seen_k: NDArray[np.bool_], weight: NDArray[np.float64], f: in
     return math.atan2(sy, sx) if math.hypot(sx, sy) > 1e-9 else fallback
 
 
-def _collect_candidates(costmap: LayeredCostmap, now: BoolGrid, unseen: BoolGrid, robot_xy: tuple[float, float],
-                        visited: Sequence[tuple[float, float]], config: ExplorationConfig
-                        ) -> tuple[_Candidates, NDArray[np.float64]]:
+def _collect_candidates(
+    costmap: LayeredCostmap,
+    now: BoolGrid,
+    unseen: BoolGrid,
+    robot_xy: tuple[float, float],
+    visited: Sequence[tuple[float, float]],
+    config: ExplorationConfig,
+) -> tuple[_Candidates, NDArray[np.float64]]:
     """Every candidate (the robot's own look-around first, when its cell is reachable)
     and their positions (K x 2) [m], less those near visited positions."""
     grid = costmap.grid
@@ -489,13 +532,21 @@ def _collect_candidates(costmap: LayeredCostmap, now: BoolGrid, unseen: BoolGrid
     for v in visited:
         keep &= np.hypot(xy[:, 0] - v[0], xy[:, 1] - v[1]) >= config.revisit_radius
     idx = np.nonzero(keep)[0].tolist()
-    kept = _Candidates([cand.rows[i] for i in idx], [cand.cols[i] for i in idx], [cand.kinds[i] for i in idx],
-                       [cand.yaws[i] for i in idx])
+    kept = _Candidates(
+        [cand.rows[i] for i in idx],
+        [cand.cols[i] for i in idx],
+        [cand.kinds[i] for i in idx],
+        [cand.yaws[i] for i in idx],
+    )
     return kept, xy[keep].reshape(-1, 2)
 
 
-def plan_exploration(costmap: LayeredCostmap, robot_pose: Pose2D, config: ExplorationConfig | None = None,
-                     visited: Sequence[tuple[float, float]] = ()) -> list[ExplorationWaypoint]:
+def plan_exploration(
+    costmap: LayeredCostmap,
+    robot_pose: Pose2D,
+    config: ExplorationConfig | None = None,
+    visited: Sequence[tuple[float, float]] = (),
+) -> list[ExplorationWaypoint]:
     """Exploration waypoints that cover the searchable floor, in a short travel order from
     the robot; [] when exploration is complete (coverage reached or nothing worth a look).
 
@@ -507,8 +558,9 @@ def plan_exploration(costmap: LayeredCostmap, robot_pose: Pose2D, config: Explor
     t0 = time.perf_counter()
     grid = costmap.grid
     robot_xy = (robot_pose.x, robot_pose.y)
-    search = searchable_floor(costmap, reachable_floor(costmap, robot_xy, config.body_radius, config.support_radius),
-                              config.body_radius)
+    search = searchable_floor(
+        costmap, reachable_floor(costmap, robot_xy, config.body_radius, config.support_radius), config.body_radius
+    )
     unseen = search & ~_seen_floor(costmap, robot_xy, visited, config.body_radius)
     total = int(search.sum())
     cov = 1.0 if total == 0 else 1.0 - int(unseen.sum()) / total
@@ -526,8 +578,9 @@ def plan_exploration(costmap: LayeredCostmap, robot_pose: Pose2D, config: Explor
     weight = _block_reduce(unseen.astype(float), f, "sum").ravel() * grid.resolution**2
     chosen = _select(seen, weight, xy, config)
     if not chosen:
-        logger.debug("exploration: no candidate shows %.2f m^2 of unseen floor (coverage %.3f)",
-                     config.min_gain_m2, cov)
+        logger.debug(
+            "exploration: no candidate shows %.2f m^2 of unseen floor (coverage %.3f)", config.min_gain_m2, cov
+        )
         return []
     cells = [_nearest_cell(now, *grid.world_to_cell(*robot_xy))] + [(cand.rows[k], cand.cols[k]) for k, _ in chosen]
     dist = _path_distances(now, grid, cells)
@@ -541,6 +594,12 @@ def plan_exploration(costmap: LayeredCostmap, robot_pose: Pose2D, config: Explor
         if cand.kinds[k] != "wall" or yaw is None:  # face the unseen floor it will see
             yaw = _facing_unseen(seen[k], weight, f, grid, x, y, robot_pose.yaw if yaw is None else yaw)
         waypoints.append(ExplorationWaypoint(Pose2D(x, y, yaw), cand.kinds[k], gain))
-    logger.debug("exploration: %d waypoints from %d candidates, coverage %.3f, route %.1f m, %.1f ms",
-                 len(waypoints), len(xy), cov, _route_length(order, dist), 1e3 * (time.perf_counter() - t0))
+    logger.debug(
+        "exploration: %d waypoints from %d candidates, coverage %.3f, route %.1f m, %.1f ms",
+        len(waypoints),
+        len(xy),
+        cov,
+        _route_length(order, dist),
+        1e3 * (time.perf_counter() - t0),
+    )
     return waypoints

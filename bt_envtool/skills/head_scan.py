@@ -66,8 +66,9 @@ FAR_TILT = 0.55  # floor about 0.9-6 m (the depth camera's far limit)
 LOOK_AHEAD = (0.0, 0.75)  # straight ahead, floor about 0.6-3.3 m: what the base drives into
 
 
-def head_angles_to_look_at(base_pose: Pose2D, target_xyz: ArrayLike, head_height: float | None = None,
-                           geometry: HeadGeometry = PR2_HEAD) -> tuple[float, float]:
+def head_angles_to_look_at(
+    base_pose: Pose2D, target_xyz: ArrayLike, head_height: float | None = None, geometry: HeadGeometry = PR2_HEAD
+) -> tuple[float, float]:
     """Pan and tilt [rad] that put ``target_xyz`` (world [m]) on the camera's optical axis,
     clipped to the joint limits.
 

@@ -99,30 +99,53 @@ class FollowerConfig:
     stop_yaw_rate: float = 0.02
 
     def __post_init__(self) -> None:
-        positive = ("max_speed", "max_accel", "max_yaw_rate", "max_yaw_accel", "lookahead", "min_lookahead",
-                    "position_tolerance", "yaw_tolerance", "kp_position", "kp_yaw", "stop_speed", "stop_yaw_rate")
-        non_negative = ("lookahead_time", "final_turn_distance", "heading_lookahead", "heading_full_speed",
-                        "heading_stop", "corner_min_speed_fraction")
+        positive = (
+            "max_speed",
+            "max_accel",
+            "max_yaw_rate",
+            "max_yaw_accel",
+            "lookahead",
+            "min_lookahead",
+            "position_tolerance",
+            "yaw_tolerance",
+            "kp_position",
+            "kp_yaw",
+            "stop_speed",
+            "stop_yaw_rate",
+        )
+        non_negative = (
+            "lookahead_time",
+            "final_turn_distance",
+            "heading_lookahead",
+            "heading_full_speed",
+            "heading_stop",
+            "corner_min_speed_fraction",
+        )
         for name in positive + non_negative:
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ValueError(f"FollowerConfig.{name} must be a finite number, got {value!r}")
             if value < 0.0 or (name in positive and value == 0.0):
-                raise ValueError(f"FollowerConfig.{name} must be {'> 0' if name in positive else '>= 0'}, "
-                                 f"got {value!r}")
+                raise ValueError(
+                    f"FollowerConfig.{name} must be {'> 0' if name in positive else '>= 0'}, got {value!r}"
+                )
         for name in ("brake_fraction", "settle_fraction"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and 0.0 < value <= 1.0):
                 raise ValueError(f"FollowerConfig.{name} must lie in (0, 1], got {value!r}")
         if self.min_lookahead > self.lookahead:
-            raise ValueError(f"FollowerConfig.min_lookahead ({self.min_lookahead}) exceeds "
-                             f"lookahead ({self.lookahead})")
+            raise ValueError(
+                f"FollowerConfig.min_lookahead ({self.min_lookahead}) exceeds lookahead ({self.lookahead})"
+            )
         if not self.heading_full_speed < self.heading_stop <= math.pi:
-            raise ValueError("FollowerConfig needs heading_full_speed < heading_stop <= pi, got "
-                             f"{self.heading_full_speed} and {self.heading_stop}")
+            raise ValueError(
+                "FollowerConfig needs heading_full_speed < heading_stop <= pi, got "
+                f"{self.heading_full_speed} and {self.heading_stop}"
+            )
         if self.corner_min_speed_fraction > 1.0:
-            raise ValueError(f"FollowerConfig.corner_min_speed_fraction must be <= 1, got "
-                             f"{self.corner_min_speed_fraction}")
+            raise ValueError(
+                f"FollowerConfig.corner_min_speed_fraction must be <= 1, got {self.corner_min_speed_fraction}"
+            )
 
 
 @dataclass(frozen=True)
@@ -198,8 +221,14 @@ class PathFollower:
         self._done = False
         self._started = True
 
-    def command(self, pose: Pose2D, velocity: ArrayLike, dt: float, clear_ahead: bool = True,
-                clear_distance: float | None = None) -> FollowCommand:
+    def command(
+        self,
+        pose: Pose2D,
+        velocity: ArrayLike,
+        dt: float,
+        clear_ahead: bool = True,
+        clear_distance: float | None = None,
+    ) -> FollowCommand:
         """The twist for the next ``dt`` [s] given the odometry ``pose`` (world) and the
         measured ``velocity`` (vx, vy [m/s] base frame, wz [rad/s]). With ``clear_ahead``
         False the base brakes; ``clear_distance`` [m], when given, is how far along the path
@@ -235,8 +264,12 @@ class PathFollower:
         yaw_target = self._final_yaw if turning_final else travel_yaw
         v_world = np.zeros(2)
         if not settled_xy and np.hypot(*to_carrot) > 1e-9:
-            speed = min(c.max_speed, math.sqrt(2.0 * c.brake_fraction * c.max_accel * remaining),
-                        c.kp_position * remaining, self._corner_speed_limit(s_now))
+            speed = min(
+                c.max_speed,
+                math.sqrt(2.0 * c.brake_fraction * c.max_accel * remaining),
+                c.kp_position * remaining,
+                self._corner_speed_limit(s_now),
+            )
             if not turning_final:
                 err = abs(wrap_angle(travel_yaw - pose.yaw))
                 scale = (c.heading_stop - err) / (c.heading_stop - c.heading_full_speed)
@@ -250,30 +283,42 @@ class PathFollower:
         yaw_error = wrap_angle(yaw_target - pose.yaw)
         wz = 0.0
         if not (turning_final and settled_yaw):
-            mag = min(c.max_yaw_rate, c.kp_yaw * abs(yaw_error),
-                      math.sqrt(2.0 * c.brake_fraction * c.max_yaw_accel * abs(yaw_error)))
+            mag = min(
+                c.max_yaw_rate,
+                c.kp_yaw * abs(yaw_error),
+                math.sqrt(2.0 * c.brake_fraction * c.max_yaw_accel * abs(yaw_error)),
+            )
             wz = math.copysign(mag, yaw_error)
 
         target = np.array([v_world[0], v_world[1], wz])
         cmd = self._rate_limit(target, dt)
-        stopped = (math.hypot(vel[0], vel[1]) <= c.stop_speed and abs(vel[2]) <= c.stop_yaw_rate
-                   and not np.any(cmd))
+        stopped = math.hypot(vel[0], vel[1]) <= c.stop_speed and abs(vel[2]) <= c.stop_yaw_rate and not np.any(cmd)
         if settled_xy and settled_yaw and stopped:
             self._done = True
             return self._output(np.zeros(3), pose.yaw, dt, True, 1.0, remaining, blocked, s_now)
         return self._output(cmd, pose.yaw, dt, False, progress, remaining, blocked, s_now)
 
     # --- internals --------------------------------------------------------------------------------------
-    def _output(self, cmd_world: FloatArray, yaw: float, dt: float, done: bool, progress: float, remaining: float,
-                blocked: bool, s_now: float) -> FollowCommand:
+    def _output(
+        self,
+        cmd_world: FloatArray,
+        yaw: float,
+        dt: float,
+        done: bool,
+        progress: float,
+        remaining: float,
+        blocked: bool,
+        s_now: float,
+    ) -> FollowCommand:
         self._prev = cmd_world.copy()
         # The base holds the base-frame twist for dt while it turns: convert at mid-step.
         mid = yaw + 0.5 * cmd_world[2] * dt
         c, s = math.cos(mid), math.sin(mid)
         vx = c * cmd_world[0] + s * cmd_world[1]
         vy = -s * cmd_world[0] + c * cmd_world[1]
-        return FollowCommand(float(vx), float(vy), float(cmd_world[2]), done, progress, remaining, blocked,
-                             self._index, s_now)
+        return FollowCommand(
+            float(vx), float(vy), float(cmd_world[2]), done, progress, remaining, blocked, self._index, s_now
+        )
 
     def _rate_limit(self, target: FloatArray, dt: float) -> FloatArray:
         c = self.config
@@ -299,8 +344,8 @@ class PathFollower:
             return 0.0
         window_end = int(np.searchsorted(self._s, self._s[self._index] + 1.0 + self.config.lookahead, side="right"))
         hi = min(max(window_end, self._index + 2), n)
-        a = self._xy[self._index: hi - 1]
-        b = self._xy[self._index + 1: hi]
+        a = self._xy[self._index : hi - 1]
+        b = self._xy[self._index + 1 : hi]
         ab = b - a
         length2 = np.einsum("ij,ij->i", ab, ab)
         t = np.clip(np.einsum("ij,ij->i", p - a, ab) / length2, 0.0, 1.0)
@@ -352,8 +397,13 @@ class PathFollower:
 
 
 # --- footprint check --------------------------------------------------------------------------------------
-def _path_samples(path: Sequence[Pose2D], progress_index: int, distance_ahead: float, step: float,
-                  robot_xy: tuple[float, float] | None) -> tuple[FloatArray, FloatArray]:
+def _path_samples(
+    path: Sequence[Pose2D],
+    progress_index: int,
+    distance_ahead: float,
+    step: float,
+    robot_xy: tuple[float, float] | None,
+) -> tuple[FloatArray, FloatArray]:
     """Points every ``step`` [m] along the path from ``path[progress_index]`` (or the
     projection of ``robot_xy`` onto that segment) for ``distance_ahead`` [m], and their
     distances [m] from the first."""
@@ -366,7 +416,7 @@ def _path_samples(path: Sequence[Pose2D], progress_index: int, distance_ahead: f
         if length2 > 0.0:
             t = min(max(float((np.asarray(robot_xy) - xy[i]) @ ab) / length2, 0.0), 1.0)
             start = xy[i] + t * ab
-    pts = np.vstack([start, xy[i + 1:]])
+    pts = np.vstack([start, xy[i + 1 :]])
     seg = np.hypot(*np.diff(pts, axis=0).T) if len(pts) > 1 else np.zeros(0)
     s = np.concatenate([[0.0], np.cumsum(seg)])
     stations = np.arange(0.0, min(distance_ahead, float(s[-1])) + 1e-9, step)
@@ -376,9 +426,14 @@ def _path_samples(path: Sequence[Pose2D], progress_index: int, distance_ahead: f
     return samples, stations
 
 
-def free_distance_ahead(costmap: LayeredCostmap, path: Sequence[Pose2D], progress_index: int, distance_ahead: float,
-                        body_radius: float = PR2_BASE.body_radius, robot_xy: tuple[float, float] | None = None
-                        ) -> tuple[float, tuple[float, float] | None]:
+def free_distance_ahead(
+    costmap: LayeredCostmap,
+    path: Sequence[Pose2D],
+    progress_index: int,
+    distance_ahead: float,
+    body_radius: float = PR2_BASE.body_radius,
+    robot_xy: tuple[float, float] | None = None,
+) -> tuple[float, tuple[float, float] | None]:
     """How far [m] (up to ``distance_ahead``) the body disc can move along the path before
     it would overlap a lethal cell (map, obstacle, unscanned, or outside the map), and the
     first such cell's centre (the one nearest the first failing disc centre), or None.
@@ -426,9 +481,14 @@ def free_distance_ahead(costmap: LayeredCostmap, path: Sequence[Pose2D], progres
     return free, first
 
 
-def lookahead_footprint_clear(costmap: LayeredCostmap, path: Sequence[Pose2D], progress_index: int,
-                              distance_ahead: float, body_radius: float = PR2_BASE.body_radius,
-                              robot_xy: tuple[float, float] | None = None) -> tuple[bool, tuple[float, float] | None]:
+def lookahead_footprint_clear(
+    costmap: LayeredCostmap,
+    path: Sequence[Pose2D],
+    progress_index: int,
+    distance_ahead: float,
+    body_radius: float = PR2_BASE.body_radius,
+    robot_xy: tuple[float, float] | None = None,
+) -> tuple[bool, tuple[float, float] | None]:
     """Whether the body disc stays in known, non-lethal space along the next
     ``distance_ahead`` [m] of the path (see :func:`free_distance_ahead`), and the first
     offending cell's centre [m] when not (where to point the head)."""
