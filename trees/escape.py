@@ -191,6 +191,8 @@ class ToolUseParams:
         max_grasps_per_candidate: failed grasps before a candidate is given up.
         carry_speed: base speed while carrying [m/s].
         nudge_speed: base speed toward the obstruction while dropping [m/s].
+        drop_offset: moves the drop pose along the crossing [m] (an experiment's knob, e.g.
+            a deliberately misplaced drop; 0 in normal runs).
     """
 
     grip_effort: float = ExecutionConfig().grip_effort
@@ -198,6 +200,7 @@ class ToolUseParams:
     max_grasps_per_candidate: int = 2
     carry_speed: float = 0.3
     nudge_speed: float = ExecutionConfig().nudge_speed
+    drop_offset: float = 0.0
 
 
 def grasp_subtree(p: EscapeParams, t: ToolUseParams) -> Behaviour:
@@ -247,7 +250,7 @@ def tool_use_subtree(p: EscapeParams | None = None, **params: object) -> Behavio
     use.add_children(
         [
             grasp_subtree(p, t),
-            PlanCarry(),
+            PlanCarry(drop_offset=t.drop_offset),
             CarryToCrossing(speed=t.carry_speed),
             DropObject(execution=execution),
             BackOff(name="BackOffToLook", distance=0.6),

@@ -43,6 +43,8 @@ TIMING_UNITS = {
     "grasp_planning": "per grasp",
 }
 OUTCOMES = ("reached_goal", "infeasible_no_object", "fell", "timeout", "error")
+# Only when the caller's RunOptions.stop_when ended the run (tests, benchmarks).
+STOPPED = "stopped"
 
 _RECORDED_KEYS = (
     keys.BASE_POSE,
@@ -194,7 +196,7 @@ def build_report(
     pictures: dict[str, str],
 ) -> dict[str, Any]:
     """The run report (``report.json``): see the README's "Run report" section."""
-    if outcome not in OUTCOMES:
+    if outcome not in (*OUTCOMES, STOPPED):
         raise ValueError(f"unknown outcome {outcome!r}")
     used_id = recorder.get(keys.OBJECT_USED)
     used = recorder.targets.get(int(used_id)) if used_id is not None else None

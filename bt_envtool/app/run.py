@@ -68,6 +68,9 @@ class RunOptions:
         deterministic: wait for background compute after every tick (see the module docstring).
         pictures: write detection.png, plan.png, run.png.
         tree_params: keyword arguments for the tree function.
+        stop_when: called after every tick with the episode (its ``world``, ``robot``,
+            ``services``, ``root``); a returned sentence ends the run with outcome
+            ``stopped`` (for tests and benchmarks that watch one part of a run).
     """
 
     tree: str = DEFAULT_TREE
@@ -80,6 +83,7 @@ class RunOptions:
     deterministic: bool = True
     pictures: bool = True
     tree_params: dict[str, Any] = field(default_factory=dict)
+    stop_when: Callable[[Any], str | None] | None = None
 
 
 @dataclass
@@ -222,6 +226,10 @@ class _Episode:
                 executor.wait_pending()
             self.recorder.after_tick(self.robot.time)
             self._show()
+            if self.options.stop_when is not None:
+                why = self.options.stop_when(self)
+                if why:
+                    return "stopped", why
             status = self.root.status
             if status == Status.SUCCESS:
                 return "reached_goal", "the tree reached the goal"

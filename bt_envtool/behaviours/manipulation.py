@@ -448,7 +448,8 @@ class GraspObject(ScriptBehaviour):
 
     Inputs: /manipulation/target_candidate_id, /perception/candidates, /perception/base_pose.
     Outputs: /manipulation/held (HeldObject), /manipulation/held_object_box (OrientedBox,
-        world), /task/grasp_attempts (+1). Records ``grasp_planning`` timings.
+        world), /task/grasp_attempts (+1), /task/slips (+1 when it slipped). Records
+        ``grasp_planning`` timings.
     Failure codes: ``invalid_candidate``, ``ik_failed``, ``arm_planning_failed``,
         ``grasp_failed``, ``object_slipped``, ``manipulation_timeout``, ``no_target``.
     """
@@ -459,7 +460,7 @@ class GraspObject(ScriptBehaviour):
         super().__init__(name, execution)
         self.grasp = grasp or GraspConfig()
         self.reads(keys.TARGET_CANDIDATE_ID, keys.TARGET, keys.CANDIDATES)
-        self.writes(keys.HELD, keys.HELD_OBJECT_BOX, keys.GRASP_ATTEMPTS)
+        self.writes(keys.HELD, keys.HELD_OBJECT_BOX, keys.GRASP_ATTEMPTS, keys.SLIPS)
         self._hands: HandPoses | None = None
         self._target: Candidate | None = None
         self._planned_at = 0.0
@@ -497,6 +498,11 @@ class GraspObject(ScriptBehaviour):
             return self.fail("no_target", "no target candidate to grasp")
         return super().update()
 
+    def failed(self, error: SkillError) -> Status:
+        if isinstance(error, ObjectSlipped):
+            self.increment(keys.SLIPS)
+        return self.fail_from(error)
+
     def script(self, planned: object) -> Script:
         assert isinstance(planned, PlannedGrasp)
         self.services.timings.record("grasp_planning", planned.planning_s)
@@ -520,13 +526,15 @@ class VerifyGrasp(RobotBehaviour):
     Waits for fresh frames with the head on it.
 
     Inputs: /manipulation/held (HeldObject), /perception/frame, /perception/frame_seq.
-    Failure codes: ``grasp_failed`` (not seen where it should be), ``no_held_object``.
+    Failure codes: ``grasp_failed`` (not seen in the hands), ``object_slipped`` (seen, but it
+        did not come up with them), ``no_held_object``.
     """
 
     def __init__(self, name: str = "VerifyGrasp", frames: int = 2, min_rise: float = 0.07) -> None:
         super().__init__(name)
         self.frames, self.min_rise = frames, min_rise
         self.reads(keys.HELD, keys.FRAME, keys.FRAME_SEQ, keys.BASE_POSE)
+        self.writes(keys.SLIPS)
         self._start_seq = 0
 
     def initialise(self) -> None:
@@ -546,11 +554,12 @@ class VerifyGrasp(RobotBehaviour):
         if view is None:
             return self.fail_from(GraspFailed("the camera does not see the object in the hands"))
         rise = view.far_top_z - held.candidate.top_height
-        if rise < self.min_rise:
+        if rise < self.min_rise:  # the fingers hold it, but it slid or pitched in them
+            self.increment(keys.SLIPS)
             return self.fail_from(
-                GraspFailed(
+                ObjectSlipped(
                     f"the object's far end rose {rise:.2f} m, less than {self.min_rise:.2f} m: "
-                    "it did not come up with the hands"
+                    "it slid or pitched in the grip"
                 )
             )
         self.feedback_message = f"holding it ({view.n_points} points where it should be)"
@@ -648,10 +657,14 @@ class PlanCarry(RobotBehaviour):
         /map/costmap, /perception/base_pose.
     Outputs: /manipulation/carry_route (CarryRoute), /manipulation/drop_pose (Pose2D).
     Failure codes: ``no_path_found``, ``start_occupied``, ``no_held_object``.
+
+    ``drop_offset`` [m] moves the drop pose along the crossing (an experiment's knob: a
+    deliberately misplaced drop; 0 in normal runs).
     """
 
-    def __init__(self, name: str = "PlanCarry", planner: PlannerConfig | None = None) -> None:
+    def __init__(self, name: str = "PlanCarry", planner: PlannerConfig | None = None, drop_offset: float = 0.0) -> None:
         super().__init__(name)
+        self.drop_offset = drop_offset
         # Unscanned floor is planned through optimistically, as for the global plan;
         # CarryToCrossing stops short of it and looks (over the board) until it is seen.
         self.planner = planner or PlannerConfig(unscanned_is_lethal=False)
@@ -676,7 +689,7 @@ class PlanCarry(RobotBehaviour):
         old = rectangle_corners(t.center_xy, (t.length + 0.2, t.width + 0.2), t.yaw)
         gx, gy = costmap.grid.cell_centers()
         exempt = points_in_convex_polygon(np.column_stack([gx.ravel(), gy.ravel()]), old).reshape(costmap.grid.shape)
-        self._goal = drop_pose_for(crossing, held.object_ahead)
+        self._goal = drop_pose_for(crossing, held.object_ahead - self.drop_offset)
         self._job.start(
             self.services,
             _plan_carry_job,

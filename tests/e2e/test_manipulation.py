@@ -1,0 +1,154 @@
+"""Using the board in SAPIEN, through the whole tree: grasp, lift, carry, drop across the
+hole, drive over it; and the ways it goes wrong (a weak grip slips, a drop off the mark,
+an object out of reach), each a typed failure the tree reports.
+
+The object is never moved by the code: every step is physics, by friction. Ground truth
+is read here only to score (how high the board rose, where it lies).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+from pathlib import Path
+from typing import Any
+
+import py_trees
+import pytest
+
+from bt_envtool.app.run import RunOptions, RunResult, run_episode
+from bt_envtool.behaviours import keys
+from bt_envtool.scenario import Scenario
+from bt_envtool.scenario_loader import load_scenario, resolve_scenario
+
+pytestmark = [pytest.mark.e2e, pytest.mark.sim, pytest.mark.slow]
+
+
+def _error() -> keys.TaskError | None:
+    bb = py_trees.blackboard.Blackboard
+    return bb.get(keys.ERROR) if bb.exists(keys.ERROR) else None
+
+
+def _stop_on_error(code: str, limit_s: float = 400.0) -> Any:
+    def watch(episode: Any) -> str | None:
+        error = _error()
+        if error is not None and error.code == code:
+            return f"{code}: {error.message}"
+        return "time limit of the test" if episode.robot.time > limit_s else None
+
+    return watch
+
+
+class BoardWatch:
+    """Records the highest the board rose (ground truth, scoring only)."""
+
+    def __init__(self, name: str = "board_a") -> None:
+        self.name = name
+        self.start_z: float | None = None
+        self.max_z = -1.0
+
+    def __call__(self, episode: Any) -> None:
+        z = float(episode.world.object_pose(self.name)[2, 3])
+        self.start_z = z if self.start_z is None else self.start_z
+        self.max_z = max(self.max_z, z)
+
+
+def _run(scenario: Scenario | str, out: Path | None = None, **options: Any) -> RunResult:
+    if isinstance(scenario, str):
+        scenario = load_scenario(resolve_scenario(scenario))
+    opts = RunOptions(out_dir=out, view="none", progress=False, **options)
+    return run_episode(scenario, opts, stdout=io.StringIO(), stderr=io.StringIO())
+
+
+@pytest.fixture(scope="module")
+def damaged(tmp_path_factory: pytest.TempPathFactory) -> tuple[RunResult, BoardWatch]:
+    watch = BoardWatch()
+
+    def observe(episode: Any) -> None:
+        watch(episode)
+        return None
+
+    return _run("damaged_building", tmp_path_factory.mktemp("runs") / "damaged", stop_when=observe), watch
+
+
+def test_damaged_building_uses_the_board_to_cross_the_hole(damaged: tuple[RunResult, BoardWatch]) -> None:
+    result, board = damaged
+    report = result.report
+    assert report["outcome"] == "reached_goal", report["reason"]
+    assert report["ground_truth"]["within_goal_tolerance"]
+    assert report["object_used"] is not None  # the candidate perception found, not a scenario name
+    truth = report["ground_truth"]["object"]
+    assert truth["name"] == "board_a" and truth["across_obstruction"]  # it bridges the hole
+    assert report["counts"]["drops"] >= 1 and report["counts"]["grasp_attempts"] >= 1
+
+
+def test_the_grasp_lifts_the_board_at_least_ten_centimetres(damaged: tuple[RunResult, BoardWatch]) -> None:
+    _, board = damaged
+    assert board.start_z is not None
+    assert board.max_z - board.start_z >= 0.10
+
+
+def test_the_robot_drove_over_the_board_without_falling(damaged: tuple[RunResult, BoardWatch]) -> None:
+    report = damaged[0].report
+    # The runner ends a run with outcome "fell" the moment the fall check fails.
+    assert report["outcome"] == "reached_goal" and report["ground_truth"]["supported"]
+    final = report["ground_truth"]["final_pose"]
+    assert final[0] > 9.5  # beyond the hole (x 9.0 .. 9.5): it crossed, over the board
+
+
+def test_grasp_planning_is_recorded_against_the_paper(damaged: tuple[RunResult, BoardWatch]) -> None:
+    timing = damaged[0].report["timings"]["grasp_planning"]
+    assert timing["count"] >= 1 and timing["paper_s"] == pytest.approx(1.3)
+
+
+def test_the_same_seed_twice_gives_the_same_outcome_and_object(
+    damaged: tuple[RunResult, BoardWatch], tmp_path: Path
+) -> None:
+    again = _run("damaged_building", tmp_path / "again")
+    first = damaged[0]
+    assert again.outcome == first.outcome
+    assert again.report["object_used"] == first.report["object_used"]
+    assert again.report["sim_time_s"] == pytest.approx(first.report["sim_time_s"])
+    assert again.final_pose.x == pytest.approx(first.final_pose.x, abs=1e-6)
+    assert again.final_pose.y == pytest.approx(first.final_pose.y, abs=1e-6)
+
+
+def test_a_weak_grip_lets_the_board_slip() -> None:
+    result = _run("damaged_building", tree_params={"grip_effort": 2.0}, stop_when=_stop_on_error("object_slipped"))
+    assert result.outcome == "stopped", result.reason
+    assert result.reason.startswith("object_slipped")
+    assert result.report["counts"]["slips"] >= 1
+
+
+def test_a_drop_off_the_mark_is_seen_as_misplaced() -> None:
+    result = _run("damaged_building", tree_params={"drop_offset": 0.45}, stop_when=_stop_on_error("drop_misplaced"))
+    assert result.outcome == "stopped", result.reason
+    assert "drop_misplaced" in result.reason
+    assert "seen at" in result.reason  # the observed pose is reported
+
+
+def _board_on_a_low_support() -> Scenario:
+    base = load_scenario(resolve_scenario("damaged_building"))
+    objects = []
+    for obj in base.unknown.objects:
+        if obj.name == "pedestal":
+            obj = dataclasses.replace(obj, size=(0.4, 0.4, 0.10))
+        elif obj.name == "board_a":
+            obj = dataclasses.replace(obj, pose=(obj.pose[0], obj.pose[1], 0.10, obj.pose[3]))
+        objects.append(obj)
+    return dataclasses.replace(base, unknown=dataclasses.replace(base.unknown, objects=tuple(objects)))
+
+
+def test_an_object_on_a_support_too_low_is_refused_with_a_typed_error() -> None:
+    result = _run(_board_on_a_low_support(), stop_when=_stop_on_error("invalid_candidate"))
+    assert result.outcome == "stopped", result.reason
+    assert "too low" in result.reason
+
+
+def test_oil_spill_is_covered_with_the_board(tmp_path: Path) -> None:
+    result = _run("oil_spill", tmp_path / "oil")
+    report = result.report
+    assert report["outcome"] == "reached_goal", report["reason"]
+    assert [o["kind"] for o in report["obstructions"]] == ["spill"]
+    truth = report["ground_truth"]["object"]
+    assert truth["name"] == "board_a" and truth["across_obstruction"]  # the board covers the spill
