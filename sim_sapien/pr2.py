@@ -297,7 +297,16 @@ class PR2:
         c, s = math.cos(yaw), math.sin(yaw)
         self._twist_world = np.array([c * vx - s * vy, s * vx + c * vy, wz])
         self._base_target = self._base_target + self._twist_world * dt
-        for name, target, vel in zip(VIRTUAL_JOINTS, self._base_target, self._twist_world, strict=True):
+        self._base_target[2] = wrap_angle(float(self._base_target[2]))
+        # PhysX wraps a continuous joint's position (by 4 pi at +-2 pi): give the yaw drive
+        # its target next to the position it reads now, or the PD error jumps by turns.
+        yaw_now = float(self.articulation.get_qpos()[self.joint_index[VIRTUAL_JOINTS[2]]])
+        drive_targets = (
+            self._base_target[0],
+            self._base_target[1],
+            yaw_now + wrap_angle(float(self._base_target[2]) - yaw_now),
+        )
+        for name, target, vel in zip(VIRTUAL_JOINTS, drive_targets, self._twist_world, strict=True):
             joint = self.joints[name]
             joint.set_drive_target(float(target))
             joint.set_drive_velocity_target(float(vel))

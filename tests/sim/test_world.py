@@ -112,3 +112,15 @@ def test_fall_check_floor_open_hole_and_bridged_hole(world_factory):
     state = world.support()
     assert state.supported and all(state.casters_supported)
     assert "board_a" in state.hit_names
+
+
+def test_the_base_turns_through_full_turns_smoothly(world_factory):
+    """PhysX wraps a continuous joint's position at +-2 pi; the yaw drive must not notice."""
+    robot = SapienRobot(world_factory("open_corridor"))
+    robot.set_base_velocity(0.0, 0.0, 1.0)
+    rates = []
+    for _ in range(int(15.0 / CONTROL_DT)):  # 15 rad: past 2 pi twice
+        robot.step(CONTROL_DT)
+        rates.append(robot.base_velocity()[2])
+    robot.set_base_velocity(0.0, 0.0, 0.0)
+    assert max(abs(r - 1.0) for r in rates[20:]) < 0.1
