@@ -27,8 +27,16 @@ from bt_envtool.skills.costmap import LayeredCostmap
 from bt_envtool.skills.relaxed_planner import PlannerConfig, build_config_space
 
 SQRT2 = math.sqrt(2.0)
-_MOVES = ((0, 1, 1.0), (0, -1, 1.0), (1, 0, 1.0), (-1, 0, 1.0),
-          (1, 1, SQRT2), (1, -1, SQRT2), (-1, 1, SQRT2), (-1, -1, SQRT2))
+_MOVES = (
+    (0, 1, 1.0),
+    (0, -1, 1.0),
+    (1, 0, 1.0),
+    (-1, 0, 1.0),
+    (1, 1, SQRT2),
+    (1, -1, SQRT2),
+    (-1, 1, SQRT2),
+    (-1, -1, SQRT2),
+)
 
 
 @dataclass(frozen=True)
@@ -41,8 +49,9 @@ class BaselineResult:
     elapsed_s: float
 
 
-def plan_baseline(costmap: LayeredCostmap, start: Pose2D, goal_xy: tuple[float, float],
-                  config: PlannerConfig) -> BaselineResult | None:
+def plan_baseline(
+    costmap: LayeredCostmap, start: Pose2D, goal_xy: tuple[float, float], config: PlannerConfig
+) -> BaselineResult | None:
     """Plain penalised A*; None when the goal cannot be reached. No time budget."""
     t0 = time.perf_counter()
     cspace = build_config_space(costmap, config)

@@ -57,8 +57,11 @@ def main() -> int:
                 "camera_hz": report["camera_hz"],
             }
             r = results[name]
-            print(f"{name:18s} {r['outcome']:22s} sim {r['sim_s']:7.1f} s  wall {r['wall_s']:7.1f} s  "
-                  f"RTF {r['rtf']:5.2f}  camera {r['camera_hz']:.1f} Hz  (setup {r['setup_s']:.1f} s)", flush=True)
+            print(
+                f"{name:18s} {r['outcome']:22s} sim {r['sim_s']:7.1f} s  wall {r['wall_s']:7.1f} s  "
+                f"RTF {r['rtf']:5.2f}  camera {r['camera_hz']:.1f} Hz  (setup {r['setup_s']:.1f} s)",
+                flush=True,
+            )
     if args.json:
         args.json.write_text(json.dumps({"scenarios": results}, indent=2) + "\n")
     return 0

@@ -46,8 +46,9 @@ A = TypeVar("A")
 B = TypeVar("B")
 
 
-def building_map(size: float, blocked: bool, resolution: float = RESOLUTION) -> tuple[LayeredCostmap, Pose2D,
-                                                                                      tuple[float, float]]:
+def building_map(
+    size: float, blocked: bool, resolution: float = RESOLUTION
+) -> tuple[LayeredCostmap, Pose2D, tuple[float, float]]:
     """The benchmark building (see the module docstring): costmap, start pose, goal [m]."""
     grid = GridSpec.covering(size, size, resolution)
     gx, gy = grid.cell_centers()
@@ -119,13 +120,19 @@ def run(repeats: int) -> dict[str, float]:
             paper = PAPER_OPEN_MS if case == "open" else PAPER_BLOCKED_MS
             rows.append((f"{case} {cells}x{cells}", paper, ours_ms, base_ms, plan.cost, base.expansions))
     print("Constraint-relaxed planning, median wall time [ms] of one call incl. configuration-space layers")
-    print(f"(median of {repeats} repeats, ours and baseline alternating; baseline = plain penalised heapq A* on "
-          "the same layers; paper: Gazebo/ROS, map size unknown)")
-    print(f"{'case':<16}{'paper':>9}{'ours':>9}{'baseline':>10}{'paper/ours':>12}{'base/ours':>11}"
-          f"{'cost [m]':>11}{'base exp.':>11}")
+    print(
+        f"(median of {repeats} repeats, ours and baseline alternating; baseline = plain penalised heapq A* on "
+        "the same layers; paper: Gazebo/ROS, map size unknown)"
+    )
+    print(
+        f"{'case':<16}{'paper':>9}{'ours':>9}{'baseline':>10}{'paper/ours':>12}{'base/ours':>11}"
+        f"{'cost [m]':>11}{'base exp.':>11}"
+    )
     for name, paper, ours_t, base_t, cost, expansions in rows:
-        print(f"{name:<16}{paper:>9.0f}{ours_t:>9.2f}{base_t:>10.2f}{paper / ours_t:>12.0f}{base_t / ours_t:>11.1f}"
-              f"{cost:>11.2f}{expansions:>11d}")
+        print(
+            f"{name:<16}{paper:>9.0f}{ours_t:>9.2f}{base_t:>10.2f}{paper / ours_t:>12.0f}{base_t / ours_t:>11.1f}"
+            f"{cost:>11.2f}{expansions:>11d}"
+        )
     return figures
 
 

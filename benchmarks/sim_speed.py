@@ -75,8 +75,11 @@ def main() -> int:
     }
     dt = world.config.timestep
     rows = [
-        ("physics steps/s (dt %.5f s, PR2 driving)" % dt, f"{out['physics_steps_per_s']:.0f}",
-         f"{steps_per_s * dt:.1f}x real time"),
+        (
+            f"physics steps/s (dt {dt:.5f} s, PR2 driving)",
+            f"{out['physics_steps_per_s']:.0f}",
+            f"{steps_per_s * dt:.1f}x real time",
+        ),
         ("head frame 640x480, median [ms]", f"{out['render_ms_640x480']:.1f}", f"{args.frames} frames"),
         ("head frame 320x240, median [ms]", f"{out['render_ms_320x240']:.1f}", f"{args.frames} frames"),
         ("first frame latency [s]", f"{out['first_frame_s']:.2f}", "shader compilation"),

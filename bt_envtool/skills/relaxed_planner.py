@@ -103,13 +103,14 @@ class PlannerConfig:
         penalty: cost [m-equivalent] charged for each obstruction entry.
         body_radius: radius [m] of the disc the body sweeps (larger while carrying).
         support_radius: radius [m] of the disc holding the wheel contacts.
-        support_half_extents: when given, the support is instead the rectangle (half length,
-            half width [m], base frame) holding the wheels, and a configuration is in an
-            obstruction only when that rectangle overlaps it at every one of
-            ``support_headings`` headings: the holonomic base can take the heading that
-            clears (the follower drives along the path, which is how the base crosses a
-            board lying along it). Less conservative than the disc, which a 0.8 m board
-            holds with 4.6 cm to spare.
+        support_half_extents: when given, near a traversable override (a placed board) the
+            support is instead the rectangle (half length, half width [m], base frame)
+            holding the wheels, and a configuration there is in an obstruction only when
+            that rectangle overlaps it at every one of ``support_headings`` headings. On a
+            board the path runs along it and the base faces along the path, which is the
+            heading that clears; elsewhere the base may turn any way, so the
+            rotation-invariant disc stays (a 0.8 m board holds the 0.71 m disc with only
+            4.6 cm to spare on each side, less once its edges are rasterised).
         support_headings: headings sampled over a quarter turn (the rectangle's symmetry).
         unscanned_is_lethal: treat unobserved cells as lethal (outside the map always is).
         time_budget_s: wall-clock budget [s] for the whole call, layers included.
@@ -239,17 +240,21 @@ def rectangle_kernel(half_length: float, half_width: float, yaw: float, resoluti
     return (hi.reshape(size, scale, size, scale).max(axis=(1, 3)) > 0).astype(np.uint8)
 
 
-def _support_overlaps(mask: NDArray[np.bool_], config: PlannerConfig, resolution: float) -> NDArray[np.bool_]:
+def _support_overlaps(
+    mask: NDArray[np.bool_], traversable: NDArray[np.bool_], config: PlannerConfig, resolution: float
+) -> NDArray[np.bool_]:
     """Configurations whose support overlaps a True cell (see PlannerConfig)."""
-    if config.support_half_extents is None:
-        return _dilate(mask, config.support_radius, resolution, outside=False)
+    disc = _dilate(mask, config.support_radius, resolution, outside=False)
+    if config.support_half_extents is None or not traversable.any():
+        return disc
     hl, hw = config.support_half_extents
-    out = np.ones(mask.shape, dtype=bool)
+    rect = np.ones(mask.shape, dtype=bool)
     for k in range(config.support_headings):
         yaw = 0.5 * math.pi * k / config.support_headings
         kernel = rectangle_kernel(hl, hw, yaw, resolution)
-        out &= cv2.dilate(mask.astype(np.uint8), kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
-    return out
+        rect &= cv2.dilate(mask.astype(np.uint8), kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
+    on_board = _dilate(traversable, config.support_radius, resolution, outside=False)
+    return np.where(on_board, rect, disc)
 
 
 def build_config_space(
@@ -271,7 +276,7 @@ def build_config_space(
         r0, r1 = max(rows.min() - pad, 0), min(rows.max() + pad + 1, grid.height)
         c0, c1 = max(cols.min() - pad, 0), min(cols.max() + pad + 1, grid.width)
         crop = active[r0:r1, c0:c1]
-        inside = _support_overlaps(crop > 0, config, grid.resolution)
+        inside = _support_overlaps(crop > 0, costmap.traversable[r0:r1, c0:c1], config, grid.resolution)
         _, (ir, ic) = ndimage.distance_transform_edt(crop == 0, return_indices=True)
         obstruction[r0:r1, c0:c1] = np.where(inside, crop[ir, ic], 0)
     return ConfigSpace(grid=grid, blocked=blocked, obstruction=obstruction)

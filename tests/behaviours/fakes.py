@@ -30,9 +30,7 @@ FrameSource = Callable[["FakeRobot"], CameraFrame]
 class FakeRobot:
     """Integrates the commanded twist exactly; joints move at ``joint_speed`` [rad/s]."""
 
-    def __init__(
-        self, pose: Pose2D | None = None, frames: FrameSource | None = None, joint_speed: float = 4.0
-    ) -> None:
+    def __init__(self, pose: Pose2D | None = None, frames: FrameSource | None = None, joint_speed: float = 4.0) -> None:
         self._pose = pose or Pose2D(1.0, 1.0, 0.0)
         self._twist = np.zeros(3)
         self._time = 0.0

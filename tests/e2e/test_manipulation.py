@@ -72,8 +72,7 @@ def damaged(tmp_path_factory: pytest.TempPathFactory) -> tuple[RunResult, BoardW
 
 
 def test_damaged_building_uses_the_board_to_cross_the_hole(damaged: tuple[RunResult, BoardWatch]) -> None:
-    result, board = damaged
-    report = result.report
+    report = damaged[0].report
     assert report["outcome"] == "reached_goal", report["reason"]
     assert report["ground_truth"]["within_goal_tolerance"]
     assert report["object_used"] is not None  # the candidate perception found, not a scenario name
@@ -121,7 +120,7 @@ def test_a_weak_grip_lets_the_board_slip() -> None:
 
 
 def test_a_drop_off_the_mark_is_seen_as_misplaced() -> None:
-    result = _run("damaged_building", tree_params={"drop_offset": 0.45}, stop_when=_stop_on_error("drop_misplaced"))
+    result = _run("damaged_building", tree_params={"drop_offset": 0.25}, stop_when=_stop_on_error("drop_misplaced"))
     assert result.outcome == "stopped", result.reason
     assert "drop_misplaced" in result.reason
     assert "seen at" in result.reason  # the observed pose is reported

@@ -23,8 +23,9 @@ def _camera_ray(base: Pose2D, pan: float, tilt: float, head_height: float) -> tu
     # In the pan link (after turning by pan): tilt axis at (tilt_offset, 0, 0); camera offset
     # (forward, 0, up) rotated by tilt about +y (positive looks down).
     ct, st = math.cos(tilt), math.sin(tilt)
-    cam_in_pan = np.array([g.tilt_offset + ct * g.camera_forward + st * g.camera_up, 0.0,
-                           -st * g.camera_forward + ct * g.camera_up])
+    cam_in_pan = np.array(
+        [g.tilt_offset + ct * g.camera_forward + st * g.camera_up, 0.0, -st * g.camera_forward + ct * g.camera_up]
+    )
     axis_in_pan = np.array([ct, 0.0, -st])
     heading = base.yaw + pan
     ch, sh = math.cos(heading), math.sin(heading)

@@ -77,8 +77,13 @@ class Run:
     mean_velocities: list[np.ndarray]
 
 
-def _follow(path: list[Pose2D], start: Pose2D, final_yaw: float | None = None, config: FollowerConfig | None = None,
-            max_time: float = 60.0) -> Run:
+def _follow(
+    path: list[Pose2D],
+    start: Pose2D,
+    final_yaw: float | None = None,
+    config: FollowerConfig | None = None,
+    max_time: float = 60.0,
+) -> Run:
     follower = PathFollower(config)
     follower.start(path, final_yaw)
     base = SimBase(start)
@@ -203,15 +208,17 @@ def test_stops_before_unscanned_space_and_resumes_once_it_is_scanned(smooth: boo
         xy = (base.pose.x, base.pose.y)
         free, first = free_distance_ahead(costmap, path, index, follower.check_distance, radius, robot_xy=xy)
         clear = first is None
-        cmd = follower.command(base.pose, base.velocity.copy(), DT, clear_ahead=clear,
-                               clear_distance=free if smooth else None)
+        cmd = follower.command(
+            base.pose, base.velocity.copy(), DT, clear_ahead=clear, clear_distance=free if smooth else None
+        )
         index = cmd.path_index
         assert cmd.blocked == (not clear)
         if cmd.done:
             break
         base.step(cmd)
-        assert not any(_disc_touches_unscanned(costmap, p, radius) for p in base.trace[-SUBSTEPS:]), \
+        assert not any(_disc_touches_unscanned(costmap, p, radius) for p in base.trace[-SUBSTEPS:]), (
             f"the body entered unscanned space at {base.pose}"
+        )
         if not clear and blocked_since is None:
             blocked_since, looked_at = tick, first
         if blocked_since is not None and tick - blocked_since == int(4.0 / DT):

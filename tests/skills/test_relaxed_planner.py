@@ -417,3 +417,16 @@ def test_a_board_the_wheels_fit_on_is_crossable_with_the_wheel_rectangle_not_the
     assert plan_relaxed(cm, start, goal, rect).is_sound
     disc = PlannerConfig(body_radius=0.3)
     assert not plan_relaxed(cm, start, goal, disc).is_sound
+
+
+def test_away_from_placed_objects_the_support_stays_the_rotation_invariant_disc():
+    """A 0.65 m strip beside a hole: wide enough for the wheels at the right heading, not
+    for the disc; the base may be turned any way there, so the plan must not squeeze by."""
+    grid = GridSpec.covering(6.0, 2.0, 0.05)
+    cm = LayeredCostmap(grid, np.zeros(grid.shape, dtype=bool))
+    cm.scanned[:] = True
+    xs, ys = grid.cell_centers()
+    cm.obstructions[(xs > 2.75) & (xs < 3.25) & (ys < 1.36)] = 1
+    config = PlannerConfig(body_radius=0.3, support_half_extents=PR2_BASE.support_half_extents)
+    plan = plan_relaxed(cm, Pose2D(0.8, 1.0, 0.0), (5.2, 1.0), config)
+    assert plan.obstruction_ids == (1,)
