@@ -28,6 +28,7 @@ from bt_envtool.geometry import Pose2D, wrap_angle
 from bt_envtool.robot import JointGroup
 from bt_envtool.robot_model import ARM_TUCKED_LEFT, ARM_TUCKED_RIGHT, PR2_BASE
 from bt_envtool.skills.affordance import AffordanceQuery
+from bt_envtool.skills.base_moves import choose_stance, free_backing_distance, object_cells
 from bt_envtool.skills.carry_planning import CarryFootprint, CarryRoute, load_polygon, plan_carry_route
 from bt_envtool.skills.costmap import LayeredCostmap
 from bt_envtool.skills.grasp_planning import (
@@ -43,9 +44,7 @@ from bt_envtool.skills.grasping import (
     GraspConfig,
     GraspStance,
     HandPoses,
-    approach_yaws,
     base_footprint_world,
-    grasp_stance,
     hand_poses,
     ready_poses,
 )
@@ -64,7 +63,7 @@ from bt_envtool.skills.manipulation import (
 )
 from bt_envtool.skills.path_following import FollowerConfig, PathFollower, free_distance_ahead
 from bt_envtool.skills.perception_types import Candidate, OrientedBox
-from bt_envtool.skills.placement import PlacementConfig, check_placement, observe_placed_object
+from bt_envtool.skills.placement import PlacementConfig, check_placement, observe_placed_object, traversable_polygon
 from bt_envtool.skills.relaxed_planner import PlannerConfig
 
 _log = logging.getLogger(__name__)
@@ -116,52 +115,6 @@ def look_at(behaviour: RobotBehaviour, pose: Pose2D, xyz: tuple[float, float, fl
 
 
 # --- stance and approach ---------------------------------------------------------------
-def _dock_clear(costmap: LayeredCostmap, start: Pose2D, end: Pose2D, exempt: np.ndarray, margin: float) -> bool:
-    """The base rectangle (grown by ``margin``) swept from ``start`` to ``end`` stays off
-    lethal cells (unscanned counts) except the ``exempt`` ones (the object's own cells)."""
-    from bt_envtool.geometry import points_in_convex_polygon
-
-    lethal = costmap.lethal(True) & ~exempt
-    gx, gy = costmap.grid.cell_centers()
-    cells = np.column_stack([gx[lethal], gy[lethal]])
-    if not len(cells):
-        return True
-    steps = max(2, math.ceil(start.distance_to(end) / 0.05) + 1)
-    for a in np.linspace(0.0, 1.0, steps):
-        p = Pose2D(start.x + a * (end.x - start.x), start.y + a * (end.y - start.y), end.yaw)
-        if points_in_convex_polygon(cells, base_footprint_world(p, margin)).any():
-            return False
-    return True
-
-
-def choose_stance(
-    costmap: LayeredCostmap, candidate: Candidate, crossing_yaw: float | None, config: GraspConfig
-) -> GraspStance:
-    """Of the two ends of the object's length axis, the one whose dock is clear; when both
-    are, the one facing closer to the crossing direction (less turning with the load).
-
-    Raises InvalidCandidate when the object cannot be pinched or neither end is reachable.
-    """
-    box = box_estimate(candidate)
-    gx, gy = costmap.grid.cell_centers()
-    from bt_envtool.geometry import points_in_convex_polygon, rectangle_corners
-
-    own = rectangle_corners(box.center_xy, (box.length + 0.15, box.width + 0.15), box.yaw)
-    exempt = points_in_convex_polygon(np.column_stack([gx.ravel(), gy.ravel()]), own).reshape(costmap.grid.shape)
-    options = []
-    for yaw in approach_yaws(box):
-        stance = grasp_stance(box, yaw, config)
-        if _dock_clear(costmap, stance.approach_pose, stance.base_pose, exempt, margin=0.03):
-            turn = 0.0 if crossing_yaw is None else abs(wrap_angle(yaw - crossing_yaw))
-            options.append((turn, stance))
-    if not options:
-        raise InvalidCandidate(
-            f"candidate {candidate.candidate_id}: neither end of it can be approached "
-            "(something stands where the base would dock)"
-        )
-    return min(options, key=lambda o: o[0])[1]
-
-
 def _stance_and_path(
     costmap: LayeredCostmap,
     pose: Pose2D,
@@ -170,7 +123,10 @@ def _stance_and_path(
     config: GraspConfig,
     planner: PlannerConfig,
 ) -> tuple[GraspStance, tuple[Pose2D, ...]]:
-    stance = choose_stance(costmap, candidate, crossing_yaw, config)
+    try:
+        stance = choose_stance(costmap, box_estimate(candidate), crossing_yaw, config)
+    except InvalidCandidate as exc:
+        raise InvalidCandidate(f"candidate {candidate.candidate_id}: {exc}") from exc
     a = stance.approach_pose
     plan, _ = plan_path(costmap, pose, (a.x, a.y), planner, PR2_BASE.body_radius)
     if not plan.is_sound:
@@ -678,17 +634,12 @@ class PlanCarry(RobotBehaviour):
         crossing: Pose2D | None = self.read(keys.CROSSING_POSE)
         if held is None or crossing is None:
             return
-        from bt_envtool.geometry import points_in_convex_polygon, rectangle_corners
-
         b = held.box_base
         load = load_polygon(b.size[0], b.size[1], b.center[0])
         base = tuple(map(tuple, base_footprint_world(Pose2D(0.0, 0.0, 0.0), 0.0)))
         footprint = CarryFootprint(base=base, load=tuple(map(tuple, load)))  # type: ignore[arg-type]
         costmap: LayeredCostmap = self.read(keys.COSTMAP)
-        t = held.candidate
-        old = rectangle_corners(t.center_xy, (t.length + 0.2, t.width + 0.2), t.yaw)
-        gx, gy = costmap.grid.cell_centers()
-        exempt = points_in_convex_polygon(np.column_stack([gx.ravel(), gy.ravel()]), old).reshape(costmap.grid.shape)
+        exempt = object_cells(costmap.grid, box_estimate(held.candidate), 0.1)  # its old place and support
         self._goal = drop_pose_for(crossing, held.object_ahead - self.drop_offset)
         self._job.start(
             self.services,
@@ -871,30 +822,6 @@ class DropObject(ScriptBehaviour):
         self.write(keys.HELD_OBJECT_BOX, None)
 
 
-def free_backing_distance(
-    costmap: LayeredCostmap, pose: Pose2D, distance: float, margin: float = 0.02, step: float = 0.05
-) -> float:
-    """How far [m] (up to ``distance``) the base can back straight out from ``pose`` with its
-    rectangle (grown by ``margin``) staying off lethal cells it does not already cover
-    (unscanned counts as lethal)."""
-    from bt_envtool.geometry import points_in_convex_polygon
-
-    lethal = costmap.lethal(True)
-    gx, gy = costmap.grid.cell_centers()
-    cells = np.column_stack([gx[lethal], gy[lethal]])
-    if not len(cells):
-        return distance
-    here = points_in_convex_polygon(cells, base_footprint_world(pose, margin))
-    cells = cells[~here]  # what it stands on now (its own support, a docked edge) does not count
-    free = 0.0
-    for back in np.arange(step, distance + 1e-9, step):
-        p = Pose2D(pose.x - back * math.cos(pose.yaw), pose.y - back * math.sin(pose.yaw), pose.yaw)
-        if points_in_convex_polygon(cells, base_footprint_world(p, margin)).any():
-            break
-        free = float(back)
-    return free
-
-
 class BackOff(RobotBehaviour):
     """Back the base straight off by up to ``distance`` [m], as far as its footprint stays
     off obstacles and unscanned floor (to see what it just placed, or to leave a failed
@@ -1005,13 +932,7 @@ class VerifyPlacement(RobotBehaviour):
                     observed=(placed.center_xy[0], placed.center_xy[1], placed.yaw),
                 )
             )
-        from bt_envtool.geometry import rectangle_corners
-
-        e = self.config.erode
-        self.write(
-            keys.TRAVERSABLE_POLYGON,
-            rectangle_corners(placed.center_xy, (placed.length - 2 * e, placed.width - 2 * e), placed.yaw),
-        )
+        self.write(keys.TRAVERSABLE_POLYGON, traversable_polygon(placed, self.config))
         self.feedback_message = (
             f"it bridges: {check.margin_near:.2f} m / {check.margin_far:.2f} m beyond the obstruction ({where})"
         )

@@ -12,11 +12,12 @@ from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import RobotBehaviour
-from bt_envtool.geometry import Pose2D, points_in_convex_polygon
+from bt_envtool.geometry import Pose2D
 from bt_envtool.skills.affordance import AffordanceConfig, AffordanceQuery, ObstructionInfo, inverse_affordance_query
 from bt_envtool.skills.candidates import EvaluationConfig, evaluate_candidates
 from bt_envtool.skills.obstruction_tracking import TrackedObstruction
 from bt_envtool.skills.perception_types import Candidate
+from bt_envtool.skills.placement import mark_traversable
 from bt_envtool.skills.relaxed_planner import RelaxedPlan
 
 _log = logging.getLogger(__name__)
@@ -198,12 +199,7 @@ class MarkTraversableAndReplan(RobotBehaviour):
         if polygon is None or len(polygon) < 3:
             return self.fail("no_placement", "no verified placement to mark traversable")
         costmap = self.services.costmap
-        gx, gy = costmap.grid.cell_centers()
-        inside = points_in_convex_polygon(np.column_stack([gx.ravel(), gy.ravel()]), np.asarray(polygon, dtype=float))
-        inside = inside.reshape(costmap.grid.shape)
-        newly = int(np.count_nonzero(inside & (costmap.obstructions > 0) & ~costmap.traversable))
-        costmap.traversable |= inside
-        costmap.obstacles &= ~inside
+        newly = mark_traversable(costmap, np.asarray(polygon, dtype=float))
         self.write(keys.COSTMAP, costmap)
         self.increment(keys.TRAVERSABLE_VERSION)
         self.increment(keys.MAP_VERSION)

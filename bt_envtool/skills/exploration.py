@@ -48,7 +48,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
-import cv2
 import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
@@ -59,6 +58,7 @@ from bt_envtool.geometry import Pose2D
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.skills.costmap import LayeredCostmap
 from bt_envtool.skills.grid import GridSpec
+from bt_envtool.skills.relaxed_planner import dilate_disc
 
 logger = logging.getLogger(__name__)
 
@@ -161,28 +161,6 @@ class ExplorationWaypoint:
 
 
 # --- configuration space --------------------------------------------------------------------------------
-def disc_kernel(radius: float, resolution: float) -> NDArray[np.uint8]:
-    """The cells a disc of ``radius`` [m] centred on a cell centre overlaps, as a kernel
-    (same definition as the relaxed planner: distance to the cell's square below the radius)."""
-    reach = math.ceil(radius / resolution + 0.5)
-    d = np.arange(-reach, reach + 1, dtype=float)
-    gap = np.maximum(np.abs(d) - 0.5, 0.0)
-    near = np.hypot(gap[:, None], gap[None, :]) * resolution < radius
-    near[reach, reach] = True
-    return near.astype(np.uint8)
-
-
-def _dilate(mask: BoolGrid, radius: float, resolution: float, outside: bool) -> BoolGrid:
-    """Configurations whose disc of ``radius`` [m] overlaps a True cell (``outside``: beyond the map)."""
-    out = cv2.dilate(
-        mask.astype(np.uint8),
-        disc_kernel(radius, resolution),
-        borderType=cv2.BORDER_CONSTANT,
-        borderValue=1 if outside else 0,
-    )
-    return out.astype(bool)
-
-
 def _disc_cells(grid: GridSpec, xy: tuple[float, float], radius: float) -> BoolGrid:
     """Cells a disc of ``radius`` [m] at ``xy`` [m] overlaps (exact disc-square test)."""
     gx, gy = grid.cell_centers()
@@ -196,10 +174,10 @@ def _free_configurations(
     costmap: LayeredCostmap, lethal: BoolGrid, body_radius: float, support_radius: float
 ) -> BoolGrid:
     res = costmap.grid.resolution
-    blocked = _dilate(lethal, body_radius, res, outside=True)
+    blocked = dilate_disc(lethal, body_radius, res, outside=True)
     active = costmap.active_obstructions() > 0
     if active.any():
-        blocked |= _dilate(active, support_radius, res, outside=False)
+        blocked |= dilate_disc(active, support_radius, res, outside=False)
     return ~blocked
 
 
@@ -256,7 +234,7 @@ def searchable_floor(
 ) -> BoolGrid:
     """Floor cells (not map, obstacle or active obstruction) that the body disc sweeps
     over the ``reachable`` configurations."""
-    swept = _dilate(reachable, body_radius, costmap.grid.resolution, outside=False)
+    swept = dilate_disc(reachable, body_radius, costmap.grid.resolution, outside=False)
     floor = ~costmap.static & ~costmap.obstacles & (costmap.active_obstructions() == 0)
     return np.asarray(swept & floor)
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from numpy.typing import ArrayLike
 
 from bt_envtool.geometry import FloatArray, Pose2D, points_in_convex_polygon, rectangle_corners
 from bt_envtool.robot import CameraFrame
@@ -203,14 +204,20 @@ def _clip_to_strip(poly: FloatArray, half_width: float) -> FloatArray | None:
     return out
 
 
-def mark_traversable(costmap: LayeredCostmap, placed: PlacedObject, config: PlacementConfig | None = None) -> int:
-    """Mark the cells under the placed object (shrunk by ``erode``) traversable; returns
-    how many obstruction cells that made drivable."""
+def traversable_polygon(placed: PlacedObject, config: PlacementConfig | None = None) -> FloatArray:
+    """The region a verified placement makes drivable: its rectangle shrunk by ``erode``."""
     c = config or PlacementConfig()
+    return rectangle_corners(placed.center_xy, (placed.length - 2 * c.erode, placed.width - 2 * c.erode), placed.yaw)
+
+
+def mark_traversable(costmap: LayeredCostmap, polygon: ArrayLike) -> int:
+    """Make the cells whose centres lie in the convex ``polygon`` drivable (the traversable
+    override) and clear the obstacle marks there: they are the placed object itself, seen
+    while it was carried or falling. Returns how many obstruction cells became drivable."""
     grid = costmap.grid
     xs, ys = grid.cell_centers()
-    rect = rectangle_corners(placed.center_xy, (placed.length - 2 * c.erode, placed.width - 2 * c.erode), placed.yaw)
-    inside = points_in_convex_polygon(np.column_stack([xs.ravel(), ys.ravel()]), rect).reshape(grid.shape)
+    inside = points_in_convex_polygon(np.column_stack([xs.ravel(), ys.ravel()]), polygon).reshape(grid.shape)
     newly = int(np.count_nonzero(inside & (costmap.obstructions > 0) & ~costmap.traversable))
     costmap.traversable |= inside
+    costmap.obstacles &= ~inside
     return newly

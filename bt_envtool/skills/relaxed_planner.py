@@ -218,8 +218,9 @@ def disc_kernel(radius: float, resolution: float) -> NDArray[np.uint8]:
     return near.astype(np.uint8)
 
 
-def _dilate(mask: NDArray[np.bool_], radius: float, resolution: float, outside: bool) -> NDArray[np.bool_]:
-    """Configurations whose disc overlaps a True cell; ``outside`` is the value beyond the map."""
+def dilate_disc(mask: NDArray[np.bool_], radius: float, resolution: float, outside: bool) -> NDArray[np.bool_]:
+    """Configurations whose disc of ``radius`` [m] overlaps a True cell; ``outside`` is the
+    value beyond the map."""
     kernel = disc_kernel(radius, resolution)
     out = cv2.dilate(mask.astype(np.uint8), kernel, borderType=cv2.BORDER_CONSTANT, borderValue=1 if outside else 0)
     return out.astype(bool)
@@ -244,7 +245,7 @@ def _support_overlaps(
     mask: NDArray[np.bool_], traversable: NDArray[np.bool_], config: PlannerConfig, resolution: float
 ) -> NDArray[np.bool_]:
     """Configurations whose support overlaps a True cell (see PlannerConfig)."""
-    disc = _dilate(mask, config.support_radius, resolution, outside=False)
+    disc = dilate_disc(mask, config.support_radius, resolution, outside=False)
     if config.support_half_extents is None or not traversable.any():
         return disc
     hl, hw = config.support_half_extents
@@ -253,7 +254,7 @@ def _support_overlaps(
         yaw = 0.5 * math.pi * k / config.support_headings
         kernel = rectangle_kernel(hl, hw, yaw, resolution)
         rect &= cv2.dilate(mask.astype(np.uint8), kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
-    on_board = _dilate(traversable, config.support_radius, resolution, outside=False)
+    on_board = dilate_disc(traversable, config.support_radius, resolution, outside=False)
     return np.where(on_board, rect, disc)
 
 
@@ -264,7 +265,9 @@ def build_config_space(
     layer given as ``blocked`` when the caller computed it for another footprint)."""
     grid = costmap.grid
     if blocked is None:
-        blocked = _dilate(costmap.lethal(config.unscanned_is_lethal), config.body_radius, grid.resolution, outside=True)
+        blocked = dilate_disc(
+            costmap.lethal(config.unscanned_is_lethal), config.body_radius, grid.resolution, outside=True
+        )
     elif blocked.shape != grid.shape:
         raise ValueError(f"blocked layer shape {blocked.shape} does not match the grid {grid.shape}")
     active = costmap.active_obstructions()

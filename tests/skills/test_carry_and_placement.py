@@ -19,7 +19,13 @@ from bt_envtool.skills.carry_planning import (
 )
 from bt_envtool.skills.costmap import LayeredCostmap
 from bt_envtool.skills.grid import GridSpec
-from bt_envtool.skills.placement import PlacedObject, check_placement, mark_traversable, observe_placed_object
+from bt_envtool.skills.placement import (
+    PlacedObject,
+    check_placement,
+    mark_traversable,
+    observe_placed_object,
+    traversable_polygon,
+)
 from bt_envtool.skills.relaxed_planner import PlannerConfig
 from bt_envtool.skills.static_map import rasterise_convex
 
@@ -155,7 +161,9 @@ def test_mark_traversable_covers_the_hole_under_the_board_only():
     hole = (xs > 9.0) & (xs < 9.5) & (ys > 5.0) & (ys < 7.0)
     cm.obstructions[hole] = 1
     placed = PlacedObject((9.25, 6.0), 0.0, 1.0, 0.8, 0.03, 0.004, 5000)
-    assert mark_traversable(cm, placed) > 0
+    cm.obstacles[cm.grid.world_to_cell(9.25, 6.1)] = True  # seen while it fell
+    assert mark_traversable(cm, traversable_polygon(placed)) > 0
+    assert not cm.obstacles[cm.grid.world_to_cell(9.25, 6.1)]
     active = cm.active_obstructions() > 0
     assert not active[cm.grid.world_to_cell(9.25, 6.0)]
     assert active[cm.grid.world_to_cell(9.25, 5.2)]  # beside the board the hole is still a hole

@@ -134,7 +134,7 @@ def test_hole_clipped_by_the_image_border_has_lower_confidence() -> None:
 
 def _blank_frame(depth: np.ndarray, points: np.ndarray) -> CameraFrame:
     h, w = depth.shape
-    from synthetic_frames import KINECT
+    from tests.skills.synthetic_frames import KINECT
 
     return CameraFrame(0.0, np.zeros((h, w, 3), np.uint8), depth, points, KINECT, np.eye(4), Pose2D(0.0, 0.0))
 
