@@ -18,7 +18,7 @@ when an obstruction leaves no other way.
         │   └── PathStillValid? [EternalGuard]
         │       └── FollowPath                stops short of unscanned floor, looks there
         ├── ToolUseLoop [SuccessIsRunning]    an attempt that ends makes the tree choose again
-        │   └── AttemptOrRecover [Selector]
+        │   └── AttemptOrRecover [Selector, memory]
         │       ├── UseObjectAsTool [Sequence, memory]
         │       │   ├── ObstructionToResolve?     bounded attempts
         │       │   ├── InverseAffordance         the object an obstruction needs
@@ -34,9 +34,30 @@ when an obstruction leaves no other way.
         │       │   │               │   │   └── FollowWaypointPath
         │       │   │               │   └── LookAround
         │       │   │               └── SkipWaypoint
-        │       │   ├── <tool_use_subtree>    grasp, carry, drop, verify (the manipulation hook)
+        │       │   ├── UseObject [Sequence, memory]      paper IV-D (tool_use_subtree)
+        │       │   │   ├── GraspWithRecovery [Retry]
+        │       │   │   │   └── GraspOrRecover [Selector, memory]
+        │       │   │   │       ├── GraspAttempt [Sequence, memory]
+        │       │   │   │       │   ├── SuitableCandidateKnown?   the best one not given up on
+        │       │   │   │       │   ├── PlanGraspApproach         stance facing the crossing, path
+        │       │   │   │       │   ├── ApproachPathStillValid? [EternalGuard] └── FollowApproachPath
+        │       │   │   │       │   ├── ArmsReady                 RRT-Connect, hands high and out
+        │       │   │   │       │   ├── Dock                      straight, slowly, looking at it
+        │       │   │   │       │   ├── GraspObject               IK + RRT-Connect; move in, close, lift
+        │       │   │   │       │   └── VerifyGrasp               the camera: it rose with the hands
+        │       │   │   │       └── RecoverFromFailedGrasp [Sequence, memory]
+        │       │   │   │           ├── ReleaseObject, BackOffAfterFailure, ArmsTuckedAfterFailure
+        │       │   │   │           └── CountGraspFailure         a candidate is given up after 2
+        │       │   │   ├── PlanCarry                 the load's footprint: fixed-heading legs, one turn
+        │       │   │   ├── CarryToCrossing           slip monitor: fingers every tick, camera every frame
+        │       │   │   ├── DropObject                the grasp reversed, base nudged toward the hole
+        │       │   │   ├── BackOffToLook, ArmsTucked
+        │       │   │   └── VerifyPlacement           the camera: it bridges with the bearing margin
         │       │   └── MarkTraversableAndReplan
-        │       └── RecoverableFailure?       a failed attempt loops too, unless nothing can help
+        │       └── RecoverFailedAttempt [Sequence, memory]
+        │           ├── RecoverableFailure?       a failed attempt loops too, unless nothing can help
+        │           ├── PutDownIfHolding          the hands put down what they hold
+        │           └── ArmsTuckedAfterAttempt
         └── DeclareInfeasible                 the failure that got here becomes the outcome
 
 The paper's loop is the tree being ticked again: after a drop, success or not, the next
