@@ -1,0 +1,246 @@
+"""Carrying the object to the obstruction: the route with the load's footprint, and driving
+it while watching for slips (paper V-B).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Generator
+
+import numpy as np
+from py_trees.common import Status
+
+from bt_envtool.behaviours import keys
+from bt_envtool.behaviours.base import Job, RobotBehaviour, result_or_error, stop_base
+from bt_envtool.behaviours.motion import HeldObject, box_estimate, look_at, to_world_box
+from bt_envtool.errors import ObjectSlipped
+from bt_envtool.geometry import Pose2D
+from bt_envtool.robot_model import PR2_BASE
+from bt_envtool.skills.base_moves import object_cells
+from bt_envtool.skills.carry_planning import CarryFootprint, CarryRoute, load_polygon, plan_carry_route
+from bt_envtool.skills.costmap import LayeredCostmap
+from bt_envtool.skills.grasping import base_footprint_world
+from bt_envtool.skills.held_object import HeldObjectMonitor
+from bt_envtool.skills.manipulation import (
+    GRIPPERS,
+    ArmState,
+    MotionCommand,
+)
+from bt_envtool.skills.path_following import FollowerConfig, PathFollower, free_distance_ahead
+from bt_envtool.skills.relaxed_planner import PlannerConfig
+
+_log = logging.getLogger(__name__)
+
+Script = Generator[MotionCommand, ArmState, object]
+
+
+# --- carry ---------------------------------------------------------------------------------------
+def drop_pose_for(crossing: Pose2D, object_ahead: float) -> Pose2D:
+    """The base pose that holds the object's centre over the crossing centre, heading along it."""
+    return Pose2D(
+        crossing.x - object_ahead * math.cos(crossing.yaw),
+        crossing.y - object_ahead * math.sin(crossing.yaw),
+        crossing.yaw,
+    )
+
+
+def _plan_carry_job(
+    costmap: LayeredCostmap,
+    start: Pose2D,
+    goal: Pose2D,
+    footprint: CarryFootprint,
+    planner: PlannerConfig,
+    exempt: np.ndarray,
+) -> CarryRoute:
+    return plan_carry_route(costmap, start, goal, footprint, planner, load_exempt=exempt)
+
+
+class PlanCarry(RobotBehaviour):
+    """Plan the carry to the drop pose (the object's centre over the crossing centre,
+    heading along the crossing) with the footprint of the robot and its load: translations
+    at a fixed heading, one turn in place where the swept disc is free, never across an
+    obstruction.
+
+    Inputs: /manipulation/held (HeldObject), /manipulation/crossing_pose (Pose2D),
+        /map/costmap, /perception/base_pose.
+    Outputs: /manipulation/carry_route (CarryRoute), /manipulation/drop_pose (Pose2D).
+    Failure codes: ``no_path_found``, ``start_occupied``, ``no_held_object``.
+
+    ``drop_offset`` [m] moves the drop pose along the crossing (an experiment's knob: a
+    deliberately misplaced drop; 0 in normal runs).
+    """
+
+    def __init__(self, name: str = "PlanCarry", planner: PlannerConfig | None = None, drop_offset: float = 0.0) -> None:
+        super().__init__(name)
+        self.drop_offset = drop_offset
+        # Unscanned floor is planned through optimistically, as for the global plan;
+        # CarryToCrossing stops short of it and looks (over the board) until it is seen.
+        self.planner = planner or PlannerConfig(unscanned_is_lethal=False)
+        self.reads(keys.HELD, keys.CROSSING_POSE, keys.COSTMAP, keys.BASE_POSE)
+        self.writes(keys.CARRY_ROUTE, keys.DROP_POSE)
+        self._job: Job[CarryRoute] = Job()
+        self._goal: Pose2D | None = None
+
+    def initialise(self) -> None:
+        held: HeldObject | None = self.read(keys.HELD)
+        crossing: Pose2D | None = self.read(keys.CROSSING_POSE)
+        if held is None or crossing is None:
+            return
+        b = held.box_base
+        load = load_polygon(b.size[0], b.size[1], b.center[0])
+        base = tuple(map(tuple, base_footprint_world(Pose2D(0.0, 0.0, 0.0), 0.0)))
+        footprint = CarryFootprint(base=base, load=tuple(map(tuple, load)))  # type: ignore[arg-type]
+        costmap: LayeredCostmap = self.read(keys.COSTMAP)
+        exempt = object_cells(costmap.grid, box_estimate(held.candidate), 0.1)  # its old place and support
+        self._goal = drop_pose_for(crossing, held.object_ahead - self.drop_offset)
+        self._job.start(
+            self.services,
+            _plan_carry_job,
+            costmap.copy(),
+            self.read(keys.BASE_POSE),
+            self._goal,
+            footprint,
+            self.planner,
+            exempt,
+        )
+
+    def update(self) -> Status:
+        if self._goal is None:
+            return self.fail("no_held_object", "nothing held, or no crossing to carry it to")
+        done = self._job.poll()
+        if done is None:
+            self.feedback_message = "planning the carry with the load's footprint"
+            return Status.RUNNING
+        route, error = result_or_error(done)
+        if error is not None:
+            return self.fail_from(error)
+        assert route is not None
+        self.write(keys.CARRY_ROUTE, route)
+        self.write(keys.DROP_POSE, self._goal)
+        self.feedback_message = f"carry route: {len(route.legs)} leg(s), {route.length_m:.1f} m"
+        return Status.SUCCESS
+
+    def terminate(self, new_status: Status) -> None:
+        if new_status == Status.INVALID:
+            self._job.cancel()
+
+
+class CarryToCrossing(RobotBehaviour):
+    """Drive the carry route (fixed-heading translations and turns in place) while watching
+    the object: the fingers every tick, the camera every frame (paper V-B's slips).
+
+    Inputs: /manipulation/carry_route, /manipulation/held, /perception/base_pose,
+        /perception/base_velocity, /perception/frame, /perception/frame_seq.
+    Outputs: /manipulation/held_object_box (OrientedBox, world, every tick), /task/slips.
+    Failure codes: ``object_slipped`` (with the last seen pose).
+    """
+
+    def __init__(self, name: str = "CarryToCrossing", speed: float = 0.3, blocked_timeout_s: float = 20.0) -> None:
+        super().__init__(name)
+        self.config = FollowerConfig(max_speed=speed, face_travel=False)
+        self.blocked_timeout_s = blocked_timeout_s
+        self.reads(
+            keys.CARRY_ROUTE, keys.HELD, keys.BASE_POSE, keys.BASE_VELOCITY, keys.FRAME, keys.FRAME_SEQ, keys.COSTMAP
+        )
+        self.writes(keys.HELD_OBJECT_BOX, keys.SLIPS)
+        self._leg = 0
+        self._follower = PathFollower(self.config)
+        self._monitor: HeldObjectMonitor | None = None
+        self._seq = 0
+
+    def initialise(self) -> None:
+        held: HeldObject = self.read(keys.HELD)
+        self._monitor = HeldObjectMonitor(held.box_base, held.hold_angles)
+        self._leg = -1
+        self._index = 0
+        self._blocked_since: float | None = None
+        self._seq = int(self.read(keys.FRAME_SEQ, 0))
+
+    def _start_leg(self, route: CarryRoute) -> None:
+        self._leg += 1
+        self._index = 0
+        if self._leg < len(route.legs):
+            leg = route.legs[self._leg]
+            self._follower.start(list(leg.poses), final_yaw=leg.yaw)
+
+    def update(self) -> Status:
+        route: CarryRoute = self.read(keys.CARRY_ROUTE)
+        held: HeldObject = self.read(keys.HELD)
+        pose: Pose2D = self.read(keys.BASE_POSE)
+        assert self._monitor is not None
+        self.write(keys.HELD_OBJECT_BOX, to_world_box(pose, held.box_base))
+        try:
+            self._watch(held)
+        except ObjectSlipped as exc:
+            stop_base(self.robot)
+            self.increment(keys.SLIPS)
+            return self.fail_from(exc)
+        if self._leg < 0:
+            self._start_leg(route)
+        leg = route.legs[min(self._leg, len(route.legs) - 1)]
+        # The base enters only floor it has seen: stop short of unscanned floor and look
+        # there (over the board: the floor ~2.5 m ahead shows above its far edge).
+        free, first = free_distance_ahead(
+            self.read(keys.COSTMAP),
+            leg.poses,
+            self._index,
+            self._follower.check_distance + 0.3,
+            PR2_BASE.body_radius,
+            (pose.x, pose.y),
+        )
+        cmd = self._follower.command(
+            pose,
+            self.read(keys.BASE_VELOCITY, np.zeros(3)),
+            self.services.control_dt,
+            clear_ahead=first is None,
+            clear_distance=None if first is None else free,
+        )
+        self._index = cmd.path_index
+        self.robot.set_base_velocity(cmd.vx, cmd.vy, cmd.wz)
+        if first is not None:
+            look_at(self, pose, (first[0], first[1], 0.0))
+            if self._blocked(math.hypot(cmd.vx, cmd.vy) < 1e-3):
+                stop_base(self.robot)
+                return self.fail(
+                    "path_blocked",
+                    f"unscanned floor at ({first[0]:.2f}, {first[1]:.2f}) stayed "
+                    f"unseen for {self.blocked_timeout_s:.0f} s while carrying",
+                )
+        else:
+            self._blocked_since = None
+            far = pose.to_world((held.box_base.center[0] + held.box_base.size[0] / 2 + 1.0, 0.0))
+            look_at(self, pose, (float(far[0]), float(far[1]), 0.0))
+        if cmd.done:
+            self._start_leg(route)
+            if self._leg >= len(route.legs):
+                stop_base(self.robot)
+                self.feedback_message = "at the drop pose"
+                return Status.SUCCESS
+        self.feedback_message = f"carrying: leg {self._leg + 1}/{len(route.legs)} ({leg.kind})" + (
+            "" if first is None else ", looking at unscanned floor ahead"
+        )
+        return Status.RUNNING
+
+    def _blocked(self, stopped: bool) -> bool:
+        now = self.robot.time
+        if not stopped:
+            self._blocked_since = None
+        elif self._blocked_since is None:
+            self._blocked_since = now
+        return self._blocked_since is not None and now - self._blocked_since > self.blocked_timeout_s
+
+    def _watch(self, held: HeldObject) -> None:
+        assert self._monitor is not None
+        r = self.robot
+        self._monitor.check_grip(
+            {g: float(r.joint_positions(g)[0]) for g in GRIPPERS}, {g: r.gripper_in_contact(g) for g in GRIPPERS}
+        )
+        seq = int(self.read(keys.FRAME_SEQ, 0))
+        if seq != self._seq:
+            self._seq = seq
+            self._monitor.check_view(self.read(keys.FRAME))
+
+    def terminate(self, new_status: Status) -> None:
+        if self.status == Status.RUNNING and self._robot is not None:
+            stop_base(self.robot)

@@ -1,0 +1,378 @@
+"""Approaching and grasping the target (paper IV-D): the stance, the straight dock, the
+dual-arm edge pinch planned with IK and RRT-Connect and executed by friction, the camera's
+check that it rose with the hands, and letting go after a failure.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable, Generator
+
+import numpy as np
+from py_trees.common import Status
+
+from bt_envtool.behaviours import keys
+from bt_envtool.behaviours.base import Job, RobotBehaviour, result_or_error, stop_base
+from bt_envtool.behaviours.motion import (
+    HeldObject,
+    ScriptBehaviour,
+    box_estimate,
+    current_target,
+    look_at,
+    to_world_box,
+)
+from bt_envtool.behaviours.navigation import DEFAULT_PLANNER
+from bt_envtool.behaviours.path_checks import plan_path
+from bt_envtool.errors import GraspFailed, InvalidCandidate, ObjectSlipped, SkillError
+from bt_envtool.geometry import Pose2D
+from bt_envtool.robot import JointGroup
+from bt_envtool.robot_model import PR2_BASE
+from bt_envtool.skills.base_moves import choose_stance
+from bt_envtool.skills.costmap import LayeredCostmap
+from bt_envtool.skills.grasp_planning import (
+    PlannedGrasp,
+    plan_grasp,
+    plan_release,
+)
+from bt_envtool.skills.grasping import (
+    GraspConfig,
+    GraspStance,
+    HandPoses,
+    hand_poses,
+)
+from bt_envtool.skills.held_object import measure_held
+from bt_envtool.skills.manipulation import (
+    ARMS,
+    ArmState,
+    ExecutionConfig,
+    MotionCommand,
+    grasp_script,
+    release_script,
+)
+from bt_envtool.skills.path_following import FollowerConfig, PathFollower
+from bt_envtool.skills.perception_types import Candidate, OrientedBox
+from bt_envtool.skills.relaxed_planner import PlannerConfig
+
+_log = logging.getLogger(__name__)
+
+Script = Generator[MotionCommand, ArmState, object]
+
+
+# --- stance and approach ---------------------------------------------------------------
+def _stance_and_path(
+    costmap: LayeredCostmap,
+    pose: Pose2D,
+    candidate: Candidate,
+    crossing_yaw: float | None,
+    config: GraspConfig,
+    planner: PlannerConfig,
+) -> tuple[GraspStance, tuple[Pose2D, ...]]:
+    try:
+        stance = choose_stance(costmap, box_estimate(candidate), crossing_yaw, config)
+    except InvalidCandidate as exc:
+        raise InvalidCandidate(f"candidate {candidate.candidate_id}: {exc}") from exc
+    a = stance.approach_pose
+    plan, _ = plan_path(costmap, pose, (a.x, a.y), planner, PR2_BASE.body_radius)
+    if not plan.is_sound:
+        raise InvalidCandidate(f"candidate {candidate.candidate_id}: the way to it crosses an obstruction")
+    path = (*plan.poses[:-1], Pose2D(plan.poses[-1].x, plan.poses[-1].y, a.yaw))
+    return stance, path
+
+
+class PlanGraspApproach(RobotBehaviour):
+    """Choose where to stand to pinch the target (the end of its length axis facing the
+    crossing) and plan the base path to the approach pose behind it.
+
+    Inputs: /manipulation/target_candidate_id (int), /perception/candidates, /map/costmap,
+        /perception/base_pose, /manipulation/crossing_pose (Pose2D).
+    Outputs: /manipulation/stance (GraspStance), /manipulation/approach_path
+        (tuple[Pose2D, ...], the last pose carries the approach heading),
+        /manipulation/approach_path_version (int, +1).
+    Failure codes: ``invalid_candidate`` (cannot be pinched, or no clear dock),
+        ``no_target``, the planner's codes.
+    """
+
+    def __init__(
+        self,
+        name: str = "PlanGraspApproach",
+        grasp: GraspConfig | None = None,
+        planner: PlannerConfig = DEFAULT_PLANNER,
+    ) -> None:
+        super().__init__(name)
+        self.grasp, self.planner = grasp or GraspConfig(), planner
+        self.reads(
+            keys.TARGET_CANDIDATE_ID, keys.TARGET, keys.CANDIDATES, keys.COSTMAP, keys.BASE_POSE, keys.CROSSING_POSE
+        )
+        self.writes(keys.STANCE, keys.APPROACH_PATH, keys.APPROACH_PATH_VERSION)
+        self._job: Job[tuple[GraspStance, tuple[Pose2D, ...]]] = Job()
+
+    def initialise(self) -> None:
+        target = current_target(self)
+        if target is None:
+            return
+        crossing: Pose2D | None = self.read(keys.CROSSING_POSE)
+        self._job.start(
+            self.services,
+            _stance_and_path,
+            self.read(keys.COSTMAP).copy(),
+            self.read(keys.BASE_POSE),
+            target,
+            None if crossing is None else crossing.yaw,
+            self.grasp,
+            self.planner,
+        )
+
+    def update(self) -> Status:
+        if not self._job.running and current_target(self) is None:
+            return self.fail("no_target", "no target candidate to grasp")
+        done = self._job.poll()
+        if done is None:
+            self.feedback_message = "choosing a stance and planning the approach"
+            return Status.RUNNING
+        result, error = result_or_error(done)
+        if error is not None:
+            return self.fail_from(error)
+        assert result is not None
+        stance, path = result
+        self.write(keys.STANCE, stance)
+        self.write(keys.APPROACH_PATH, path)
+        self.increment(keys.APPROACH_PATH_VERSION)
+        b = stance.base_pose
+        self.feedback_message = f"grasp stance ({b.x:.2f}, {b.y:.2f}, {math.degrees(b.yaw):.0f} deg)"
+        return Status.SUCCESS
+
+    def terminate(self, new_status: Status) -> None:
+        if new_status == Status.INVALID:
+            self._job.cancel()
+
+
+class Dock(RobotBehaviour):
+    """Drive straight and slowly from the approach pose to the grasp stance, looking at the
+    object (the last metre, where the object's own cells forbid ordinary planning).
+
+    Inputs: /manipulation/stance (GraspStance), /perception/base_pose, /perception/base_velocity,
+        /manipulation/target_candidate_id, /perception/candidates.
+    """
+
+    def __init__(self, name: str = "Dock", speed: float = 0.15) -> None:
+        super().__init__(name)
+        self.follower = PathFollower(FollowerConfig(max_speed=speed, face_travel=False))
+        self.reads(
+            keys.STANCE, keys.BASE_POSE, keys.BASE_VELOCITY, keys.TARGET_CANDIDATE_ID, keys.TARGET, keys.CANDIDATES
+        )
+
+    def initialise(self) -> None:
+        stance: GraspStance = self.read(keys.STANCE)
+        self.follower.start([self.read(keys.BASE_POSE), stance.base_pose], final_yaw=stance.base_pose.yaw)
+
+    def update(self) -> Status:
+        pose: Pose2D = self.read(keys.BASE_POSE)
+        target = current_target(self)
+        if target is not None:
+            look_at(self, pose, (target.center_xy[0], target.center_xy[1], target.top_height))
+        cmd = self.follower.command(pose, self.read(keys.BASE_VELOCITY, np.zeros(3)), self.services.control_dt)
+        self.robot.set_base_velocity(cmd.vx, cmd.vy, cmd.wz)
+        if cmd.done:
+            stop_base(self.robot)
+            self.feedback_message = "docked"
+            return Status.SUCCESS
+        self.feedback_message = f"docking: {cmd.distance_remaining:.2f} m"
+        return Status.RUNNING
+
+    def terminate(self, new_status: Status) -> None:
+        if self.status == Status.RUNNING and self._robot is not None:
+            stop_base(self.robot)
+
+
+# --- grasp -------------------------------------------------------------------------------------
+def _plan_grasp_job(
+    kinematics: object, hands: HandPoses, current: dict[JointGroup, np.ndarray], torso: float, object_box: OrientedBox
+) -> PlannedGrasp:
+    return plan_grasp(kinematics, hands, current, torso, object_box)  # type: ignore[arg-type]
+
+
+class GraspObject(ScriptBehaviour):
+    """Plan (IK within limits, RRT-Connect per arm, straight lines) and execute the dual-arm
+    edge pinch of the target as perceived now, for the base where it really stands: reach,
+    move in until the fingers touch, close, check the hold, lift (paper IV-D).
+
+    Inputs: /manipulation/target_candidate_id, /perception/candidates, /perception/base_pose.
+    Outputs: /manipulation/held (HeldObject), /manipulation/held_object_box (OrientedBox,
+        world), /task/grasp_attempts (+1), /task/slips (+1 when it slipped). Records
+        ``grasp_planning`` timings.
+    Failure codes: ``invalid_candidate``, ``ik_failed``, ``arm_planning_failed``,
+        ``grasp_failed``, ``object_slipped``, ``manipulation_timeout``, ``no_target``.
+    """
+
+    def __init__(
+        self, name: str = "GraspObject", grasp: GraspConfig | None = None, execution: ExecutionConfig | None = None
+    ) -> None:
+        super().__init__(name, execution)
+        self.grasp = grasp or GraspConfig()
+        self.reads(keys.TARGET_CANDIDATE_ID, keys.TARGET, keys.CANDIDATES)
+        self.writes(keys.HELD, keys.HELD_OBJECT_BOX, keys.GRASP_ATTEMPTS, keys.SLIPS)
+        self._hands: HandPoses | None = None
+        self._target: Candidate | None = None
+        self._planned_at = 0.0
+
+    def plan(self) -> tuple[Callable[..., object], tuple[object, ...]] | None:
+        self._target = current_target(self)
+        if self._target is None:
+            return None
+        base: Pose2D = self.read(keys.BASE_POSE)
+        self._hands = hand_poses(box_estimate(self._target), base, self.grasp)
+        t = self._target
+        centre = base.to_local(t.center_xy)
+        object_box = OrientedBox(
+            (float(centre[0]), float(centre[1]), t.top_height - t.thickness / 2),
+            (t.length, t.width, t.thickness),
+            self._hands.held_box.yaw,
+        )
+        current = {a: self.robot.joint_positions(a) for a in ARMS}
+        torso = float(self.robot.joint_positions(JointGroup.TORSO)[0])
+        self.increment(keys.GRASP_ATTEMPTS)
+        self._planned_at = time.perf_counter()
+        return _plan_grasp_job, (self.robot.kinematics, self._hands, current, torso, object_box)
+
+    def initialise(self) -> None:
+        self._failure: InvalidCandidate | None = None
+        try:
+            super().initialise()
+        except InvalidCandidate as exc:
+            self._failure = exc
+
+    def update(self) -> Status:
+        if self._failure is not None:
+            return self.fail_from(self._failure)
+        if self._target is None:
+            return self.fail("no_target", "no target candidate to grasp")
+        return super().update()
+
+    def failed(self, error: SkillError) -> Status:
+        if isinstance(error, ObjectSlipped):
+            self.increment(keys.SLIPS)
+        return self.fail_from(error)
+
+    def script(self, planned: object) -> Script:
+        assert isinstance(planned, PlannedGrasp)
+        self.services.timings.record("grasp_planning", planned.planning_s)
+        return grasp_script(planned.motion, self.execution)
+
+    def finished(self, outcome: object) -> None:
+        assert self._hands is not None and self._target is not None
+        angles = dict(getattr(outcome, "finger_angles", {}))
+        base: Pose2D = self.robot.base_pose()
+        held = HeldObject(self._target, self._hands.held_box, angles, float(self._hands.held_box.center[0]))
+        self.write(keys.HELD, held)
+        self.write(keys.HELD_OBJECT_BOX, to_world_box(base, held.box_base))
+        # It is no longer where it was seen: perception will find it again if it falls.
+        self.services.candidate_tracker.mark_missing(self._target.candidate_id)
+
+
+class VerifyGrasp(RobotBehaviour):
+    """Check with the head camera that the object rose with the hands (paper IV-D): its top
+    face's far end, seen where the held object should be, stands at least ``min_rise`` [m]
+    above where the object lay (half the lift: the board pitches a few degrees in the grip).
+    Waits for fresh frames with the head on it.
+
+    Inputs: /manipulation/held (HeldObject), /perception/frame, /perception/frame_seq.
+    Failure codes: ``grasp_failed`` (not seen in the hands), ``object_slipped`` (seen, but it
+        did not come up with them), ``no_held_object``.
+    """
+
+    def __init__(self, name: str = "VerifyGrasp", frames: int = 2, min_rise: float = 0.07) -> None:
+        super().__init__(name)
+        self.frames, self.min_rise = frames, min_rise
+        self.reads(keys.HELD, keys.FRAME, keys.FRAME_SEQ, keys.BASE_POSE)
+        self.writes(keys.SLIPS)
+        self._start_seq = 0
+
+    def initialise(self) -> None:
+        self._start_seq = int(self.read(keys.FRAME_SEQ, 0))
+
+    def update(self) -> Status:
+        held: HeldObject | None = self.read(keys.HELD)
+        if held is None:
+            return self.fail("no_held_object", "nothing was grasped")
+        pose: Pose2D = self.read(keys.BASE_POSE)
+        far = pose.to_world((held.box_base.center[0] + held.box_base.size[0] / 2 - 0.2, 0.0))
+        look_at(self, pose, (float(far[0]), float(far[1]), held.box_base.center[2]))
+        if int(self.read(keys.FRAME_SEQ, 0)) < self._start_seq + self.frames:
+            self.feedback_message = "looking at the held object"
+            return Status.RUNNING
+        view = measure_held(self.read(keys.FRAME), held.box_base)
+        if view is None:
+            return self.fail_from(GraspFailed("the camera does not see the object in the hands"))
+        rise = view.far_top_z - held.candidate.top_height
+        if rise < self.min_rise:  # the fingers hold it, but it slid or pitched in them
+            self.increment(keys.SLIPS)
+            return self.fail_from(
+                ObjectSlipped(
+                    f"the object's far end rose {rise:.2f} m, less than {self.min_rise:.2f} m: "
+                    "it slid or pitched in the grip"
+                )
+            )
+        self.feedback_message = f"holding it ({view.n_points} points where it should be)"
+        return Status.SUCCESS
+
+
+class ReleaseObject(ScriptBehaviour):
+    """Let go: open the grippers, pull the hands back and up, and forget the held object
+    (after a failed grasp or a slip). Always succeeds once the hands are clear.
+
+    Outputs: /manipulation/held (None), /manipulation/held_object_box (None).
+    """
+
+    def __init__(self, name: str = "ReleaseObject", execution: ExecutionConfig | None = None) -> None:
+        super().__init__(name, execution)
+        self.writes(keys.HELD, keys.HELD_OBJECT_BOX)
+
+    def plan(self) -> tuple[Callable[..., object], tuple[object, ...]]:
+        current = {a: self.robot.joint_positions(a) for a in ARMS}
+        torso = float(self.robot.joint_positions(JointGroup.TORSO)[0])
+        return plan_release, (self.robot.kinematics, current, torso)
+
+    def script(self, planned: object) -> Script:
+        self.write(keys.HELD, None)
+        self.write(keys.HELD_OBJECT_BOX, None)
+        return release_script(planned, self.execution)  # type: ignore[arg-type]
+
+    def failed(self, error: SkillError) -> Status:
+        _log.info("%s: %s; the hands stay where they are", self.name, error)
+        self.write(keys.HELD, None)
+        self.write(keys.HELD_OBJECT_BOX, None)
+        return Status.SUCCESS
+
+
+class CountGraspFailure(RobotBehaviour):
+    """Book a failed grasp attempt on the target; after ``max_per_candidate`` the target is
+    excluded so the next suitable candidate is tried. Returns FAILURE (the attempt failed),
+    keeping the grasp's error code.
+
+    Inputs: /manipulation/target_candidate_id, /manipulation/grasp_failures (dict[int, int]).
+    Outputs: /manipulation/grasp_failures, /manipulation/excluded_candidates.
+    """
+
+    def __init__(self, name: str = "CountGraspFailure", max_per_candidate: int = 2) -> None:
+        super().__init__(name)
+        self.max_per_candidate = max_per_candidate
+        self.reads(keys.TARGET_CANDIDATE_ID, keys.ERROR)
+        self.writes(keys.GRASP_FAILURES, keys.EXCLUDED_CANDIDATES)
+
+    def update(self) -> Status:
+        target = self.read(keys.TARGET_CANDIDATE_ID)
+        failures = dict(self.read(keys.GRASP_FAILURES, {}))
+        failures[target] = failures.get(target, 0) + 1
+        self.write(keys.GRASP_FAILURES, failures)
+        error: keys.TaskError | None = self.read(keys.ERROR)
+        code = error.code if error is not None else "grasp_failed"
+        unusable = code in ("invalid_candidate",)
+        if failures[target] >= self.max_per_candidate or unusable:
+            excluded = frozenset(self.read(keys.EXCLUDED_CANDIDATES, frozenset())) | {target}
+            self.write(keys.EXCLUDED_CANDIDATES, excluded)
+            self.feedback_message = f"candidate {target} excluded after {failures[target]} failed grasp(s)"
+        else:
+            self.feedback_message = f"grasp of candidate {target} failed ({failures[target]}x): retrying"
+        return Status.FAILURE
