@@ -10,8 +10,9 @@ records, from the behaviours and from the simulator's ground truth (scoring only
 * grasp success: VerifyGrasp succeeded (the camera saw the board rise with the hands);
 * drop success: VerifyPlacement succeeded (the camera saw it bridge the hole with the
   bearing margin on both sides) and the ground truth agrees it lies across the hole;
-* slip at lift: how far the board moved relative to the left gripper between closing the
-  fingers and the end of the grasp [mm] (ground truth).
+* slip at lift: how far the left gripper's pads moved on the board between closing the
+  fingers and the end of the grasp [mm] (ground truth: the tool frame's origin expressed in
+  the board's frame, before and after; the board's pitch in the grip is not slip).
 
 Prints a table; ``--json`` writes {"trials", "grasp_plan_s_median", "grasp_success_rate",
 "drop_success_rate", "slip_at_lift_mm_median"}.
@@ -68,20 +69,20 @@ class TrialWatch:
         self.slip_mm: float | None = None
         self.grasp_plan_s: float | None = None
 
-    def _board_in_left_hand(self, episode: Any) -> np.ndarray:
+    def _hand_on_board(self, episode: Any) -> np.ndarray:
+        """The left tool frame's origin in the board's frame [m]."""
         hand = episode.world.pr2.links["l_gripper_tool_frame"].entity_pose.to_transformation_matrix()
-        return np.linalg.inv(hand) @ episode.world.object_pose(BOARD)
+        return (np.linalg.inv(episode.world.object_pose(BOARD)) @ hand)[:3, 3]
 
     def __call__(self, episode: Any) -> str | None:
         grasp, verify, placement = (find(episode.root, n) for n in ("GraspObject", "VerifyGrasp", "VerifyPlacement"))
         phase = grasp.feedback_message
         if phase == "checking the grip" and self.closed_rel is None:
-            self.closed_rel = self._board_in_left_hand(episode)
+            self.closed_rel = self._hand_on_board(episode)
         if verify.status.name == "SUCCESS" and not self.grasped:
             self.grasped = True
             if self.closed_rel is not None:
-                moved = self._board_in_left_hand(episode)[:3, 3] - self.closed_rel[:3, 3]
-                self.slip_mm = float(1000 * np.linalg.norm(moved))
+                self.slip_mm = float(1000 * np.linalg.norm(self._hand_on_board(episode) - self.closed_rel))
         timings = episode.services.timings.summary()
         if "grasp_planning" in timings and self.grasp_plan_s is None:
             self.grasp_plan_s = timings["grasp_planning"].median_s

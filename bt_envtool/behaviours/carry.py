@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Generator
 
 import numpy as np
 from py_trees.common import Status
@@ -24,15 +23,11 @@ from bt_envtool.skills.grasping import base_footprint_world
 from bt_envtool.skills.held_object import HeldObjectMonitor
 from bt_envtool.skills.manipulation import (
     GRIPPERS,
-    ArmState,
-    MotionCommand,
 )
 from bt_envtool.skills.path_following import FollowerConfig, PathFollower, free_distance_ahead
 from bt_envtool.skills.relaxed_planner import PlannerConfig
 
 _log = logging.getLogger(__name__)
-
-Script = Generator[MotionCommand, ArmState, object]
 
 
 # --- carry ---------------------------------------------------------------------------------------

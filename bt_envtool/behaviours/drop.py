@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable, Generator
+from collections.abc import Callable
 
 import numpy as np
 from py_trees.common import Status
@@ -23,17 +23,14 @@ from bt_envtool.skills.grasp_planning import plan_drop
 from bt_envtool.skills.grasping import GraspStance
 from bt_envtool.skills.manipulation import (
     ARMS,
-    ArmState,
     ExecutionConfig,
-    MotionCommand,
+    Script,
     drop_script,
 )
 from bt_envtool.skills.path_following import FollowerConfig, PathFollower
 from bt_envtool.skills.placement import PlacementConfig, check_placement, observe_placed_object, traversable_polygon
 
 _log = logging.getLogger(__name__)
-
-Script = Generator[MotionCommand, ArmState, object]
 
 
 # --- drop and check ------------------------------------------------------------------------------

@@ -8,7 +8,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Callable, Generator
+from collections.abc import Callable
 
 import numpy as np
 from py_trees.common import Status
@@ -45,9 +45,8 @@ from bt_envtool.skills.grasping import (
 from bt_envtool.skills.held_object import measure_held
 from bt_envtool.skills.manipulation import (
     ARMS,
-    ArmState,
     ExecutionConfig,
-    MotionCommand,
+    Script,
     grasp_script,
     release_script,
 )
@@ -56,8 +55,6 @@ from bt_envtool.skills.perception_types import Candidate, OrientedBox
 from bt_envtool.skills.relaxed_planner import PlannerConfig
 
 _log = logging.getLogger(__name__)
-
-Script = Generator[MotionCommand, ArmState, object]
 
 
 # --- stance and approach ---------------------------------------------------------------

@@ -9,7 +9,7 @@ code, and returns a status. The object is only ever known as perception saw it.
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable, Generator
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,13 +36,12 @@ from bt_envtool.skills.manipulation import (
     ArmState,
     ExecutionConfig,
     MotionCommand,
+    Script,
     follow_trajectories,
 )
 from bt_envtool.skills.perception_types import Candidate, OrientedBox
 
 _log = logging.getLogger(__name__)
-
-Script = Generator[MotionCommand, ArmState, object]
 
 
 @dataclass(frozen=True)
