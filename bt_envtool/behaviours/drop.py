@@ -14,7 +14,7 @@ from py_trees.common import Status
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import RobotBehaviour, stop_base
 from bt_envtool.behaviours.motion import HeldObject, ScriptBehaviour, look_at
-from bt_envtool.errors import DropMisplaced
+from bt_envtool.errors import DropMisplaced, ManipulationTimeout
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import JointGroup
 from bt_envtool.skills.affordance import AffordanceQuery
@@ -72,9 +72,16 @@ class BackOff(RobotBehaviour):
     """
 
     def __init__(
-        self, name: str = "BackOff", distance: float = 0.5, speed: float = 0.2, only_if_docked: bool = False
+        self,
+        name: str = "BackOff",
+        distance: float = 0.5,
+        speed: float = 0.2,
+        only_if_docked: bool = False,
+        budget_s: float = 20.0,
     ) -> None:
         super().__init__(name)
+        self.budget_s = budget_s
+        self._started = 0.0
         self.distance, self.only_if_docked = distance, only_if_docked
         self.follower = PathFollower(FollowerConfig(max_speed=speed, face_travel=False))
         self.reads(keys.BASE_VELOCITY, keys.COSTMAP, keys.STANCE)
@@ -91,8 +98,12 @@ class BackOff(RobotBehaviour):
         )
         back = Pose2D(pose.x - self._go * math.cos(pose.yaw), pose.y - self._go * math.sin(pose.yaw), pose.yaw)
         self.follower.start([pose, back], final_yaw=pose.yaw)
+        self._started = self.robot.time
 
     def update(self) -> Status:
+        if self.robot.time - self._started > self.budget_s:
+            stop_base(self.robot)
+            return self.fail_from(ManipulationTimeout(f"did not back off within {self.budget_s:.0f} s"))
         if self._go <= 0.0:
             self.feedback_message = "no need (or no room) to back off"
             return Status.SUCCESS

@@ -25,7 +25,7 @@ from bt_envtool.behaviours.motion import (
 )
 from bt_envtool.behaviours.navigation import DEFAULT_PLANNER
 from bt_envtool.behaviours.path_checks import plan_path
-from bt_envtool.errors import GraspFailed, InvalidCandidate, ObjectSlipped, SkillError
+from bt_envtool.errors import GraspFailed, InvalidCandidate, ManipulationTimeout, ObjectSlipped, SkillError
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import JointGroup
 from bt_envtool.robot_model import PR2_BASE
@@ -151,10 +151,13 @@ class Dock(RobotBehaviour):
 
     Inputs: /manipulation/stance (GraspStance), /perception/base_pose, /perception/base_velocity,
         /manipulation/target_candidate_id, /perception/candidates.
+    Failure codes: ``manipulation_timeout`` (not docked within ``budget_s`` of simulated time).
     """
 
-    def __init__(self, name: str = "Dock", speed: float = 0.15) -> None:
+    def __init__(self, name: str = "Dock", speed: float = 0.15, budget_s: float = 30.0) -> None:
         super().__init__(name)
+        self.budget_s = budget_s
+        self._started = 0.0
         self.follower = PathFollower(FollowerConfig(max_speed=speed, face_travel=False))
         self.reads(
             keys.STANCE, keys.BASE_POSE, keys.BASE_VELOCITY, keys.TARGET_CANDIDATE_ID, keys.TARGET, keys.CANDIDATES
@@ -163,8 +166,12 @@ class Dock(RobotBehaviour):
     def initialise(self) -> None:
         stance: GraspStance = self.read(keys.STANCE)
         self.follower.start([self.read(keys.BASE_POSE), stance.base_pose], final_yaw=stance.base_pose.yaw)
+        self._started = self.robot.time
 
     def update(self) -> Status:
+        if self.robot.time - self._started > self.budget_s:
+            stop_base(self.robot)
+            return self.fail_from(ManipulationTimeout(f"not docked within {self.budget_s:.0f} s"))
         pose: Pose2D = self.read(keys.BASE_POSE)
         target = current_target(self)
         if target is not None:

@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
-from bt_envtool.errors import NoPathFound, StartOccupied
+from bt_envtool.errors import NoPathFound, StartOccupied, UnreachableDropPose
 from bt_envtool.geometry import FloatArray, Pose2D, wrap_angle
 from bt_envtool.skills.costmap import LayeredCostmap
 from bt_envtool.skills.grid import GridSpec
@@ -176,6 +176,7 @@ def plan_carry_route(
 
     Raises:
         StartOccupied: the loaded footprint does not fit at the start, nor behind it.
+        UnreachableDropPose: the loaded footprint does not fit at the goal (the drop pose).
         NoPathFound: no route (no reachable turn spot, or a leg needs an obstruction).
     """
     grid = costmap.grid
@@ -190,15 +191,18 @@ def plan_carry_route(
             y=start.y,
         )
     prefix = (start,) if free_start != start else ()
-    if abs(wrap_angle(goal.yaw - start.yaw)) <= heading_tolerance:
-        leg = _translate(costmap, free_start, goal, start.yaw, b_start, planner, prefix)
-        return CarryRoute((leg,))
-    b_goal = blocked_at_heading(costmap, footprint, goal.yaw, load_exempt, unscanned)
+    same_heading = abs(wrap_angle(goal.yaw - start.yaw)) <= heading_tolerance
+    b_goal = b_start if same_heading else blocked_at_heading(costmap, footprint, goal.yaw, load_exempt, unscanned)
     g_cell = grid.world_to_cell(goal.x, goal.y)
     if not grid.in_bounds(*g_cell) or b_goal[g_cell]:
-        raise NoPathFound(
-            f"carry goal ({goal.x:.2f}, {goal.y:.2f}): the loaded footprint does not fit there", x=goal.x, y=goal.y
+        raise UnreachableDropPose(
+            f"the drop pose ({goal.x:.2f}, {goal.y:.2f}): the robot with its load does not fit there",
+            x=goal.x,
+            y=goal.y,
         )
+    if same_heading:
+        leg = _translate(costmap, free_start, goal, start.yaw, b_start, planner, prefix)
+        return CarryRoute((leg,))
     clear = costmap.active_obstructions() == 0
     reach_start = _component_of(~b_start & clear, grid.world_to_cell(free_start.x, free_start.y))
     reach_goal = _component_of(~b_goal & clear, g_cell)

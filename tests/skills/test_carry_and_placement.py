@@ -167,3 +167,11 @@ def test_mark_traversable_covers_the_hole_under_the_board_only():
     active = cm.active_obstructions() > 0
     assert not active[cm.grid.world_to_cell(9.25, 6.0)]
     assert active[cm.grid.world_to_cell(9.25, 5.2)]  # beside the board the hole is still a hole
+
+
+def test_a_drop_pose_where_the_loaded_robot_does_not_fit_is_refused():
+    from bt_envtool.errors import UnreachableDropPose
+
+    cm = _building()
+    with pytest.raises(UnreachableDropPose, match=r"drop pose \(11\.50, 6\.00\)"):
+        plan_carry_route(cm, Pose2D(8.0, 6.0, 0.0), Pose2D(11.5, 6.0, 0.0), FOOT, PlannerConfig())
