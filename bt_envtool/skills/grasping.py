@@ -35,7 +35,7 @@ from bt_envtool.errors import InvalidCandidate
 from bt_envtool.geometry import FloatArray, Pose2D, rectangle_corners, wrap_angle
 from bt_envtool.robot import JointGroup
 from bt_envtool.robot_model import PR2_BASE
-from bt_envtool.skills.perception_types import OrientedBox
+from bt_envtool.skills.perception_types import OrientedBox, TopFaceBox
 
 ARMS = (JointGroup.LEFT_ARM, JointGroup.RIGHT_ARM)
 _SIDE = {JointGroup.LEFT_ARM: 1.0, JointGroup.RIGHT_ARM: -1.0}
@@ -99,7 +99,7 @@ class GraspConfig:
 
 
 @dataclass(frozen=True)
-class BoxEstimate:
+class BoxEstimate(TopFaceBox):
     """A perceived box-like object, as the grasp needs it (world frame).
 
     Attributes:
@@ -113,10 +113,6 @@ class BoxEstimate:
     width: float
     thickness: float
     top_height: float
-
-    @property
-    def bottom_height(self) -> float:
-        return self.top_height - self.thickness
 
 
 @dataclass(frozen=True)

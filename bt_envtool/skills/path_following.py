@@ -426,6 +426,16 @@ def _path_samples(
     return samples, stations
 
 
+def _cells_touch_disc(
+    cx: FloatArray, cy: FloatArray, x: FloatArray | float, y: FloatArray | float, radius: float, res: float
+) -> NDArray[np.bool_]:
+    """Whether each square cell (centres ``cx, cy``, side ``res``) overlaps the disc of
+    ``radius`` centred at ``(x, y)`` (broadcast) [m]."""
+    dx = np.maximum(np.abs(cx - x) - 0.5 * res, 0.0)
+    dy = np.maximum(np.abs(cy - y) - 0.5 * res, 0.0)
+    return np.asarray(np.hypot(dx, dy) < radius)
+
+
 def free_distance_ahead(
     costmap: LayeredCostmap,
     path: Sequence[Pose2D],
@@ -457,16 +467,12 @@ def free_distance_ahead(
     rows = base_r[:, None, None] + offsets[None, :, None]
     cols = base_c[:, None, None] + offsets[None, None, :]
     cx, cy = np.broadcast_arrays(grid.origin_x + (cols + 0.5) * res, grid.origin_y + (rows + 0.5) * res)
-    dx = np.maximum(np.abs(cx - samples[:, 0, None, None]) - 0.5 * res, 0.0)
-    dy = np.maximum(np.abs(cy - samples[:, 1, None, None]) - 0.5 * res, 0.0)
-    in_disc = np.hypot(dx, dy) < body_radius
+    in_disc = _cells_touch_disc(cx, cy, samples[:, 0, None, None], samples[:, 1, None, None], body_radius, res)
     inside = (rows >= 0) & (rows < grid.height) & (cols >= 0) & (cols < grid.width)
     bad = np.where(inside, lethal[np.clip(rows, 0, grid.height - 1), np.clip(cols, 0, grid.width - 1)], True)
     if robot_xy is not None:
         hard = costmap.static | costmap.obstacles
-        dxr = np.maximum(np.abs(cx - robot_xy[0]) - 0.5 * res, 0.0)
-        dyr = np.maximum(np.abs(cy - robot_xy[1]) - 0.5 * res, 0.0)
-        under_robot = (np.hypot(dxr, dyr) < body_radius) & inside
+        under_robot = _cells_touch_disc(cx, cy, robot_xy[0], robot_xy[1], body_radius, res) & inside
         is_hard = np.where(inside, hard[np.clip(rows, 0, grid.height - 1), np.clip(cols, 0, grid.width - 1)], True)
         bad &= ~under_robot | is_hard
     hit = bad & in_disc

@@ -244,8 +244,30 @@ class ObstructionObservation:
         return np.asarray(self.polygon.mean(axis=0), dtype=float)
 
 
+class TopFaceBox:
+    """Shared geometry of a flat object measured by its top face (mixed into the
+    frozen dataclasses that carry these attributes)."""
+
+    center_xy: tuple[float, float]
+    yaw: float
+    length: float
+    width: float
+    thickness: float
+    top_height: float
+
+    @property
+    def bottom_height(self) -> float:
+        """z of the underside [m]."""
+        return self.top_height - self.thickness
+
+    @property
+    def footprint(self) -> FloatArray:
+        """Top-face rectangle corners (4, 2), counter-clockwise [m]."""
+        return rectangle_corners(self.center_xy, (self.length, self.width), self.yaw)
+
+
 @dataclass(frozen=True, eq=False)
-class ObjectCluster:
+class ObjectCluster(TopFaceBox):
     """One object measured in one frame.
 
     Attributes:
@@ -281,22 +303,13 @@ class ObjectCluster:
     stamp: float
 
     @property
-    def bottom_height(self) -> float:
-        return self.top_height - self.thickness
-
-    @property
-    def footprint(self) -> FloatArray:
-        """Top-face rectangle corners (4, 2), counter-clockwise [m]."""
-        return rectangle_corners(self.center_xy, (self.length, self.width), self.yaw)
-
-    @property
     def volume(self) -> float:
         """Bounding-box volume [m^3]."""
         return self.length * self.width * self.thickness
 
 
 @dataclass(frozen=True, eq=False)
-class Candidate:
+class Candidate(TopFaceBox):
     """An object fused over the views that saw it (see ``candidates.CandidateTracker``).
 
     Attributes as in :class:`ObjectCluster`, plus:
@@ -323,15 +336,6 @@ class Candidate:
     moves: int
     first_seen: float
     last_seen: float
-
-    @property
-    def bottom_height(self) -> float:
-        return self.top_height - self.thickness
-
-    @property
-    def footprint(self) -> FloatArray:
-        """Top-face rectangle corners (4, 2), counter-clockwise [m]."""
-        return rectangle_corners(self.center_xy, (self.length, self.width), self.yaw)
 
     def as_box(self) -> OrientedBox:
         """The object's bounding box in the world (e.g. for a self filter once carried)."""

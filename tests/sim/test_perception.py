@@ -41,6 +41,7 @@ from bt_envtool.skills.scanned_space import update_scanned_space
 from bt_envtool.skills.static_map import build_occupancy
 from sim_sapien.robot import SapienRobot
 from sim_sapien.world import SapienWorld
+from tests.skills.synthetic_frames import polygon_edge_error
 
 WorldFactory = Callable[[str], SapienWorld]
 Target = tuple[float, float, float]
@@ -74,23 +75,6 @@ def _facing(x: float, y: float, target: Target) -> Pose2D:
     return Pose2D(x, y, math.atan2(target[1] - y, target[0] - x))
 
 
-def _outline_error(estimate: np.ndarray, truth: np.ndarray, samples: int = 40) -> float:
-    """Largest distance [m] from either outline to the other (Hausdorff between outlines)."""
-
-    def outline(p: np.ndarray) -> np.ndarray:
-        t = np.linspace(0.0, 1.0, samples, endpoint=False)[:, None]
-        return np.vstack([a + t * (b - a) for a, b in zip(p, np.roll(p, -1, axis=0), strict=True)])
-
-    def to_outline(q: np.ndarray, p: np.ndarray) -> np.ndarray:
-        d = np.full(len(q), np.inf)
-        for a, b in zip(p, np.roll(p, -1, axis=0), strict=True):
-            t = np.clip((q - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
-            d = np.minimum(d, np.hypot(*(q - (a + t[:, None] * (b - a))).T))
-        return d
-
-    return float(max(to_outline(outline(estimate), truth).max(), to_outline(outline(truth), estimate).max()))
-
-
 def _assert_corridor_hole(polygon: np.ndarray) -> None:
     """x edges within 3 cm of 9.0 and 9.5; y ends within 3 cm of what can be seen.
 
@@ -107,7 +91,7 @@ def _assert_corridor_hole(polygon: np.ndarray) -> None:
     # with its ends where this estimate put them within the admissible span.
     y0, y1 = min(max(ymin, 5.0), WALL_FACES[0]), min(max(ymax, WALL_FACES[1]), 7.0)
     truth = rectangle_corners((9.25, (y0 + y1) / 2), (0.5, y1 - y0), 0.0)
-    assert _outline_error(polygon, truth) <= 0.03
+    assert polygon_edge_error(polygon, truth) <= 0.03
 
 
 def _yaw_error(a: float, b: float) -> float:
@@ -190,7 +174,7 @@ def test_spill_is_detected_as_a_spill_within_3cm(world_factory: WorldFactory) ->
         (spill,) = detect_obstructions(frame, exclude=robot_self_filter(base))
         assert spill.kind == "spill"
         assert spill.clipped_fraction == 0.0  # the view shows all of it, so all of it must be found
-        assert _outline_error(spill.polygon, visible) <= 0.03  # flush with the floor: the walls hide its ends
+        assert polygon_edge_error(spill.polygon, visible) <= 0.03  # flush with the floor: the walls hide its ends
 
 
 @pytest.fixture(scope="module")
@@ -217,8 +201,8 @@ def test_a_spill_and_a_hole_in_one_frame_are_told_apart(hole_and_spill_world: Sa
         assert sorted(o.kind for o in found) == ["hole", "spill"], f"from {base}"
         hole = next(o for o in found if o.kind == "hole")
         spill = next(o for o in found if o.kind == "spill")
-        assert _outline_error(hole.polygon, hole_truth) <= 0.03
-        assert _outline_error(spill.polygon, spill_truth) <= 0.03
+        assert polygon_edge_error(hole.polygon, hole_truth) <= 0.03
+        assert polygon_edge_error(spill.polygon, spill_truth) <= 0.03
         assert not convex_polygons_overlap(hole.polygon, spill.polygon)
 
 
