@@ -426,14 +426,14 @@ def _path_samples(
     return samples, stations
 
 
-def _cells_touch_disc(
-    cx: FloatArray, cy: FloatArray, x: FloatArray | float, y: FloatArray | float, radius: float, res: float
-) -> NDArray[np.bool_]:
-    """Whether each square cell (centres ``cx, cy``, side ``res``) overlaps the disc of
-    ``radius`` centred at ``(x, y)`` (broadcast) [m]."""
+def _cell_distance(
+    cx: FloatArray, cy: FloatArray, x: FloatArray | float, y: FloatArray | float, res: float
+) -> FloatArray:
+    """Distance [m] from ``(x, y)`` (broadcast) to each square cell (centres ``cx, cy``,
+    side ``res``); 0 inside it."""
     dx = np.maximum(np.abs(cx - x) - 0.5 * res, 0.0)
     dy = np.maximum(np.abs(cy - y) - 0.5 * res, 0.0)
-    return np.asarray(np.hypot(dx, dy) < radius)
+    return np.asarray(np.hypot(dx, dy))
 
 
 def free_distance_ahead(
@@ -443,6 +443,7 @@ def free_distance_ahead(
     distance_ahead: float,
     body_radius: float = PR2_BASE.body_radius,
     robot_xy: tuple[float, float] | None = None,
+    approach_tolerance: float = 0.02,
 ) -> tuple[float, tuple[float, float] | None]:
     """How far [m] (up to ``distance_ahead``) the body disc can move along the path before
     it would overlap a lethal cell (map, obstacle, unscanned, or outside the map), and the
@@ -450,7 +451,9 @@ def free_distance_ahead(
 
     Sampling starts at ``path[progress_index]``, or at ``robot_xy``'s projection onto the
     segment ``progress_index`` when given; the cells under the body disc at ``robot_xy``
-    count as free unless map or obstacle (the robot stands on them).
+    count as free when unscanned (the robot stands on them), and when map or obstacle
+    they block only samples that come more than ``approach_tolerance`` [m] closer to them
+    (backing out of a dock moves away from the edge the disc overlaps).
     """
     if not path:
         raise ValueError("free_distance_ahead needs a non-empty path")
@@ -467,14 +470,19 @@ def free_distance_ahead(
     rows = base_r[:, None, None] + offsets[None, :, None]
     cols = base_c[:, None, None] + offsets[None, None, :]
     cx, cy = np.broadcast_arrays(grid.origin_x + (cols + 0.5) * res, grid.origin_y + (rows + 0.5) * res)
-    in_disc = _cells_touch_disc(cx, cy, samples[:, 0, None, None], samples[:, 1, None, None], body_radius, res)
+    d_sample = _cell_distance(cx, cy, samples[:, 0, None, None], samples[:, 1, None, None], res)
+    in_disc = d_sample < body_radius
     inside = (rows >= 0) & (rows < grid.height) & (cols >= 0) & (cols < grid.width)
     bad = np.where(inside, lethal[np.clip(rows, 0, grid.height - 1), np.clip(cols, 0, grid.width - 1)], True)
     if robot_xy is not None:
         hard = costmap.static | costmap.obstacles
-        under_robot = _cells_touch_disc(cx, cy, robot_xy[0], robot_xy[1], body_radius, res) & inside
+        d_robot = _cell_distance(cx, cy, robot_xy[0], robot_xy[1], res)
+        under_robot = (d_robot < body_radius) & inside
         is_hard = np.where(inside, hard[np.clip(rows, 0, grid.height - 1), np.clip(cols, 0, grid.width - 1)], True)
-        bad &= ~under_robot | is_hard
+        # The disc is conservative (the base is a square inside it): a hard cell it already
+        # overlaps where the robot stands (a docked edge) blocks only motion toward it.
+        approaching = d_sample < d_robot - approach_tolerance
+        bad &= ~under_robot | (is_hard & approaching)
     hit = bad & in_disc
     failing = np.nonzero(hit.any(axis=(1, 2)))[0]
     if failing.size == 0:

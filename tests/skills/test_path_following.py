@@ -254,6 +254,23 @@ def test_footprint_check_reports_the_first_unknown_cell_and_ignores_the_robots_o
     assert lookahead_footprint_clear(costmap, path, 0, 0.5, PR2_BASE.body_radius, robot_xy=(0.8, 1.0))[0]
 
 
+def test_an_obstacle_the_disc_overlaps_where_the_robot_stands_blocks_only_motion_toward_it() -> None:
+    # Docked: an edge 2 cm off the base's front face lies inside the (conservative) disc.
+    costmap = _half_scanned()
+    gx, gy = costmap.grid.cell_centers()
+    edge_x = 1.5 + PR2_BASE.body_length / 2 + 0.02
+    costmap.obstacles[(np.abs(gx - edge_x) < 0.03) & (np.abs(gy - 1.0) < 0.3)] = True
+    robot = (1.5, 1.0)
+    away = _grid_path([robot, (0.6, 1.0)])
+    free, first = free_distance_ahead(costmap, away, 0, 0.8, PR2_BASE.body_radius, robot_xy=robot)
+    assert first is None and free == pytest.approx(0.8)
+    toward = _grid_path([robot, (2.4, 1.0)])
+    free, first = free_distance_ahead(costmap, toward, 0, 0.8, PR2_BASE.body_radius, robot_xy=robot)
+    assert first is not None and abs(first[0] - edge_x) < 0.05 and free <= 0.05
+    # Without the robot's position, the disc there already overlaps it.
+    assert free_distance_ahead(costmap, away, 0, 0.8, PR2_BASE.body_radius)[1] is not None
+
+
 # --- validation ------------------------------------------------------------------------------------------
 @pytest.mark.parametrize(
     "bad",
