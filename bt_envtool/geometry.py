@@ -43,10 +43,11 @@ class Pose2D:
         return np.array([c * p[0] + s * p[1], -s * p[0] + c * p[1]])
 
     def to_world(self, point_xy: ArrayLike) -> FloatArray:
-        """A point given in this pose's frame expressed in the world."""
+        """A point (2,) or points (N, 2) given in this pose's frame expressed in the world."""
         p = np.asarray(point_xy, dtype=float)
         c, s = math.cos(self.yaw), math.sin(self.yaw)
-        return np.array([self.x + c * p[0] - s * p[1], self.y + s * p[0] + c * p[1]])
+        x, y = p[..., 0], p[..., 1]
+        return np.stack([self.x + c * x - s * y, self.y + s * x + c * y], axis=-1)
 
 
 def polygon_area(polygon: ArrayLike) -> float:

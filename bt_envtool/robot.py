@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from bt_envtool.geometry import Pose2D
 
@@ -82,6 +82,25 @@ class CameraFrame:
     def valid_mask(self) -> NDArray[np.bool_]:
         """Pixels with a depth return."""
         return np.asarray(np.isfinite(self.points_world[..., 0]) & (self.depth > 0))
+
+    def project(self, points_world: ArrayLike) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+        """Pinhole projection of world points (N, 3): pixel coordinates (N, 2) [px], depth
+        along the optical axis (N,) [m], and which lie beyond the near plane."""
+        pose = np.asarray(self.camera_to_world, dtype=float)
+        cam = (np.asarray(points_world, dtype=float).reshape(-1, 3) - pose[:3, 3]) @ pose[:3, :3]
+        intr = self.intrinsics
+        ahead = cam[:, 2] > intr.near
+        z = np.where(ahead, cam[:, 2], 1.0)
+        uv = np.column_stack([intr.fx * cam[:, 0] / z + intr.cx, intr.fy * cam[:, 1] / z + intr.cy])
+        return uv, cam[:, 2], ahead
+
+    def in_image(self, points_world: ArrayLike, margin_px: float = 0.0) -> NDArray[np.bool_]:
+        """Which world points (N, 3) project into the image, at least ``margin_px`` inside
+        its border, in front of the camera."""
+        uv, _, ahead = self.project(points_world)
+        w, h = self.intrinsics.width, self.intrinsics.height
+        inside = (uv[:, 0] >= margin_px) & (uv[:, 0] < w - margin_px) & (uv[:, 1] >= margin_px)
+        return np.asarray(ahead & inside & (uv[:, 1] < h - margin_px))
 
 
 @runtime_checkable

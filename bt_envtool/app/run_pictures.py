@@ -20,7 +20,6 @@ from numpy.typing import NDArray
 from PIL import Image
 
 from bt_envtool.app.report import DetectionSnapshot, PlanSnapshot, RunRecorder
-from bt_envtool.robot import CameraFrame
 from bt_envtool.skills.costmap import LayeredCostmap
 from bt_envtool.skills.grid import GridSpec
 
@@ -42,19 +41,6 @@ _COLOURS = {
 }
 
 
-def project_points(
-    frame: CameraFrame, points_world: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-    """Pixel coordinates (N, 2) of world points (N, 3) and which lie in front of the camera."""
-    pose = np.asarray(frame.camera_to_world, dtype=float)
-    cam = (np.asarray(points_world, dtype=float) - pose[:3, 3]) @ pose[:3, :3]
-    intr = frame.intrinsics
-    ahead = cam[:, 2] > intr.near
-    z = np.where(ahead, cam[:, 2], 1.0)
-    uv = np.column_stack([intr.fx * cam[:, 0] / z + intr.cx, intr.fy * cam[:, 1] / z + intr.cy])
-    return uv, ahead
-
-
 def detection_picture(snapshot: DetectionSnapshot) -> RGBImage:
     """The frame with the reported polygon (on the floor, z = 0) drawn in green."""
     image = np.ascontiguousarray(snapshot.frame.rgb.copy())
@@ -64,7 +50,7 @@ def detection_picture(snapshot: DetectionSnapshot) -> RGBImage:
         t = np.linspace(0.0, 1.0, 40, endpoint=False)[:, None]
         outline.append(a + t * (b - a))
     pts = np.vstack(outline)
-    uv, ahead = project_points(snapshot.frame, np.column_stack([pts, np.zeros(len(pts))]))
+    uv, _, ahead = snapshot.frame.project(np.column_stack([pts, np.zeros(len(pts))]))
     closed = np.vstack([uv, uv[:1]])
     ok = np.append(ahead, ahead[0])
     for i in range(len(closed) - 1):

@@ -737,8 +737,6 @@ class CandidateTracker:
         cfg = self.config
         if frame_problem(frame) is not None:
             return []
-        pose = np.asarray(frame.camera_to_world, dtype=float)
-        intr = frame.intrinsics
         h, w = frame.depth.shape
         newly: list[int] = []
         for f in self._fused:
@@ -755,18 +753,16 @@ class CandidateTracker:
                     np.full(gu.size, e.top_height),
                 ]
             )
-            cam = (world - pose[:3, 3]) @ pose[:3, :3]
-            ahead = cam[:, 2] > intr.near
-            u = np.floor(intr.fx * cam[:, 0] / np.where(ahead, cam[:, 2], 1.0) + intr.cx).astype(np.int64)
-            v = np.floor(intr.fy * cam[:, 1] / np.where(ahead, cam[:, 2], 1.0) + intr.cy).astype(np.int64)
+            uv, expected_depth, ahead = frame.project(world)
+            u, v = np.floor(uv[:, 0]).astype(np.int64), np.floor(uv[:, 1]).astype(np.int64)
             ok = ahead & (u >= 0) & (u < w) & (v >= 0) & (v < h)
             measured = np.zeros(len(world))
             measured[ok] = frame.depth[v[ok], u[ok]]
             ok &= measured > 0
             if exclude and ok.any():
                 ok[ok] &= ~inside_any_box(frame.points_world[v[ok], u[ok]], exclude)
-            through = ok & (measured > cam[:, 2] + cfg.absence_depth_tol)
-            present = ok & (np.abs(measured - cam[:, 2]) <= cfg.absence_depth_tol)
+            through = ok & (measured > expected_depth + cfg.absence_depth_tol)
+            present = ok & (np.abs(measured - expected_depth) <= cfg.absence_depth_tol)
             n_through, n_decided = int(through.sum()), int(through.sum() + present.sum())
             if n_through >= cfg.min_absence_samples and n_through >= cfg.absence_fraction * n_decided:
                 f.status, f.cached = "missing", None

@@ -45,6 +45,8 @@ class SlipConfig:
         view_margin: the object's top is searched in its expected footprint grown by this [m],
         band: within this height [m] of its expected top.
         min_points: fewer top points than this in a frame: not seen (no verdict).
+        view_edge_px: the far edge and the mid-length sides must project this far [px]
+            inside the image for a verdict.
     """
 
     finger_closing: float = 0.04
@@ -53,6 +55,7 @@ class SlipConfig:
     view_margin: float = 0.10
     band: float = 0.10
     min_points: int = 150
+    view_edge_px: float = 2.0
 
 
 @dataclass(frozen=True)
@@ -76,11 +79,20 @@ def base_frame_points(frame: CameraFrame, base: Pose2D) -> FloatArray:
 
 
 def measure_held(frame: CameraFrame, expected: OrientedBox, config: SlipConfig | None = None) -> HeldView | None:
-    """The held object's top face near where it should be (base frame), or None when too
-    little of it is in view."""
+    """The held object's top face near where it should be (base frame), or None when the
+    view cannot judge it: its far edge or the sides at mid-length, where it should be, are
+    outside the image (the head looks elsewhere: the points in view are a part of the
+    object, whose centre and far end a fit would misjudge), or too few points are seen."""
     c = config or SlipConfig()
-    pts = base_frame_points(frame, frame.base_pose)
     top = expected.center[2] + expected.size[2] / 2
+    half_l, half_w = expected.size[0] / 2, expected.size[1] / 2
+    cy, sy = np.cos(expected.yaw), np.sin(expected.yaw)
+    marks = np.array([(half_l, -half_w), (half_l, half_w), (0.0, -half_w), (0.0, half_w)])
+    marks_base = np.asarray(expected.center[:2]) + marks @ np.array([[cy, sy], [-sy, cy]])
+    marks_world = np.column_stack([frame.base_pose.to_world(marks_base), np.full(len(marks), top)])
+    if not frame.in_image(marks_world, c.view_edge_px).all():
+        return None
+    pts = base_frame_points(frame, frame.base_pose)
     sx, sy = expected.size[0] + 2 * c.view_margin, expected.size[1] + 2 * c.view_margin
     region = OrientedBox((expected.center[0], expected.center[1], top), (sx, sy, 2 * c.band), expected.yaw)
     pts = pts[region.contains(pts)]
