@@ -56,7 +56,7 @@ when an obstruction leaves no other way.
         │       │   └── MarkTraversableAndReplan
         │       └── RecoverFailedAttempt [Sequence, memory]
         │           ├── RecoverableFailure?       a failed attempt loops too, unless nothing can help
-        │           ├── PutDownIfHolding          the hands put down what they hold
+        │           ├── PutDownIfHolding          the hands put down what they hold, the base backs off
         │           └── ArmsTuckedAfterAttempt
         └── DeclareInfeasible                 the failure that got here becomes the outcome
 
@@ -300,8 +300,12 @@ def use_object_subtree(p: EscapeParams, **params: object) -> Behaviour:
             MarkTraversableAndReplan(),
         ]
     )
+    put_down_and_leave = Sequence("PutDownAndBackOff", memory=True)
+    put_down_and_leave.add_children(
+        [DropObject(name="PutDown"), BackOff(name="BackOffAfterPutDown", distance=0.4)]
+    )  # the next plan starts clear of what was put down
     put_down = Selector("PutDownIfHolding", memory=True)
-    put_down.add_children([Inverter(name="HandsEmpty?", child=IsHolding()), DropObject(name="PutDown")])
+    put_down.add_children([Inverter(name="HandsEmpty?", child=IsHolding()), put_down_and_leave])
     recover = Sequence("RecoverFailedAttempt", memory=True)
     recover.add_children([RecoverableFailure(), put_down, MoveArmsTo("tucked", name="ArmsTuckedAfterAttempt")])
     attempt = Selector("AttemptOrRecover", memory=True)

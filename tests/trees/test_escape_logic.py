@@ -191,6 +191,23 @@ def test_a_failed_attempt_loops_unless_the_failure_is_final(root: Behaviour, cod
         assert put_down.ticks == 0
 
 
+@pytest.mark.parametrize("holding", [True, False])
+def test_a_failed_attempt_puts_down_what_it_holds_and_backs_off_before_the_next(root: Behaviour, holding: bool) -> None:
+    script(root, "AtGoal?", F)
+    script(root, "Navigate", F)
+    script(root, "ObstructionToResolve?", S)
+    script(root, "InverseAffordance", S)
+    script(root, "FindCandidate", S)
+    replace(root, hook_name(root), FailsWith("Manipulate", "object_slipped"))
+    script(root, "HandsEmpty?", F if holding else S)
+    put_down = script(root, "PutDown", S)
+    back_off = script(root, "BackOffAfterPutDown", S)
+    tuck = script(root, "ArmsTuckedAfterAttempt", S)
+    _tick_numbered(root, 1)
+    assert root.status == R and tuck.ticks == 1
+    assert (put_down.ticks, back_off.ticks) == ((1, 1) if holding else (0, 0))
+
+
 def test_a_known_candidate_stops_the_exploration(root: Behaviour) -> None:
     script(root, "AtGoal?", F)
     script(root, "Navigate", F)
