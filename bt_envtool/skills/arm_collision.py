@@ -699,12 +699,7 @@ class ArmCollisionChecker:
         if self._n_planar and planar_columns.any():
             reach = np.tile(np.where(planar_columns, self._reach[spheres], -np.inf) + slack, (n_angles, 1))
             r, t = np.nonzero(self._planes.bounds(c) <= reach)
-            box = np.flatnonzero(t < self._n_boxes)
-            if len(box):  # plane bounds are loose near box edges: exact distance
-                far = self._box_distances(c[r[box]], t[box]) > reach[r[box], t[box]]
-                keep = np.ones(len(r), dtype=bool)
-                keep[box[far]] = False
-                r, t = r[keep], t[keep]
+            r, t = self._exact_box_hits(c, r, t, reach)
             angle_list.append(row_angle[r])
             target_list.append(model.hull_index[row_sphere[r]] * len(self._targets) + t)
         if use_other and self._other_c is not None:
@@ -737,6 +732,19 @@ class ArmCollisionChecker:
         """(S, 3) sphere centres [m] of the arm at ``q`` [rad], base frame."""
         return self.model.world_centers(self._poses(q))
 
+    def _exact_box_hits(
+        self, c: FloatArray, rows: IntArray, targets: IntArray, reach: FloatArray
+    ) -> tuple[IntArray, IntArray]:
+        """The (sphere row, target) hits of the plane bounds, less those on boxes whose exact
+        distance exceeds the reach (plane bounds are loose near box edges)."""
+        box = np.flatnonzero(targets < self._n_boxes)
+        if not len(box):
+            return rows, targets
+        far = self._box_distances(c[rows[box]], targets[box]) > reach[rows[box], targets[box]]
+        keep = np.ones(len(rows), dtype=bool)
+        keep[box[far]] = False
+        return rows[keep], targets[keep]
+
     def _box_distances(self, c: FloatArray, boxes: IntArray) -> FloatArray:
         """Signed distance [m] of each point of ``c`` (K, 3) to box ``boxes`` (K,)."""
         d = c - self._box_c[boxes]
@@ -756,12 +764,7 @@ class ArmCollisionChecker:
             hit = self._planes.bounds(c) <= reach
             if hit.any():
                 s, t = np.nonzero(hit)
-                box = np.flatnonzero(t < self._n_boxes)
-                if len(box):  # plane bounds are loose near box edges: exact distance
-                    far = self._box_distances(c[s[box]], t[box]) > reach[s[box], t[box]]
-                    keep = np.ones(len(s), dtype=bool)
-                    keep[box[far]] = False
-                    s, t = s[keep], t[keep]
+                s, t = self._exact_box_hits(c, s, t, reach)
                 s_list.append(s)
                 t_list.append(t)
         if self._other_c is not None:
