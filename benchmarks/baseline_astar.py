@@ -1,8 +1,8 @@
 """The paper's approach as a baseline: one heapq A* over cells with a per-entry penalty.
 
 Same objective, moves and configuration-space layers as
-:func:`bt_envtool.skills.relaxed_planner.plan_relaxed` (it calls the same
-:func:`~bt_envtool.skills.relaxed_planner.build_config_space`), so only the search differs:
+:func:`bt_envtool.skills.navigation.relaxed_planner.plan_relaxed` (it calls the same
+:func:`~bt_envtool.skills.navigation.relaxed_planner.build_config_space`), so only the search differs:
 
 * state = cell of the base centre, 8-connected, length 1 or sqrt(2) cells; a diagonal
   move needs both orthogonal neighbours unblocked;
@@ -23,8 +23,8 @@ import time
 from dataclasses import dataclass
 
 from bt_envtool.geometry import Pose2D
-from bt_envtool.skills.costmap import LayeredCostmap
-from bt_envtool.skills.relaxed_planner import PlannerConfig, build_config_space
+from bt_envtool.skills.map.costmap import LayeredCostmap
+from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, build_config_space
 
 SQRT2 = math.sqrt(2.0)
 _MOVES = (

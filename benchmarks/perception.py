@@ -47,19 +47,19 @@ from bt_envtool.errors import RenderingUnavailable
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import JointGroup
 from bt_envtool.scenario_loader import load_scenario, resolve_scenario
-from bt_envtool.skills.affordance import AffordanceQuery, ObstructionInfo, inverse_affordance_query
-from bt_envtool.skills.candidates import (
+from bt_envtool.skills.affordance.inverse_affordance import AffordanceQuery, ObstructionInfo, inverse_affordance_query
+from bt_envtool.skills.map.costmap import LayeredCostmap
+from bt_envtool.skills.map.static_map import build_occupancy
+from bt_envtool.skills.navigation.head_scan import head_angles_to_look_at
+from bt_envtool.skills.navigation.relaxed_planner import Violation
+from bt_envtool.skills.perception.candidates import (
     CandidateEvaluation,
     evaluate_candidates,
     find_object_clusters,
 )
-from bt_envtool.skills.costmap import LayeredCostmap
-from bt_envtool.skills.head_scan import head_angles_to_look_at
-from bt_envtool.skills.obstruction_detection import detect_obstructions
-from bt_envtool.skills.perception_types import ObjectCluster, robot_self_filter
-from bt_envtool.skills.relaxed_planner import Violation
-from bt_envtool.skills.scanned_space import update_scanned_space
-from bt_envtool.skills.static_map import build_occupancy
+from bt_envtool.skills.perception.obstruction_detection import detect_obstructions
+from bt_envtool.skills.perception.scanned_space import update_scanned_space
+from bt_envtool.skills.perception.types import ObjectCluster, robot_self_filter
 from sim_sapien.robot import SapienRobot
 from sim_sapien.world import SapienWorld
 

@@ -34,9 +34,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.baseline_astar import plan_baseline
 from bt_envtool.geometry import Pose2D
-from bt_envtool.skills.costmap import LayeredCostmap
-from bt_envtool.skills.grid import GridSpec
-from bt_envtool.skills.relaxed_planner import PlannerConfig, plan_relaxed
+from bt_envtool.skills.map.costmap import LayeredCostmap
+from bt_envtool.skills.map.grid import GridSpec
+from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, plan_relaxed
 
 PAPER_OPEN_MS = 1700.0
 PAPER_BLOCKED_MS = 14600.0

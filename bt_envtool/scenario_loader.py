@@ -40,7 +40,7 @@ from bt_envtool.scenario import (
     Vec3,
     Wall,
 )
-from bt_envtool.skills.static_map import box_corners, wall_corners
+from bt_envtool.skills.map.static_map import box_corners, wall_corners
 
 log = getLogger(__name__)
 

@@ -35,10 +35,10 @@ from typing import Any, ParamSpec, TypeVar
 import numpy as np
 
 from bt_envtool.scenario import StaticMap
-from bt_envtool.skills.candidates import CandidateTracker, FusionConfig
-from bt_envtool.skills.costmap import LayeredCostmap
-from bt_envtool.skills.obstruction_tracking import ObstructionTracker, TrackerConfig
-from bt_envtool.skills.static_map import build_occupancy
+from bt_envtool.skills.map.costmap import LayeredCostmap
+from bt_envtool.skills.map.static_map import build_occupancy
+from bt_envtool.skills.perception.candidates import CandidateTracker, FusionConfig
+from bt_envtool.skills.perception.obstruction_tracking import ObstructionTracker, TrackerConfig
 
 _log = logging.getLogger(__name__)
 

@@ -118,7 +118,7 @@ from bt_envtool.behaviours.tool_use import (
     RecoverableFailure,
     SuitableCandidateKnown,
 )
-from bt_envtool.skills.manipulation import ExecutionConfig
+from bt_envtool.skills.manipulation.motion_scripts import ExecutionConfig
 
 
 @dataclass(frozen=True)

@@ -22,10 +22,10 @@ from bt_envtool.behaviours import keys
 from bt_envtool.geometry import Pose2D, polygon_area
 from bt_envtool.robot import CameraFrame
 from bt_envtool.services import TimingSummary
-from bt_envtool.skills.costmap import LayeredCostmap
-from bt_envtool.skills.obstruction_tracking import TrackedObstruction
-from bt_envtool.skills.perception_types import Candidate
-from bt_envtool.skills.relaxed_planner import RelaxedPlan
+from bt_envtool.skills.map.costmap import LayeredCostmap
+from bt_envtool.skills.navigation.relaxed_planner import RelaxedPlan
+from bt_envtool.skills.perception.obstruction_tracking import TrackedObstruction
+from bt_envtool.skills.perception.types import Candidate
 
 # The published system's run times (paper V-A) [s], beside ours in the report.
 PAPER_TIMINGS_S: dict[str, float] = {

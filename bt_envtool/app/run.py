@@ -44,7 +44,7 @@ from bt_envtool.geometry import Pose2D, points_in_convex_polygon
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.scenario import Scenario
 from bt_envtool.services import Services, create_services, normalise_seed
-from bt_envtool.skills.affordance import lane_extent
+from bt_envtool.skills.affordance.inverse_affordance import lane_extent
 
 _log = logging.getLogger(__name__)
 

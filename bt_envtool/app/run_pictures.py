@@ -20,8 +20,8 @@ from numpy.typing import NDArray
 from PIL import Image
 
 from bt_envtool.app.report import DetectionSnapshot, PlanSnapshot, RunRecorder
-from bt_envtool.skills.costmap import LayeredCostmap
-from bt_envtool.skills.grid import GridSpec
+from bt_envtool.skills.map.costmap import LayeredCostmap
+from bt_envtool.skills.map.grid import GridSpec
 
 RGBImage = NDArray[np.uint8]
 CELL_PX = 4  # pixels per costmap cell in the top-down pictures

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from bt_envtool.pictures import colorize_depth, save_depth_mm, save_rgb
 from bt_envtool.scenario import Scenario
-from bt_envtool.skills.static_map import build_occupancy, save_map_server
+from bt_envtool.skills.map.static_map import build_occupancy, save_map_server
 
 _log = logging.getLogger(__name__)
 

@@ -16,16 +16,16 @@ from bt_envtool.behaviours.motion import HeldObject, box_estimate, look_at, to_w
 from bt_envtool.errors import ObjectSlipped
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot_model import PR2_BASE
-from bt_envtool.skills.base_moves import object_cells
-from bt_envtool.skills.carry_planning import CarryFootprint, CarryRoute, load_polygon, plan_carry_route
-from bt_envtool.skills.costmap import LayeredCostmap
-from bt_envtool.skills.grasping import base_footprint_world
-from bt_envtool.skills.held_object import HeldObjectMonitor
-from bt_envtool.skills.manipulation import (
+from bt_envtool.skills.manipulation.grasp_geometry import base_footprint_world
+from bt_envtool.skills.manipulation.motion_scripts import (
     GRIPPERS,
 )
-from bt_envtool.skills.path_following import FollowerConfig, PathFollower, free_distance_ahead
-from bt_envtool.skills.relaxed_planner import PlannerConfig
+from bt_envtool.skills.map.costmap import LayeredCostmap
+from bt_envtool.skills.navigation.base_moves import object_cells
+from bt_envtool.skills.navigation.carry_planning import CarryFootprint, CarryRoute, load_polygon, plan_carry_route
+from bt_envtool.skills.navigation.path_following import FollowerConfig, PathFollower, free_distance_ahead
+from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig
+from bt_envtool.skills.perception.slip_monitor import HeldObjectMonitor
 
 _log = logging.getLogger(__name__)
 

@@ -21,10 +21,10 @@ from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import CameraFrame, JointGroup
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.services import TimingRecorder
-from bt_envtool.skills.costmap import LayeredCostmap
-from bt_envtool.skills.exploration import ExplorationConfig, ExplorationWaypoint, coverage, plan_exploration
-from bt_envtool.skills.head_scan import scan_sequence
-from bt_envtool.skills.relaxed_planner import PlannerConfig, RelaxedPlan
+from bt_envtool.skills.map.costmap import LayeredCostmap
+from bt_envtool.skills.navigation.exploration import ExplorationConfig, ExplorationWaypoint, coverage, plan_exploration
+from bt_envtool.skills.navigation.head_scan import scan_sequence
+from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, RelaxedPlan
 
 _log = logging.getLogger(__name__)
 
@@ -190,7 +190,7 @@ class PlanPathToWaypoint(RobotBehaviour):
 
 class LookAround(RobotBehaviour):
     """Stand still and sweep the head through the look-around poses of the waypoint's kind
-    (:func:`~bt_envtool.skills.head_scan.scan_sequence`: pans all round at a near and a far
+    (:func:`~bt_envtool.skills.navigation.head_scan.scan_sequence`: pans all round at a near and a far
     tilt). A pose is done when the head has been within ``tolerance`` [rad] of it for a
     frame captured after at least ``settle_s`` [s], or after ``max_pose_s`` [s] anyway.
     Frames are taken and used by the Sense subtree; this only points the head.

@@ -29,30 +29,30 @@ from bt_envtool.errors import GraspFailed, InvalidCandidate, ManipulationTimeout
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import JointGroup
 from bt_envtool.robot_model import PR2_BASE
-from bt_envtool.skills.base_moves import choose_stance
-from bt_envtool.skills.costmap import LayeredCostmap
-from bt_envtool.skills.grasp_planning import (
-    PlannedGrasp,
-    plan_grasp,
-    plan_release,
-)
-from bt_envtool.skills.grasping import (
+from bt_envtool.skills.manipulation.grasp_geometry import (
     GraspConfig,
     GraspStance,
     HandPoses,
     hand_poses,
 )
-from bt_envtool.skills.held_object import measure_held
-from bt_envtool.skills.manipulation import (
+from bt_envtool.skills.manipulation.grasp_planning import (
+    PlannedGrasp,
+    plan_grasp,
+    plan_release,
+)
+from bt_envtool.skills.manipulation.motion_scripts import (
     ARMS,
     ExecutionConfig,
     Script,
     grasp_script,
     release_script,
 )
-from bt_envtool.skills.path_following import FollowerConfig, PathFollower
-from bt_envtool.skills.perception_types import Candidate, OrientedBox
-from bt_envtool.skills.relaxed_planner import PlannerConfig
+from bt_envtool.skills.map.costmap import LayeredCostmap
+from bt_envtool.skills.navigation.base_moves import choose_stance
+from bt_envtool.skills.navigation.path_following import FollowerConfig, PathFollower
+from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig
+from bt_envtool.skills.perception.slip_monitor import measure_held
+from bt_envtool.skills.perception.types import Candidate, OrientedBox
 
 _log = logging.getLogger(__name__)
 

@@ -21,16 +21,15 @@ from bt_envtool.errors import SkillError
 from bt_envtool.geometry import Pose2D, wrap_angle
 from bt_envtool.robot import JointGroup
 from bt_envtool.robot_model import ARM_TUCKED_LEFT, ARM_TUCKED_RIGHT
-from bt_envtool.skills.grasp_planning import (
-    plan_posture,
-    plan_posture_motion,
-)
-from bt_envtool.skills.grasping import (
+from bt_envtool.skills.manipulation.grasp_geometry import (
     BoxEstimate,
     ready_poses,
 )
-from bt_envtool.skills.head_scan import PR2_HEAD, head_angles_to_look_at
-from bt_envtool.skills.manipulation import (
+from bt_envtool.skills.manipulation.grasp_planning import (
+    plan_posture,
+    plan_posture_motion,
+)
+from bt_envtool.skills.manipulation.motion_scripts import (
     ARMS,
     GRIPPERS,
     ArmState,
@@ -39,7 +38,8 @@ from bt_envtool.skills.manipulation import (
     Script,
     follow_trajectories,
 )
-from bt_envtool.skills.perception_types import Candidate, OrientedBox
+from bt_envtool.skills.navigation.head_scan import PR2_HEAD, head_angles_to_look_at
+from bt_envtool.skills.perception.types import Candidate, OrientedBox
 
 _log = logging.getLogger(__name__)
 

@@ -2,7 +2,7 @@
 planning job RelaxedPlan and the exploration driver share.
 
 A path is checked in the planner's own configuration space
-(:func:`~bt_envtool.skills.relaxed_planner.build_config_space`) for the footprint it was
+(:func:`~bt_envtool.skills.navigation.relaxed_planner.build_config_space`) for the footprint it was
 planned with, so a path is invalid exactly when replanning would not return it: a pose
 ahead of the robot is blocked (its body disc overlaps map or seen-obstacle cells: new
 lethal cells) or lies in an obstruction the plan did not mean to cross. Unscanned space is
@@ -23,8 +23,8 @@ import numpy as np
 from bt_envtool.errors import StartOccupied
 from bt_envtool.geometry import Pose2D
 from bt_envtool.services import TimingRecorder
-from bt_envtool.skills.costmap import LayeredCostmap
-from bt_envtool.skills.relaxed_planner import PlannerConfig, RelaxedPlan, build_config_space, plan_relaxed
+from bt_envtool.skills.map.costmap import LayeredCostmap
+from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, RelaxedPlan, build_config_space, plan_relaxed
 
 
 def nearest_index(path: Sequence[Pose2D], xy: tuple[float, float], start: int = 0) -> int:

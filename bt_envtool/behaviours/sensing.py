@@ -18,15 +18,15 @@ from bt_envtool.behaviours.base import Job, RobotBehaviour
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import ARM_GROUPS, CameraFrame, JointGroup
 from bt_envtool.robot_model import PR2_BASE
-from bt_envtool.skills.candidates import ClusterConfig, find_object_clusters
-from bt_envtool.skills.costmap import LayeredCostmap
-from bt_envtool.skills.grid import GridSpec
-from bt_envtool.skills.obstruction_detection import DetectionConfig, detect_obstructions
-from bt_envtool.skills.obstruction_tracking import TrackedObstruction
-from bt_envtool.skills.perception_types import ObjectCluster, OrientedBox, robot_self_filter
-from bt_envtool.skills.scanned_space import ScanConfig, update_scanned_space
-from bt_envtool.skills.self_model import arm_boxes
-from bt_envtool.skills.static_map import rasterise_convex
+from bt_envtool.skills.map.costmap import LayeredCostmap
+from bt_envtool.skills.map.grid import GridSpec
+from bt_envtool.skills.map.static_map import rasterise_convex
+from bt_envtool.skills.perception.candidates import ClusterConfig, find_object_clusters
+from bt_envtool.skills.perception.obstruction_detection import DetectionConfig, detect_obstructions
+from bt_envtool.skills.perception.obstruction_tracking import TrackedObstruction
+from bt_envtool.skills.perception.scanned_space import ScanConfig, update_scanned_space
+from bt_envtool.skills.perception.self_model import arm_boxes
+from bt_envtool.skills.perception.types import ObjectCluster, OrientedBox, robot_self_filter
 
 
 class ReadOdometry(RobotBehaviour):

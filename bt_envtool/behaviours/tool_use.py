@@ -13,12 +13,17 @@ from py_trees.common import Status
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import RobotBehaviour
 from bt_envtool.geometry import Pose2D
-from bt_envtool.skills.affordance import AffordanceConfig, AffordanceQuery, ObstructionInfo, inverse_affordance_query
-from bt_envtool.skills.candidates import EvaluationConfig, evaluate_candidates
-from bt_envtool.skills.obstruction_tracking import TrackedObstruction
-from bt_envtool.skills.perception_types import Candidate
-from bt_envtool.skills.placement import mark_traversable
-from bt_envtool.skills.relaxed_planner import RelaxedPlan
+from bt_envtool.skills.affordance.inverse_affordance import (
+    AffordanceConfig,
+    AffordanceQuery,
+    ObstructionInfo,
+    inverse_affordance_query,
+)
+from bt_envtool.skills.navigation.relaxed_planner import RelaxedPlan
+from bt_envtool.skills.perception.candidates import EvaluationConfig, evaluate_candidates
+from bt_envtool.skills.perception.obstruction_tracking import TrackedObstruction
+from bt_envtool.skills.perception.placement_check import mark_traversable
+from bt_envtool.skills.perception.types import Candidate
 
 _log = logging.getLogger(__name__)
 

@@ -12,8 +12,8 @@ from bt_envtool.behaviours.sensing import disc_cells
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import CameraFrame, JointGroup
 from bt_envtool.services import Services
-from bt_envtool.skills.exploration import ExplorationWaypoint
-from bt_envtool.skills.head_scan import scan_sequence
+from bt_envtool.skills.navigation.exploration import ExplorationWaypoint
+from bt_envtool.skills.navigation.head_scan import scan_sequence
 from tests.behaviours.fakes import FakeRobot, scan_everything, services_for, setup, writer
 
 START = Pose2D(1.0, 2.0, 0.0)

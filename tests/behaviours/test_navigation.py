@@ -14,7 +14,7 @@ from bt_envtool.behaviours.navigation import AtGoal, FollowPath, PathIsSound, Pa
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import JointGroup
 from bt_envtool.services import Services
-from bt_envtool.skills.static_map import rasterise_convex
+from bt_envtool.skills.map.static_map import rasterise_convex
 from tests.behaviours.fakes import FakeRobot, scan_everything, services_for, setup, writer
 
 START = Pose2D(1.0, 2.0, 0.0)

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import CameraFrame, CameraIntrinsics
-from bt_envtool.skills.grid import GridSpec
+from bt_envtool.skills.map.grid import GridSpec
 
 FloatArray = NDArray[np.float64]
 

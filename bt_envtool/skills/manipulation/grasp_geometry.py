@@ -1,0 +1,249 @@
+"""Dual-arm grasp geometry for a box-like candidate (paper IV-D), from perception only.
+
+The PR2 cannot pick a thin board off the floor; it pinches a board resting on a raised
+support at its two side edges, one gripper per edge. Measured in SAPIEN
+(``shared/notes/sapien-pr2.md`` and this project's prototype runs):
+
+* The grippers point *forward* (tool x along the base's x) with their jaws vertical
+  (tool y up), so the flat pads lie on the board's top and bottom faces and their length
+  runs along the board: the pinch then resists the board's weight moment about the line
+  through both grips. Grippers pointing inward act as a hinge and the board pivots out.
+* The palm and wrist must stay clear of the board, so the pads grip the board's *near*
+  corners: ``grip_along`` (4 cm) beyond its near edge, ``grip_inset`` (2.5 cm) inside each
+  side edge. The board's centre of mass then lies ahead of the grips, so when released it
+  falls forward, away from the robot (the paper's drop direction).
+* The shoulders' hulls reach 0.18 m ahead of the base centre at board height and the base
+  front is at 0.334 m, so the board's near edge stands ``near_edge_ahead`` (0.38 m) ahead
+  of the base centre: the base front 4.6 cm short of the board, its support further away.
+* The robot approaches along the board's length axis, so the board's width lies between
+  the hands (W/2 <= ~0.5 m is within reach) and its length points along the base's x,
+  which is the direction it must lie across the obstruction.
+
+All poses are in the base frame (``base_footprint``: x forward, y left, z up) unless named
+``*_world``. Units: metres, radians.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from bt_envtool.errors import InvalidCandidate
+from bt_envtool.geometry import FloatArray, Pose2D, rectangle_corners, wrap_angle
+from bt_envtool.robot import JointGroup
+from bt_envtool.robot_model import PR2_BASE
+from bt_envtool.skills.perception.types import OrientedBox, TopFaceBox
+
+ARMS = (JointGroup.LEFT_ARM, JointGroup.RIGHT_ARM)
+_SIDE = {JointGroup.LEFT_ARM: 1.0, JointGroup.RIGHT_ARM: -1.0}
+
+
+@dataclass(frozen=True)
+class GraspConfig:
+    """Parameters of the edge pinch.
+
+    Attributes:
+        near_edge_ahead: base centre to the object's near edge, along the approach [m].
+        grip_along: tool frame beyond the near edge, along the approach [m].
+        grip_inset: tool frame inside each side edge [m].
+        pregrasp_clearance: pre-grasp tool frame outside each side edge [m] (paper: 5 cm
+            from the edges; 6 cm leaves room for the finger pads' width).
+        lift_height: how far the hands lift the object [m].
+        approach_distance: the approach pose stands this far behind the grasp pose [m].
+        ready_tool: tool position of the left hand in the "ready" posture (the right hand
+            mirrors it): hands high and out, so the base can dock under nothing [m].
+        min_bottom_height: lowest object bottom the arms can pinch [m] (the notes: floor
+            level is out of reach; a 0.45 m support worked).
+        max_top_height: highest object top [m].
+        max_width: widest object between the hands [m].
+        max_length: longest object the arms can hold forward [m].
+        max_thickness: thickest edge the jaws open around [m] (jaw gap ~8 cm open).
+        min_size: smallest extent accepted as a real object [m].
+    """
+
+    near_edge_ahead: float = 0.38
+    grip_along: float = 0.04
+    grip_inset: float = 0.025
+    pregrasp_clearance: float = 0.06
+    lift_height: float = 0.15
+    approach_distance: float = 0.6
+    ready_tool: tuple[float, float, float] = (0.30, 0.60, 0.85)
+    min_bottom_height: float = 0.30
+    max_top_height: float = 1.0
+    max_width: float = 1.0
+    max_length: float = 1.6
+    max_thickness: float = 0.06
+    min_size: float = 0.01
+
+    def __post_init__(self) -> None:
+        for name in (
+            "near_edge_ahead",
+            "grip_along",
+            "grip_inset",
+            "pregrasp_clearance",
+            "lift_height",
+            "approach_distance",
+            "max_width",
+            "max_length",
+            "max_thickness",
+            "min_size",
+        ):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value <= 0.0:
+                raise ValueError(f"GraspConfig.{name} must be a positive finite number, got {value!r}")
+        if self.near_edge_ahead <= PR2_BASE.body_length / 2:
+            raise ValueError("GraspConfig.near_edge_ahead must leave the object ahead of the base front")
+
+
+@dataclass(frozen=True)
+class BoxEstimate(TopFaceBox):
+    """A perceived box-like object, as the grasp needs it (world frame).
+
+    Attributes:
+        center_xy: centre of the top face [m]; yaw: direction of the length axis [rad];
+        length >= width: top-face extents [m]; thickness [m]; top_height: z of the top [m].
+    """
+
+    center_xy: tuple[float, float]
+    yaw: float
+    length: float
+    width: float
+    thickness: float
+    top_height: float
+
+
+@dataclass(frozen=True)
+class GraspStance:
+    """Where the base stands for an edge pinch (world frame).
+
+    Attributes:
+        base_pose: the base pose for the grasp, facing along the object's length.
+        approach_pose: ``approach_distance`` straight behind it: where navigation ends and
+            the straight dock starts.
+        object_ahead: base centre to the object's centre along the base x [m].
+    """
+
+    base_pose: Pose2D
+    approach_pose: Pose2D
+    object_ahead: float
+
+
+@dataclass(frozen=True)
+class HandPoses:
+    """Tool poses (4x4, base frame) of one edge pinch, per arm, for the base where it is.
+
+    Attributes:
+        pregrasp, grasp, lift: per arm.
+        held_box: the object's expected box in the base frame once lifted.
+    """
+
+    pregrasp: dict[JointGroup, FloatArray]
+    grasp: dict[JointGroup, FloatArray]
+    lift: dict[JointGroup, FloatArray]
+    held_box: OrientedBox
+
+
+def forward_pinch_rotation() -> FloatArray:
+    """Tool orientation of the pinch: tool x forward, jaws (tool y) vertical."""
+    x, y = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])
+    return np.column_stack([x, y, np.cross(x, y)])
+
+
+def tool_pose(position: Sequence[float], rotation: FloatArray | None = None) -> FloatArray:
+    """A 4x4 tool pose at ``position`` [m] (base frame) with the pinch orientation."""
+    out = np.eye(4)
+    out[:3, :3] = forward_pinch_rotation() if rotation is None else rotation
+    out[:3, 3] = position
+    return out
+
+
+def check_graspable(box: BoxEstimate, config: GraspConfig) -> None:
+    """Raise :class:`InvalidCandidate` (one sentence, with the numbers) when the arms cannot
+    pinch this object: degenerate, too big, too thick, or on a support too low or high."""
+    dims = (box.length, box.width, box.thickness)
+    if not all(math.isfinite(v) for v in (*dims, box.top_height, *box.center_xy, box.yaw)):
+        raise InvalidCandidate(f"candidate has non-finite dimensions or pose: {dims}", dims=dims)
+    if min(dims) < config.min_size:
+        raise InvalidCandidate(f"candidate is degenerate: dimensions {tuple(round(v, 3) for v in dims)} m", dims=dims)
+    checks = (
+        (box.width > config.max_width, f"too wide to hold between the hands: {box.width:.2f} m > {config.max_width}"),
+        (box.length > config.max_length, f"too long to hold: {box.length:.2f} m > {config.max_length}"),
+        (
+            box.thickness > config.max_thickness,
+            f"too thick for the jaws: {box.thickness:.3f} m > {config.max_thickness}",
+        ),
+        (
+            box.bottom_height < config.min_bottom_height,
+            f"rests too low to pinch: bottom at {box.bottom_height:.2f} m < {config.min_bottom_height} m "
+            "(the PR2 cannot pick a thin board off the floor)",
+        ),
+        (box.top_height > config.max_top_height, f"rests too high: top at {box.top_height:.2f} m"),
+    )
+    for failed, message in checks:
+        if failed:
+            raise InvalidCandidate(f"candidate out of reach: {message}", dims=dims)
+
+
+def approach_yaws(box: BoxEstimate) -> tuple[float, float]:
+    """The two base headings that face along the object's length axis."""
+    return (wrap_angle(box.yaw), wrap_angle(box.yaw + math.pi))
+
+
+def grasp_stance(box: BoxEstimate, base_yaw: float, config: GraspConfig | None = None) -> GraspStance:
+    """Where to stand to pinch ``box`` with the base heading ``base_yaw`` [rad] (one of
+    :func:`approach_yaws`). Raises :class:`InvalidCandidate` when it cannot be pinched."""
+    c = config or GraspConfig()
+    check_graspable(box, c)
+    ahead = c.near_edge_ahead + box.length / 2
+    u = np.array([math.cos(base_yaw), math.sin(base_yaw)])
+    base_xy = np.asarray(box.center_xy) - ahead * u
+    approach_xy = base_xy - c.approach_distance * u
+    yaw = wrap_angle(base_yaw)
+    return GraspStance(
+        Pose2D(float(base_xy[0]), float(base_xy[1]), yaw),
+        Pose2D(float(approach_xy[0]), float(approach_xy[1]), yaw),
+        ahead,
+    )
+
+
+def hand_poses(box: BoxEstimate, base: Pose2D, config: GraspConfig | None = None) -> HandPoses:
+    """The pinch's tool poses for the base at ``base`` (where it really stands after
+    docking, not where it was meant to): computed in the object's frame, facing along the
+    object's length axis nearest the base heading, and expressed in the base frame."""
+    c = config or GraspConfig()
+    check_graspable(box, c)
+    axis = box.yaw if math.cos(box.yaw - base.yaw) >= 0 else box.yaw + math.pi
+    rel = wrap_angle(axis - base.yaw)  # the object's axis in the base frame
+    centre = base.to_local(box.center_xy)
+    cr, sr = math.cos(rel), math.sin(rel)
+    u, v = np.array([cr, sr]), np.array([-sr, cr])  # along and across the object, base frame
+    rot = np.array([[cr, -sr, 0.0], [sr, cr, 0.0], [0.0, 0.0, 1.0]]) @ forward_pinch_rotation()
+    near = centre - (box.length / 2) * u
+    z_mid = box.top_height - box.thickness / 2
+    half = box.width / 2
+    pre, grip, lift = {}, {}, {}
+    for arm in ARMS:
+        s = _SIDE[arm]
+        at = near + c.grip_along * u
+        pre[arm] = tool_pose((*(at + s * (half + c.pregrasp_clearance) * v), z_mid), rot)
+        grip[arm] = tool_pose((*(at + s * (half - c.grip_inset) * v), z_mid), rot)
+        lift[arm] = tool_pose((*(at + s * (half - c.grip_inset) * v), z_mid + c.lift_height), rot)
+    held = OrientedBox(
+        (float(centre[0]), float(centre[1]), z_mid + c.lift_height), (box.length, box.width, box.thickness), rel
+    )
+    return HandPoses(pre, grip, lift, held)
+
+
+def ready_poses(config: GraspConfig | None = None) -> dict[JointGroup, FloatArray]:
+    """Tool poses (base frame) of the "ready" posture: hands high and out, pads forward."""
+    c = config or GraspConfig()
+    rx, ry, rz = c.ready_tool
+    return {arm: tool_pose((rx, _SIDE[arm] * ry, rz)) for arm in ARMS}
+
+
+def base_footprint_world(pose: Pose2D, margin: float = 0.0) -> FloatArray:
+    """Corners (4, 2) of the base body's rectangle at ``pose``, grown by ``margin`` [m]."""
+    return rectangle_corners(pose.xy, (PR2_BASE.body_length + 2 * margin, PR2_BASE.body_width + 2 * margin), pose.yaw)

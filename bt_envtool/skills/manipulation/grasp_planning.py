@@ -1,0 +1,295 @@
+"""Planning the arm motions of a grasp and of a drop (paper IV-D).
+
+Given the hand poses of the pinch (:mod:`bt_envtool.skills.manipulation.grasp_geometry`) and the arms' current joint
+positions, this computes everything the execution scripts stream:
+
+* pre-grasp joint goals by IK within joint limits (random restarts), collision-free
+  against the perceived object and its support (as boxes) and the robot's own body;
+* an RRT-Connect path with smoothing per arm to its pre-grasp (OMPL), the left arm first,
+  then the right arm planned around the left one at its pre-grasp;
+* straight-line joint paths for moving in (the fingers straddle the object's edge, so the
+  object itself is not an obstacle there, its support still is) and for lifting.
+
+A drop reverses it: lower the hands to the drop height, retract them backwards off the
+object's near corners, raise them clear.
+
+Planning reads only the robot's kinematic model and the perceived boxes; it never touches
+the simulation. Units: metres, radians, seconds.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bt_envtool.errors import SkillError
+from bt_envtool.geometry import FloatArray
+from bt_envtool.robot import ArmKinematics, JointGroup
+from bt_envtool.skills.manipulation.arm_collision import ArmCollisionChecker
+from bt_envtool.skills.manipulation.arm_planning import ArmPlannerConfig, plan_arm_motion
+from bt_envtool.skills.manipulation.grasp_geometry import ARMS, HandPoses, tool_pose
+from bt_envtool.skills.manipulation.ik import cartesian_path, solve_ik
+from bt_envtool.skills.manipulation.motion_scripts import DropMotion, GraspMotion, ReleaseMotion, Trajectory, timed
+from bt_envtool.skills.perception.types import OrientedBox
+
+_log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class GraspPlanningConfig:
+    """Parameters of grasp and drop planning.
+
+    Attributes:
+        reach_speed: joint speed of the reach motions [rad/s] (fastest joint).
+        ik_restarts: random IK restarts per pose.
+        branch_tries: IK branches tried for a pre-grasp that can move in and lift.
+        cartesian_step: resolution of straight-line hand paths [m].
+        obstacle_margin: the object and support boxes grow by this for reaching [m].
+        drop_height: tool height the hands lower the object to before releasing [m].
+        retract_distance: how far the hands pull back off the object [m].
+        clear_height: tool height the hands rise to after the drop [m].
+        planner: OMPL settings (seeded: runs are deterministic).
+        seed: IK restarts' random seed.
+    """
+
+    reach_speed: float = 0.8
+    ik_restarts: int = 30
+    branch_tries: int = 8
+    cartesian_step: float = 0.01
+    obstacle_margin: float = 0.02
+    drop_height: float = 0.18
+    retract_distance: float = 0.12
+    clear_height: float = 0.55
+    planner: ArmPlannerConfig = field(default_factory=ArmPlannerConfig)
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class PlannedGrasp:
+    motion: GraspMotion
+    planning_s: float  # wall-clock time of IK + RRT-Connect + Cartesian paths, both arms
+
+
+def object_obstacles(
+    object_box_base: OrientedBox, margin: float, support_inset: float = 0.10, jaw_clearance: float = 0.06
+) -> tuple[OrientedBox, OrientedBox]:
+    """The object and what holds it up, as boxes in the base frame.
+
+    The support's shape is not perceived (the object hides it), so it is taken as a column
+    under the object, ``support_inset`` [m] inside the object's edges and reaching up to
+    ``jaw_clearance`` [m] below its bottom: anything wider or higher would leave the lower
+    jaw no room under the edge, and the pinch could not work anyway.
+    """
+    (x, y, z), (sx, sy, sz), yaw = object_box_base.center, object_box_base.size, object_box_base.yaw
+    obj = OrientedBox((x, y, z), (sx + 2 * margin, sy + 2 * margin, sz + 2 * margin), yaw)
+    top = max(z - sz / 2 - jaw_clearance, 2e-3)
+    support = OrientedBox(
+        (x, y, top / 2), (max(sx - 2 * support_inset, 0.01), max(sy - 2 * support_inset, 0.01), top), yaw
+    )
+    return obj, support
+
+
+def plan_grasp(
+    kinematics: ArmKinematics,
+    hands: HandPoses,
+    current: Mapping[JointGroup, FloatArray],
+    torso: float,
+    object_box_base: OrientedBox,
+    config: GraspPlanningConfig | None = None,
+    extra_obstacles: Sequence[OrientedBox] = (),
+) -> PlannedGrasp:
+    """Plan the grasp motions from the arms' ``current`` joint positions to the tool poses
+    of ``hands``; the object (and the column under it) as boxes in the base frame.
+
+    Raises IKFailed or ArmPlanningFailed (typed, with a message) when the grasp is not
+    feasible from here.
+    """
+    c = config or GraspPlanningConfig()
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(c.seed)
+    obj, support = object_obstacles(object_box_base, c.obstacle_margin)
+    reach_obstacles = (obj, support, *extra_obstacles)
+    reach, move_in, lift = {}, {}, {}
+    placed = dict(current)
+    for arm in ARMS:
+        other = JointGroup.RIGHT_ARM if arm is JointGroup.LEFT_ARM else JointGroup.LEFT_ARM
+        check = ArmCollisionChecker(kinematics, arm, torso, reach_obstacles, other_arm_q=placed[other])
+        touch = ArmCollisionChecker(kinematics, arm, torso, (support, *extra_obstacles), other_arm_q=placed[other])
+        pre_q, move_in[arm], lift[arm] = _pinch_branch(
+            kinematics, arm, hands, torso, current[arm], check, touch, rng, c
+        )
+        lower, upper = kinematics.joint_limits(arm)
+        reach[arm] = timed(plan_arm_motion(current[arm], pre_q, lower, upper, check, c.planner), c.reach_speed)
+        placed[arm] = pre_q
+    elapsed = time.perf_counter() - t0
+    _log.info("grasp planned in %.0f ms (IK, RRT-Connect, straight lines; both arms)", 1e3 * elapsed)
+    return PlannedGrasp(GraspMotion(reach, ARMS, move_in, lift), elapsed)
+
+
+def _pinch_branch(
+    kinematics: ArmKinematics,
+    arm: JointGroup,
+    hands: HandPoses,
+    torso: float,
+    current: FloatArray,
+    check: ArmCollisionChecker,
+    touch: ArmCollisionChecker,
+    rng: np.random.Generator,
+    c: GraspPlanningConfig,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """A pre-grasp configuration from which the straight move in and the lift both exist
+    (an IK branch near a joint limit can reach the pre-grasp and then not move in): the
+    solution nearest the arm's current posture first, then ones near random postures."""
+    lower, upper = kinematics.joint_limits(arm)
+    last: SkillError | None = None
+    for attempt in range(c.branch_tries):
+        seed = np.asarray(current, dtype=float)
+        if attempt:
+            lo, hi = np.where(np.isfinite(lower), lower, -np.pi), np.where(np.isfinite(upper), upper, np.pi)
+            seed = rng.uniform(lo, hi)
+        try:
+            pre = solve_ik(
+                kinematics,
+                arm,
+                hands.pregrasp[arm],
+                torso,
+                seed=seed,
+                rng=rng,
+                restarts=c.ik_restarts,
+                is_valid=check,
+                prefer_near=seed,
+            )
+            move_in = cartesian_path(
+                kinematics,
+                arm,
+                pre,
+                hands.pregrasp[arm],
+                hands.grasp[arm],
+                torso,
+                step=c.cartesian_step,
+                is_valid=touch,
+            )
+            lift = cartesian_path(
+                kinematics, arm, move_in[-1], hands.grasp[arm], hands.lift[arm], torso, step=c.cartesian_step
+            )
+            return pre, move_in, lift
+        except SkillError as exc:
+            last = exc
+            _log.debug("%s: pinch branch %d rejected: %s", arm.value, attempt, exc)
+    assert last is not None
+    raise last
+
+
+def plan_drop(
+    kinematics: ArmKinematics,
+    current: Mapping[JointGroup, FloatArray],
+    torso: float,
+    config: GraspPlanningConfig | None = None,
+) -> DropMotion:
+    """Plan the drop from the hands' current poses: down to ``drop_height``, back by
+    ``retract_distance``, then up as far as a straight line goes (at most to
+    ``clear_height``; with the hands close to the body a joint limit stops it earlier; the
+    object lies on the floor by then, and the tuck that follows is planned). Straight
+    lines, IK seeded along them. Raises IKFailed when the hands cannot lower or retract."""
+    c = config or GraspPlanningConfig()
+    lower, retract, raise_clear = {}, {}, {}
+    for arm in ARMS:
+        start = kinematics.tool_pose(arm, current[arm], torso)
+        x, y, _ = start[:3, 3]
+        low = tool_pose((x, y, c.drop_height), start[:3, :3])
+        back = tool_pose((x - c.retract_distance, y, c.drop_height), start[:3, :3])
+        lower[arm] = cartesian_path(kinematics, arm, current[arm], start, low, torso, step=c.cartesian_step)
+        retract[arm] = cartesian_path(kinematics, arm, lower[arm][-1], low, back, torso, step=c.cartesian_step)
+        raise_clear[arm] = retract[arm][-1:]
+        for height in np.arange(c.clear_height, c.drop_height + 0.05, -0.05):
+            high = tool_pose((x - c.retract_distance, y, height), start[:3, :3])
+            try:
+                raise_clear[arm] = cartesian_path(
+                    kinematics, arm, retract[arm][-1], back, high, torso, step=c.cartesian_step
+                )
+                break
+            except SkillError:
+                continue
+    return DropMotion(lower, retract, raise_clear)
+
+
+def plan_posture(
+    kinematics: ArmKinematics,
+    targets: Mapping[JointGroup, FloatArray],
+    current: Mapping[JointGroup, FloatArray],
+    torso: float,
+    obstacles: Sequence[OrientedBox] = (),
+    config: GraspPlanningConfig | None = None,
+) -> dict[JointGroup, FloatArray]:
+    """Joint goals for tool ``targets`` (e.g. the ready posture), IK seeded at ``current``."""
+    c = config or GraspPlanningConfig()
+    rng = np.random.default_rng(c.seed)
+    out = {}
+    for arm in ARMS:
+        check = ArmCollisionChecker(kinematics, arm, torso, obstacles)
+        out[arm] = solve_ik(
+            kinematics, arm, targets[arm], torso, seed=current[arm], rng=rng, restarts=c.ik_restarts, is_valid=check
+        )
+    return out
+
+
+def plan_release(
+    kinematics: ArmKinematics,
+    current: Mapping[JointGroup, FloatArray],
+    torso: float,
+    back: float = 0.10,
+    up: float = 0.12,
+    config: GraspPlanningConfig | None = None,
+) -> ReleaseMotion:
+    """Straight back by ``back`` and up by ``up`` [m] from each hand's current pose (the
+    object is let go first, so it is not an obstacle); an arm whose line fails keeps still."""
+    c = config or GraspPlanningConfig()
+    retract = {}
+    for arm in ARMS:
+        start = kinematics.tool_pose(arm, current[arm], torso)
+        end = start.copy()
+        end[:3, 3] += start[:3, :3] @ np.array([-back, 0.0, 0.0]) + np.array([0.0, 0.0, up])
+        try:
+            retract[arm] = cartesian_path(kinematics, arm, current[arm], start, end, torso, step=c.cartesian_step)
+        except SkillError as exc:
+            _log.info("release: %s stays where it is (%s)", arm.value, exc)
+            retract[arm] = np.asarray(current[arm], dtype=float)[None, :]
+    return ReleaseMotion(retract)
+
+
+def plan_posture_motion(
+    kinematics: ArmKinematics,
+    goals: Mapping[JointGroup, FloatArray],
+    current: Mapping[JointGroup, FloatArray],
+    torso: float,
+    obstacles: Sequence[OrientedBox] = (),
+    config: GraspPlanningConfig | None = None,
+) -> dict[JointGroup, Trajectory]:
+    """Collision-free timed paths (RRT-Connect) of both arms to joint ``goals``, one arm
+    after the other (the second planned around the first at its goal).
+
+    The PR2's tuck folds the arms close to each other and to the body: near its start an arm
+    may touch the conservative hulls (``ArmCollisionChecker.escaping``), and when its goal
+    (the tuck) overlaps the other arm's model it is planned without the arm-vs-arm check.
+    """
+    c = config or GraspPlanningConfig()
+    out = {}
+    placed = dict(current)
+    # Right arm first: leaving the tuck, the left hand lies under the right shoulder.
+    for arm in (JointGroup.RIGHT_ARM, JointGroup.LEFT_ARM):
+        other = JointGroup.RIGHT_ARM if arm is JointGroup.LEFT_ARM else JointGroup.LEFT_ARM
+        check = ArmCollisionChecker(kinematics, arm, torso, obstacles, other_arm_q=placed[other])
+        start = np.asarray(current[arm], dtype=float)
+        # Near its start the arm may already touch the robot's (over-filling) hulls.
+        valid = check.escaping(start)
+        if not valid(np.asarray(goals[arm], dtype=float)):
+            _log.debug("%s: goal overlaps the other arm's model; not checking arm vs arm", arm.value)
+            valid = ArmCollisionChecker(kinematics, arm, torso, obstacles).escaping(start)
+        lower, upper = kinematics.joint_limits(arm)
+        out[arm] = timed(plan_arm_motion(start, goals[arm], lower, upper, valid, c.planner), c.reach_speed)
+        placed[arm] = goals[arm]
+    return out

@@ -1,0 +1,67 @@
+"""The layered costmap that planning consumes (paper IV: execution monitoring).
+
+Layers, all on one :class:`~bt_envtool.skills.map.grid.GridSpec`:
+
+* ``static``: occupied by the a-priori map (walls, map boxes). Hard.
+* ``scanned``: cells the head camera has seen as free floor at floor height. The robot may
+  enter only scanned cells (unscanned space is hard unless a planner is told otherwise).
+* ``obstacles``: cells where the camera saw something above the floor that the map does
+  not explain (pedestals, boxes). Hard.
+* ``obstructions``: int32 ids of soft ground obstructions (holes, spills); 0 = none.
+* ``traversable``: overrides that make obstruction cells drivable again (a placed board).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from bt_envtool.skills.map.grid import GridSpec
+
+BoolGrid = NDArray[np.bool_]
+
+
+@dataclass
+class LayeredCostmap:
+    """Mutable layers on one grid. See the module docstring for their meaning."""
+
+    grid: GridSpec
+    static: BoolGrid
+    scanned: BoolGrid = field(init=False)
+    obstacles: BoolGrid = field(init=False)
+    obstructions: NDArray[np.int32] = field(init=False)
+    traversable: BoolGrid = field(init=False)
+
+    def __post_init__(self) -> None:
+        if self.static.shape != self.grid.shape:
+            raise ValueError(f"static layer shape {self.static.shape} does not match grid {self.grid.shape}")
+        self.scanned = np.zeros(self.grid.shape, dtype=bool)
+        self.obstacles = np.zeros(self.grid.shape, dtype=bool)
+        self.obstructions = np.zeros(self.grid.shape, dtype=np.int32)
+        self.traversable = np.zeros(self.grid.shape, dtype=bool)
+
+    def known(self) -> BoolGrid:
+        """Cells whose nature the robot has observed: scanned floor, obstructions, overrides."""
+        return self.scanned | self.traversable | (self.obstructions > 0)
+
+    def lethal(self, unscanned_is_lethal: bool = True) -> BoolGrid:
+        """Cells the base body may never overlap: map, seen obstacles and, optionally,
+        space it has not observed. Obstruction cells are known (soft), never lethal here."""
+        out = self.static | self.obstacles
+        if unscanned_is_lethal:
+            out = out | ~self.known()
+        return out
+
+    def active_obstructions(self) -> NDArray[np.int32]:
+        """Obstruction ids with the traversable override applied (0 where drivable)."""
+        return np.where(self.traversable, 0, self.obstructions).astype(np.int32)
+
+    def copy(self) -> LayeredCostmap:
+        out = LayeredCostmap(self.grid, self.static.copy())
+        out.scanned = self.scanned.copy()
+        out.obstacles = self.obstacles.copy()
+        out.obstructions = self.obstructions.copy()
+        out.traversable = self.traversable.copy()
+        return out

@@ -1,0 +1,251 @@
+"""Scanned free space and seen obstacles on a :class:`LayeredCostmap` (paper IV, execution
+monitoring: the robot may enter only space it has scanned and found free).
+
+Each frame's valid points (inside ``max_range``, outside the self-filter boxes) are
+classified by height and binned into grid cells with ``np.bincount``:
+
+* **floor** (``|z| <= floor_tol``): the cell is marked ``scanned`` when this frame puts at
+  least ``min_floor_points`` floor points (sampled every ``stride`` pixels) and no other
+  point (below the floor, low, or an obstacle, static or not; every pixel, not only the
+  sampled ones, so that a box corner seen edge-on in a single pixel column still vetoes
+  its cell) into it. Only cells that received floor points are ever marked,
+  so space outside the frustum, occluded space and hole openings stay unscanned; the
+  "no other point" rule keeps out the cells where a vertical face meets the floor (its
+  bottom centimetres are at floor height too: a box side, a pit wall under the rim).
+* **obstacle** (``obstacle_min_height < z < obstacle_max_height``): a point the static map
+  does not explain (its cell is farther than ``static_margin_cells`` from static-occupied
+  cells) counts towards the cell it projects down into; ``min_obstacle_points`` of them
+  mark the cell in ``obstacles``.
+* **clearing**: a cell marked as obstacle is cleared when this frame shows at least
+  ``min_floor_points_to_clear`` floor points and no other point in it, so a moved
+  object's old place clears once it is seen empty; or when it shows at least as many
+  points and all of them low (above the floor, at most ``obstacle_min_height``): a board
+  seen while it fell, lying flat now, is no longer an obstacle (it stays unscanned: only
+  the traversable override makes it drivable).
+* **below the floor** (``z < -floor_tol``): never scanned; holes are obstruction territory
+  (the obstruction layer), not free floor.
+* **low points** (``floor_tol < z <= obstacle_min_height``), e.g. a 3 cm board lying on
+  the floor or across a hole: neither free floor nor obstacle; the cell keeps whatever it
+  had. A board placed over a hole becomes drivable only through the ``traversable``
+  override set by whoever placed it, never through scanning: a scan cannot tell a board
+  that bridges a hole from one that merely lies on its edge.
+
+Units: metres.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+
+from bt_envtool.robot import CameraFrame
+from bt_envtool.skills.map.costmap import LayeredCostmap
+from bt_envtool.skills.map.grid import GridSpec
+from bt_envtool.skills.perception.types import OrientedBox, frame_problem, inside_any_box
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["ScanConfig", "ScanUpdate", "static_explained", "update_scanned_space"]
+
+
+@dataclass(frozen=True)
+class ScanConfig:
+    """Thresholds of the scanned-space update. Heights [m]; ``max_range`` [m] along the optical
+    axis (the depth image); counts of points per cell; ``stride``: every n-th pixel."""
+
+    floor_tol: float = 0.02
+    obstacle_min_height: float = 0.05
+    obstacle_max_height: float = 2.0
+    max_range: float = 5.0
+    static_margin_cells: int = 2
+    min_floor_points: int = 2
+    min_obstacle_points: int = 2
+    min_floor_points_to_clear: int = 5
+    stride: int = 2  # for floor and obstacle points; a 640x480 frame takes ~8 ms (SAPIEN frames, 2 cores)
+
+    def __post_init__(self) -> None:
+        if not (self.floor_tol > 0.0 and math.isfinite(self.floor_tol)):
+            raise ValueError(f"floor_tol must be > 0 [m], got {self.floor_tol}")
+        if not self.obstacle_min_height >= self.floor_tol:
+            raise ValueError("obstacle_min_height must be >= floor_tol")
+        if not self.obstacle_max_height > self.obstacle_min_height:
+            raise ValueError("obstacle_max_height must be > obstacle_min_height")
+        if not self.max_range > 0.0:
+            raise ValueError(f"max_range must be > 0 [m], got {self.max_range}")
+        if self.static_margin_cells < 0:
+            raise ValueError("static_margin_cells must be >= 0")
+        if min(self.min_floor_points, self.min_obstacle_points, self.min_floor_points_to_clear) < 1:
+            raise ValueError("point-count thresholds must be >= 1")
+        if self.stride < 1:
+            raise ValueError(f"stride must be >= 1, got {self.stride}")
+
+
+@dataclass(frozen=True)
+class ScanUpdate:
+    """What one frame changed.
+
+    Attributes:
+        newly_scanned: cells marked scanned for the first time.
+        obstacles_added: cells newly marked as obstacles.
+        obstacles_cleared: obstacle cells cleared (seen empty).
+        floor_cells: cells that held enough floor points this frame.
+        obstacle_cells: cells that held enough unexplained obstacle points this frame.
+        skipped: why the frame was ignored, or None.
+    """
+
+    newly_scanned: int = 0
+    obstacles_added: int = 0
+    obstacles_cleared: int = 0
+    floor_cells: int = 0
+    obstacle_cells: int = 0
+    skipped: str | None = None
+
+    @property
+    def changed(self) -> bool:
+        return bool(self.newly_scanned or self.obstacles_added or self.obstacles_cleared)
+
+
+def static_explained(static: NDArray[np.bool_], margin_cells: int) -> NDArray[np.bool_]:
+    """Cells within ``margin_cells`` (8-connected) of a static-occupied cell, those included."""
+    if margin_cells <= 0 or not static.any():
+        return static.copy()
+    return np.asarray(ndimage.binary_dilation(static, structure=np.ones((3, 3), bool), iterations=margin_cells))
+
+
+def cell_indices(grid: GridSpec, xy: NDArray[np.floating]) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
+    """Flat cell index (row * width + col; 0 where out of bounds) and in-bounds mask of (N, 2) points [m]."""
+    cols = np.floor((xy[:, 0] - grid.origin_x) / grid.resolution).astype(np.intp)
+    rows = np.floor((xy[:, 1] - grid.origin_y) / grid.resolution).astype(np.intp)
+    ok = (rows >= 0) & (rows < grid.height) & (cols >= 0) & (cols < grid.width)
+    return np.where(ok, rows * grid.width + cols, 0), ok
+
+
+def _box_cells(grid: GridSpec, boxes: Sequence[OrientedBox]) -> NDArray[np.bool_]:
+    """Flat mask of the cells within reach of any box's footprint (its circumscribed circle)."""
+    mask = np.zeros(grid.shape, dtype=bool)
+    for box in boxes:
+        reach = 0.5 * math.hypot(box.size[0], box.size[1])
+        r0, c0 = grid.world_to_cell(box.center[0] - reach, box.center[1] - reach)
+        r1, c1 = grid.world_to_cell(box.center[0] + reach, box.center[1] + reach)
+        mask[max(r0, 0) : max(r1 + 1, 0), max(c0, 0) : max(c1 + 1, 0)] = True
+    return mask.reshape(-1)
+
+
+def _cells(
+    grid: GridSpec, pts: NDArray[np.floating], idx: NDArray[np.intp], exclude: Sequence[OrientedBox]
+) -> NDArray[np.intp]:
+    """In-bounds flat cell indices of the points ``pts[idx]`` outside every self-filter box.
+
+    The per-point box test runs only on points in cells a box can reach (a few cells around
+    the robot), not on the whole frame.
+    """
+    sel = pts[idx]
+    cells, ok = cell_indices(grid, sel)
+    cells = cells[ok]
+    if exclude and len(cells):
+        maybe = np.flatnonzero(_box_cells(grid, exclude)[cells])
+        if len(maybe):
+            inside = inside_any_box(sel[ok][maybe], exclude)
+            cells = np.delete(cells, maybe[inside])
+    return cells
+
+
+def _low_only(
+    costmap: LayeredCostmap,
+    grid: GridSpec,
+    pts: NDArray[np.float32],
+    other_idx: NDArray[np.intp],
+    obstacle_count: NDArray[np.intp],
+    cfg: ScanConfig,
+    exclude: Sequence[OrientedBox],
+) -> NDArray[np.bool_]:
+    """Obstacle cells this frame shows holding only low points (a flat object lying there)."""
+    z = pts[other_idx, 2]
+    low_idx = other_idx[(z > cfg.floor_tol) & (z <= cfg.obstacle_min_height)]
+    cell, ok = cell_indices(grid, pts[low_idx, :2])
+    flat_obstacles = costmap.obstacles.reshape(-1)
+    low_idx = low_idx[ok][flat_obstacles[cell[ok]]]
+    if not len(low_idx):
+        return np.zeros(grid.shape, dtype=bool)
+    low_count = np.bincount(_cells(grid, pts, low_idx, exclude), minlength=grid.width * grid.height)
+    return costmap.obstacles & (low_count.reshape(grid.shape) >= cfg.min_floor_points_to_clear) & (obstacle_count == 0)
+
+
+def update_scanned_space(
+    costmap: LayeredCostmap,
+    frame: CameraFrame,
+    config: ScanConfig | None = None,
+    exclude: Sequence[OrientedBox] = (),
+) -> ScanUpdate:
+    """Fold one frame into ``costmap.scanned`` and ``costmap.obstacles`` (in place).
+
+    Args:
+        costmap: the layers to update; ``static`` is read, never written.
+        frame: the RGB-D frame (only depth and world points are used).
+        config: thresholds (defaults: :class:`ScanConfig`).
+        exclude: self-filter boxes; points inside them are ignored.
+
+    Returns:
+        A :class:`ScanUpdate` with counts; an unusable frame changes nothing and is logged.
+    """
+    cfg = config or ScanConfig()
+    problem = frame_problem(frame)
+    if problem is not None:
+        logger.warning("scanned-space update skipped: %s", problem)
+        return ScanUpdate(skipped=problem)
+    s = cfg.stride
+    height, width = frame.depth.shape
+    pts = np.asarray(frame.points_world).reshape(-1, 3)
+    z = pts[:, 2]
+    depth = np.asarray(frame.depth).reshape(-1)
+    with np.errstate(invalid="ignore"):  # NaN points fail every comparison
+        in_range = (depth > 0) & (depth <= cfg.max_range)
+        floor = np.abs(z) <= cfg.floor_tol
+        # Anything else up to the height band (below the floor, low, or an obstacle), at
+        # full resolution: a box corner or a thin leg seen edge-on may cover one pixel
+        # column, and a stride would step over it and call its cell free.
+        other_idx = np.flatnonzero(in_range & ~floor & (z < cfg.obstacle_max_height))
+    # Floor points only on the stride: free floor is plentiful, and cheap to under-sample.
+    on_stride = np.zeros((height, width), dtype=bool)
+    on_stride[::s, ::s] = True
+    floor_idx = np.flatnonzero(in_range & floor & on_stride.reshape(-1))
+    obstacle_idx = other_idx[pts[other_idx, 2] > cfg.obstacle_min_height]
+    obstacle_idx = obstacle_idx[on_stride.reshape(-1)[obstacle_idx]]
+    grid = costmap.grid
+    n_cells = grid.width * grid.height
+    floor_count = np.bincount(_cells(grid, pts, floor_idx, exclude), minlength=n_cells)
+    # The other points only veto cells that hold floor: find their cells first, and run the
+    # (costly, per point) self filter only on those in such cells.
+    other_cell, in_grid = cell_indices(grid, pts[other_idx, :2])
+    veto_idx = other_idx[in_grid & (floor_count[other_cell] > 0)]
+    other_count = np.bincount(_cells(grid, pts, veto_idx, exclude), minlength=n_cells).reshape(grid.shape)
+    floor_count = floor_count.reshape(grid.shape)
+    obstacle_cells = _cells(grid, pts, obstacle_idx, exclude)
+    explained = static_explained(costmap.static, cfg.static_margin_cells).reshape(-1)
+    obstacle_count = np.bincount(obstacle_cells[~explained[obstacle_cells]], minlength=n_cells).reshape(grid.shape)
+
+    # Pure floor only: the bottom of every vertical face (a box side, a pit wall just under
+    # the rim) is at floor height too, so a cell holding any other point is not free floor.
+    pure = other_count == 0
+    seen_floor = (floor_count >= cfg.min_floor_points) & pure
+    seen_obstacle = obstacle_count >= cfg.min_obstacle_points
+    clear = costmap.obstacles & (floor_count >= cfg.min_floor_points_to_clear) & pure
+    clear |= _low_only(costmap, grid, pts, other_idx, obstacle_count, cfg, exclude)
+    newly_scanned = seen_floor & ~costmap.scanned
+    added = seen_obstacle & ~costmap.obstacles
+    costmap.scanned |= seen_floor
+    costmap.obstacles &= ~clear
+    costmap.obstacles |= seen_obstacle
+    return ScanUpdate(
+        newly_scanned=int(newly_scanned.sum()),
+        obstacles_added=int(added.sum()),
+        obstacles_cleared=int(clear.sum()),
+        floor_cells=int(seen_floor.sum()),
+        obstacle_cells=int(seen_obstacle.sum()),
+    )

@@ -1,0 +1,177 @@
+"""Carrying with the load's footprint, and checking where a dropped board lies."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from bt_envtool.errors import NoPathFound
+from bt_envtool.geometry import Pose2D, rectangle_corners
+from bt_envtool.robot import CameraFrame, CameraIntrinsics
+from bt_envtool.skills.map.costmap import LayeredCostmap
+from bt_envtool.skills.map.grid import GridSpec
+from bt_envtool.skills.map.static_map import rasterise_convex
+from bt_envtool.skills.navigation.carry_planning import (
+    CarryFootprint,
+    blocked_at_heading,
+    footprint_kernel,
+    load_polygon,
+    plan_carry_route,
+)
+from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig
+from bt_envtool.skills.perception.placement_check import (
+    PlacedObject,
+    check_placement,
+    mark_traversable,
+    observe_placed_object,
+    traversable_polygon,
+)
+
+RES = 0.05
+
+
+def _building() -> LayeredCostmap:
+    """A 10 x 8 m room (x < 6) with a corridor y 5..7 leading east, all scanned."""
+    grid = GridSpec.covering(12.0, 8.0, RES)
+    static = np.zeros(grid.shape, dtype=bool)
+    walls = [
+        ((0, 0), (12, 0)),
+        ((12, 0), (12, 8)),
+        ((12, 8), (0, 8)),
+        ((0, 8), (0, 0)),
+        ((6, 0), (6, 5)),
+        ((6, 7), (6, 8)),
+        ((6, 5), (12, 5)),
+        ((6, 7), (12, 7)),
+    ]
+    for (x0, y0), (x1, y1) in walls:
+        yaw = math.atan2(y1 - y0, x1 - x0)
+        rasterise_convex(
+            static,
+            grid,
+            rectangle_corners(((x0 + x1) / 2, (y0 + y1) / 2), (math.hypot(x1 - x0, y1 - y0) + 0.1, 0.1), yaw),
+        )
+    cm = LayeredCostmap(grid, static)
+    cm.scanned[:] = True
+    return cm
+
+
+FOOT = CarryFootprint(
+    base=tuple(map(tuple, rectangle_corners((0, 0), (0.7, 0.9), 0.0))),
+    load=tuple(map(tuple, load_polygon(1.0, 0.8, 0.88))),
+)
+
+
+def test_kernel_covers_the_rotated_rectangle():
+    k = footprint_kernel(FOOT.load, math.pi / 2, RES)
+    # Heading +y: the load lies 0.38..1.38 m ahead along +y, +-0.46 m across x.
+    reach = k.shape[0] // 2
+    rows, cols = np.nonzero(k)
+    assert (rows - reach).max() * RES == pytest.approx(1.38, abs=0.06)
+    assert (rows - reach).min() * RES == pytest.approx(0.38, abs=0.06)
+    assert abs((cols - reach).min()) * RES == pytest.approx(0.46, abs=0.06)
+
+
+def test_the_loaded_robot_cannot_enter_the_corridor_sideways_but_can_heading_along_it():
+    cm = _building()
+    along = blocked_at_heading(cm, FOOT, 0.0)
+    across = blocked_at_heading(cm, FOOT, math.pi / 2)
+    cell = cm.grid.world_to_cell(8.0, 6.0)
+    assert not along[cell]
+    assert across[cell]
+
+
+def test_route_turns_in_the_room_then_drives_straight_down_the_corridor():
+    cm = _building()
+    start, goal = Pose2D(3.0, 3.0, math.pi / 2), Pose2D(8.0, 6.0, 0.0)
+    route = plan_carry_route(cm, start, goal, FOOT, PlannerConfig())
+    kinds = [leg.kind for leg in route.legs]
+    assert kinds == ["translate", "turn", "translate"]
+    spot = route.legs[1].poses[0]
+    assert spot.x < 6.0 - FOOT.sweep_radius + 0.05  # turned in the room, clear of the partition
+    # Every pose of the last leg keeps the goal heading and the exact footprint stays free.
+    blocked = blocked_at_heading(cm, FOOT, 0.0)
+    for p in route.legs[2].poses:
+        assert p.yaw == pytest.approx(0.0)
+        assert not blocked[cm.grid.world_to_cell(p.x, p.y)]
+
+
+def test_carrying_never_crosses_an_obstruction():
+    cm = _building()
+    xs, ys = cm.grid.cell_centers()
+    cm.obstructions[(xs > 9.0) & (xs < 9.5) & (ys > 5) & (ys < 7)] = 1
+    with pytest.raises(NoPathFound, match="cross obstruction"):
+        plan_carry_route(cm, Pose2D(7.5, 6.0, 0.0), Pose2D(10.0, 6.0, 0.0), FOOT, PlannerConfig())
+
+
+HOLE = [(9.0, 5.0), (9.5, 5.0), (9.5, 7.0), (9.0, 7.0)]
+
+
+@pytest.mark.parametrize(
+    ("center", "yaw", "length", "width", "spread", "ok", "fragment"),
+    [
+        ((9.25, 6.0), 0.0, 1.0, 0.8, 0.004, True, ""),
+        ((9.25, 6.0), math.radians(8), 1.0, 0.8, 0.004, True, ""),
+        ((9.55, 6.0), 0.0, 1.0, 0.8, 0.004, False, "only -0.05 m"),  # 30 cm too far: the near side has nothing
+        ((9.25, 6.0), math.pi / 2, 1.0, 0.8, 0.004, True, ""),  # turned: 0.8 along the crossing still bridges
+        ((9.25, 6.0), math.pi / 2, 1.0, 0.6, 0.004, False, "only 0.05 m"),  # turned: only 0.6 m along the crossing
+        ((9.25, 6.0), 0.0, 1.0, 0.6, 0.004, False, "wide across"),  # narrower than the wheel track
+        ((9.25, 6.0), 0.0, 1.0, 0.8, 0.06, False, "flat"),  # tipped into the hole
+        ((7.0, 6.0), 0.0, 1.0, 0.8, 0.004, False, "does not cross"),
+    ],
+)
+def test_placement_is_good_only_when_the_board_bridges_with_margin(center, yaw, length, width, spread, ok, fragment):
+    placed = PlacedObject(center, yaw, length, width, 0.03, spread, 5000)
+    check = check_placement(placed, HOLE, crossing_yaw=0.0, min_width=0.68, bearing_margin=0.15)
+    assert check.ok is ok
+    if not ok:
+        assert any(fragment in r for r in check.reasons), check.reasons
+
+
+def _flat_frame(points: np.ndarray) -> CameraFrame:
+    n = len(points)
+    pts = points.reshape(1, n, 3).astype(np.float32)
+    k = CameraIntrinsics(n, 1, 500.0, 500.0, n / 2, 0.5, 0.1, 6.0)
+    return CameraFrame(
+        0.0, np.zeros((1, n, 3), np.uint8), np.ones((1, n), np.float32), pts, k, np.eye(4), Pose2D(8.0, 6.0, 0.0)
+    )
+
+
+def test_observing_a_board_lying_across_the_hole_from_its_points():
+    rng = np.random.default_rng(0)
+    local = rng.uniform([-0.5, -0.4], [0.5, 0.4], size=(4000, 2))
+    yaw = math.radians(5)
+    c, s = math.cos(yaw), math.sin(yaw)
+    xy = local @ np.array([[c, s], [-s, c]]) + [9.25, 6.02]
+    board = np.column_stack([xy, np.full(len(xy), 0.03)])
+    floor = np.column_stack([rng.uniform(8, 11, (3000, 2)), np.zeros(3000)])
+    placed = observe_placed_object([_flat_frame(np.vstack([board, floor]))], HOLE)
+    assert placed is not None
+    assert placed.length == pytest.approx(1.0, abs=0.02) and placed.width == pytest.approx(0.8, abs=0.02)
+    assert placed.center_xy == pytest.approx((9.25, 6.02), abs=0.01)
+    assert math.degrees(placed.yaw) == pytest.approx(5.0, abs=0.5)
+    assert observe_placed_object([_flat_frame(floor)], HOLE) is None  # nothing there: no object
+
+
+def test_mark_traversable_covers_the_hole_under_the_board_only():
+    cm = _building()
+    xs, ys = cm.grid.cell_centers()
+    hole = (xs > 9.0) & (xs < 9.5) & (ys > 5.0) & (ys < 7.0)
+    cm.obstructions[hole] = 1
+    placed = PlacedObject((9.25, 6.0), 0.0, 1.0, 0.8, 0.03, 0.004, 5000)
+    cm.obstacles[cm.grid.world_to_cell(9.25, 6.1)] = True  # seen while it fell
+    assert mark_traversable(cm, traversable_polygon(placed)) > 0
+    assert not cm.obstacles[cm.grid.world_to_cell(9.25, 6.1)]
+    active = cm.active_obstructions() > 0
+    assert not active[cm.grid.world_to_cell(9.25, 6.0)]
+    assert active[cm.grid.world_to_cell(9.25, 5.2)]  # beside the board the hole is still a hole
+
+
+def test_a_drop_pose_where_the_loaded_robot_does_not_fit_is_refused():
+    from bt_envtool.errors import UnreachableDropPose
+
+    cm = _building()
+    with pytest.raises(UnreachableDropPose, match=r"drop pose \(11\.50, 6\.00\)"):
+        plan_carry_route(cm, Pose2D(8.0, 6.0, 0.0), Pose2D(11.5, 6.0, 0.0), FOOT, PlannerConfig())

@@ -1,0 +1,301 @@
+"""The holonomic path follower on a simulated base: it stops at the end within 2 cm and
+2 deg, keeps to its speed and acceleration bounds, and stops before unscanned space.
+
+The simulated base holds each base-frame twist for the whole control tick (as the SAPIEN
+base does) and follows it with a first-order lag; the tick's velocity is integrated in
+small sub-steps while the base turns.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytest
+
+from bt_envtool.geometry import Pose2D, wrap_angle
+from bt_envtool.robot_model import PR2_BASE
+from bt_envtool.skills.map.costmap import LayeredCostmap
+from bt_envtool.skills.map.grid import GridSpec
+from bt_envtool.skills.navigation.path_following import (
+    FollowCommand,
+    FollowerConfig,
+    PathFollower,
+    free_distance_ahead,
+    lookahead_footprint_clear,
+)
+
+DT = 0.05  # control tick [s]
+LAG = 0.08  # base velocity time constant [s]
+SUBSTEPS = 10
+
+
+def _grid_path(corners: list[tuple[float, float]], step: float = 0.05) -> list[Pose2D]:
+    """Poses every ``step`` [m] along the polyline, yaw along it (like a planner's output)."""
+    pts: list[tuple[float, float]] = []
+    for a, b in itertools.pairwise(corners):
+        n = max(1, math.ceil(math.dist(a, b) / step))
+        pts += [(a[0] + (b[0] - a[0]) * k / n, a[1] + (b[1] - a[1]) * k / n) for k in range(n)]
+    pts.append(corners[-1])
+    yaws = [math.atan2(q[1] - p[1], q[0] - p[0]) for p, q in itertools.pairwise(pts)]
+    yaws.append(yaws[-1] if yaws else 0.0)
+    return [Pose2D(x, y, yaw) for (x, y), yaw in zip(pts, yaws, strict=True)]
+
+
+@dataclass
+class SimBase:
+    """A holonomic base: base-frame twist held over a tick, first-order lag."""
+
+    pose: Pose2D
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))  # base frame
+    trace: list[Pose2D] = field(default_factory=list)
+
+    def step(self, cmd: FollowCommand) -> np.ndarray:
+        """Advance one tick; returns the tick's mean world velocity (vx, vy, wz)."""
+        u = np.array([cmd.vx, cmd.vy, cmd.wz])
+        x, y, th = self.pose.x, self.pose.y, self.pose.yaw
+        h = DT / SUBSTEPS
+        for _ in range(SUBSTEPS):
+            self.velocity += (u - self.velocity) * (h / LAG)
+            c, s = math.cos(th), math.sin(th)
+            vb = self.velocity
+            x += (c * vb[0] - s * vb[1]) * h
+            y += (s * vb[0] + c * vb[1]) * h
+            th += vb[2] * h
+            self.trace.append(Pose2D(x, y, th))
+        mean = np.array([x - self.pose.x, y - self.pose.y, th - self.pose.yaw]) / DT
+        self.pose = Pose2D(x, y, wrap_angle(th))
+        return mean
+
+
+@dataclass
+class Run:
+    commands: list[FollowCommand]
+    base: SimBase
+    mean_velocities: list[np.ndarray]
+
+
+def _follow(
+    path: list[Pose2D],
+    start: Pose2D,
+    final_yaw: float | None = None,
+    config: FollowerConfig | None = None,
+    max_time: float = 60.0,
+) -> Run:
+    follower = PathFollower(config)
+    follower.start(path, final_yaw)
+    base = SimBase(start)
+    commands, means = [], []
+    for _ in range(int(max_time / DT)):
+        cmd = follower.command(base.pose, base.velocity.copy(), DT)
+        commands.append(cmd)
+        if cmd.done:
+            break
+        means.append(base.step(cmd))
+    return Run(commands, base, means)
+
+
+def _distance_to_polyline(path: list[Pose2D], x: float, y: float) -> float:
+    p = np.array([(q.x, q.y) for q in path])
+    a, b = p[:-1], p[1:]
+    ab = b - a
+    t = np.clip(((np.array([x, y]) - a) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-12), 0, 1)
+    return float(np.min(np.hypot(*(a + t[:, None] * ab - np.array([x, y])).T)))
+
+
+PATHS = {
+    "straight": ([(0.0, 0.0), (3.0, 0.0)], 0.0, None),
+    "straight_starting_backwards": ([(0.0, 0.0), (3.0, 0.0)], math.pi, None),
+    "L": ([(0.0, 0.0), (2.0, 0.0), (2.0, 2.0)], 0.0, math.pi / 2),
+    "U_turn": ([(0.0, 0.0), (2.0, 0.0), (2.0, 1.0), (0.0, 1.0)], 0.0, -math.pi / 2),
+    "diagonal_staircase": ([(0.0, 0.0), (1.0, 0.0), (2.0, 1.0), (3.0, 1.0)], 0.5, None),
+}
+
+
+@pytest.mark.parametrize("name", list(PATHS))
+def test_reaches_the_end_within_2cm_and_2deg(name: str) -> None:
+    corners, yaw0, final_yaw = PATHS[name]
+    path = _grid_path(corners)
+    run = _follow(path, Pose2D(*corners[0], yaw0), final_yaw)
+    last = run.commands[-1]
+    assert last.done, f"not done after {len(run.commands) * DT:.1f} s"
+    goal_yaw = path[-1].yaw if final_yaw is None else final_yaw
+    assert math.dist((run.base.pose.x, run.base.pose.y), corners[-1]) <= 0.02
+    assert abs(wrap_angle(run.base.pose.yaw - goal_yaw)) <= math.radians(2.0)
+    assert last.progress == 1.0 and last.distance_remaining <= 0.02
+    # It stays near the path on the way (corner cutting included).
+    worst = max(_distance_to_polyline(path, p.x, p.y) for p in run.base.trace)
+    assert worst < 0.05, f"strayed {worst:.3f} m from the path"
+
+
+@pytest.mark.parametrize("name", list(PATHS))
+def test_keeps_to_speed_and_acceleration_bounds(name: str) -> None:
+    corners, yaw0, final_yaw = PATHS[name]
+    config = FollowerConfig()
+    run = _follow(_grid_path(corners), Pose2D(*corners[0], yaw0), final_yaw, config)
+    for cmd in run.commands:
+        assert math.hypot(cmd.vx, cmd.vy) <= config.max_speed + 1e-9
+        assert abs(cmd.wz) <= config.max_yaw_rate + 1e-9
+    means = np.array(run.mean_velocities)
+    accel = np.hypot(*np.diff(means[:, :2], axis=0).T) / DT
+    yaw_accel = np.abs(np.diff(means[:, 2])) / DT
+    assert accel.max() <= config.max_accel * 1.05
+    assert yaw_accel.max() <= config.max_yaw_accel * 1.05
+    assert np.hypot(means[:, 0], means[:, 1]).max() > 0.9 * config.max_speed or name == "U_turn"
+
+
+def test_progress_is_monotonic_and_remaining_distance_shrinks() -> None:
+    path = _grid_path([(0.0, 0.0), (2.0, 0.0), (2.0, 1.0), (0.0, 1.0)])
+    run = _follow(path, Pose2D(0.0, 0.0, 0.0), -math.pi / 2)
+    progress = [c.progress for c in run.commands]
+    assert all(b >= a - 1e-9 for a, b in itertools.pairwise(progress))
+    assert all(0.0 <= p <= 1.0 for p in progress)
+    # The projection never jumps across the U to the return leg.
+    assert run.commands[len(run.commands) // 4].path_index < len(path) // 2
+    assert run.commands[0].distance_remaining == pytest.approx(5.0, abs=0.01)
+    indices = [c.path_index for c in run.commands]
+    assert indices == sorted(indices)
+
+
+def test_explicit_final_yaw_overrides_the_path_and_a_single_pose_turns_on_the_spot() -> None:
+    run = _follow(_grid_path([(0.0, 0.0), (1.0, 0.0)]), Pose2D(0.0, 0.0, 0.0), final_yaw=2.5)
+    assert run.commands[-1].done
+    assert abs(wrap_angle(run.base.pose.yaw - 2.5)) <= math.radians(2.0)
+    run = _follow([Pose2D(1.0, 1.0, -2.0)], Pose2D(1.0, 1.0, 1.0))
+    assert run.commands[-1].done
+    assert abs(wrap_angle(run.base.pose.yaw + 2.0)) <= math.radians(2.0)
+    assert math.dist((run.base.pose.x, run.base.pose.y), (1.0, 1.0)) <= 0.02
+
+
+def test_is_deterministic() -> None:
+    path = _grid_path([(0.0, 0.0), (2.0, 0.0), (2.0, 2.0)])
+    a = _follow(path, Pose2D(0.0, 0.0, 0.3), math.pi / 2)
+    b = _follow(path, Pose2D(0.0, 0.0, 0.3), math.pi / 2)
+    assert a.commands == b.commands
+
+
+# --- stopping before unscanned space ---------------------------------------------------------------------
+SCANNED_UP_TO = 3.0  # [m]: cells with centre x below this are scanned
+
+
+def _half_scanned() -> LayeredCostmap:
+    grid = GridSpec.covering(6.0, 2.0, 0.05)
+    costmap = LayeredCostmap(grid, np.zeros(grid.shape, dtype=bool))
+    gx, _ = grid.cell_centers()
+    costmap.scanned[gx < SCANNED_UP_TO] = True
+    return costmap
+
+
+def _disc_touches_unscanned(costmap: LayeredCostmap, pose: Pose2D, radius: float) -> bool:
+    gx, gy = costmap.grid.cell_centers()
+    half = 0.5 * costmap.grid.resolution
+    d = np.hypot(np.maximum(np.abs(gx - pose.x) - half, 0.0), np.maximum(np.abs(gy - pose.y) - half, 0.0))
+    return bool((~costmap.scanned & (d < radius)).any())
+
+
+@pytest.mark.parametrize("smooth", [False, True], ids=["brake", "clear_distance"])
+def test_stops_before_unscanned_space_and_resumes_once_it_is_scanned(smooth: bool) -> None:
+    costmap = _half_scanned()
+    radius = PR2_BASE.body_radius
+    path = _grid_path([(0.8, 1.0), (5.2, 1.0)])
+    follower = PathFollower()
+    follower.start(path)
+    base = SimBase(Pose2D(0.8, 1.0, 0.0))
+    index, blocked_since, looked_at = 0, None, None
+    for tick in range(int(60.0 / DT)):
+        xy = (base.pose.x, base.pose.y)
+        free, first = free_distance_ahead(costmap, path, index, follower.check_distance, radius, robot_xy=xy)
+        clear = first is None
+        cmd = follower.command(
+            base.pose, base.velocity.copy(), DT, clear_ahead=clear, clear_distance=free if smooth else None
+        )
+        index = cmd.path_index
+        assert cmd.blocked == (not clear)
+        if cmd.done:
+            break
+        base.step(cmd)
+        assert not any(_disc_touches_unscanned(costmap, p, radius) for p in base.trace[-SUBSTEPS:]), (
+            f"the body entered unscanned space at {base.pose}"
+        )
+        if not clear and blocked_since is None:
+            blocked_since, looked_at = tick, first
+        if blocked_since is not None and tick - blocked_since == int(4.0 / DT):
+            # Standing still before the boundary, not done: the behaviour looks there...
+            assert np.hypot(*base.velocity[:2]) < 1e-3 and not cmd.done
+            assert base.pose.x + radius < SCANNED_UP_TO
+            assert base.pose.x + radius > SCANNED_UP_TO - follower.check_distance - 0.1, "stopped far too early"
+            costmap.scanned[:] = True  # ... and the camera scans it
+    else:
+        pytest.fail("never finished")
+    assert looked_at is not None and looked_at[0] > SCANNED_UP_TO
+    assert math.dist((base.pose.x, base.pose.y), (5.2, 1.0)) <= 0.02
+
+
+def test_footprint_check_reports_the_first_unknown_cell_and_ignores_the_robots_own_footprint() -> None:
+    costmap = _half_scanned()
+    path = _grid_path([(0.8, 1.0), (5.2, 1.0)])
+    clear, first = lookahead_footprint_clear(costmap, path, 0, 1.0, PR2_BASE.body_radius)
+    assert clear and first is None
+    clear, first = lookahead_footprint_clear(costmap, path, 0, 2.0, PR2_BASE.body_radius)
+    assert not clear and first is not None
+    assert first[0] == pytest.approx(SCANNED_UP_TO + 0.025) and first[1] == pytest.approx(1.0, abs=0.05)
+    free, _ = free_distance_ahead(costmap, path, 0, 2.0, PR2_BASE.body_radius)
+    assert free == pytest.approx(SCANNED_UP_TO - PR2_BASE.body_radius - 0.8, abs=0.03)
+    # A wall on the path blocks it too.
+    gx, gy = costmap.grid.cell_centers()
+    costmap.static[(np.abs(gx - 1.8) < 0.05) & (np.abs(gy - 1.0) < 0.05)] = True
+    assert not lookahead_footprint_clear(costmap, path, 0, 1.0, PR2_BASE.body_radius)[0]
+    # Unscanned floor under the robot itself does not block it.
+    costmap = _half_scanned()
+    costmap.scanned[(np.hypot(gx - 0.8, gy - 1.0) < 0.5)] = False
+    assert not lookahead_footprint_clear(costmap, path, 0, 0.5, PR2_BASE.body_radius)[0]
+    assert lookahead_footprint_clear(costmap, path, 0, 0.5, PR2_BASE.body_radius, robot_xy=(0.8, 1.0))[0]
+
+
+def test_an_obstacle_the_disc_overlaps_where_the_robot_stands_blocks_only_motion_toward_it() -> None:
+    # Docked: an edge 2 cm off the base's front face lies inside the (conservative) disc.
+    costmap = _half_scanned()
+    gx, gy = costmap.grid.cell_centers()
+    edge_x = 1.5 + PR2_BASE.body_length / 2 + 0.02
+    costmap.obstacles[(np.abs(gx - edge_x) < 0.03) & (np.abs(gy - 1.0) < 0.3)] = True
+    robot = (1.5, 1.0)
+    away = _grid_path([robot, (0.6, 1.0)])
+    free, first = free_distance_ahead(costmap, away, 0, 0.8, PR2_BASE.body_radius, robot_xy=robot)
+    assert first is None and free == pytest.approx(0.8)
+    toward = _grid_path([robot, (2.4, 1.0)])
+    free, first = free_distance_ahead(costmap, toward, 0, 0.8, PR2_BASE.body_radius, robot_xy=robot)
+    assert first is not None and abs(first[0] - edge_x) < 0.05 and free <= 0.05
+    # Without the robot's position, the disc there already overlaps it.
+    assert free_distance_ahead(costmap, away, 0, 0.8, PR2_BASE.body_radius)[1] is not None
+
+
+# --- validation ------------------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"max_speed": 0.0},
+        {"max_accel": -1.0},
+        {"max_yaw_rate": math.inf},
+        {"brake_fraction": 1.5},
+        {"settle_fraction": 0.0},
+        {"min_lookahead": 1.0},
+        {"heading_stop": 0.1},
+        {"position_tolerance": math.nan},
+    ],
+)
+def test_config_rejects_bad_values(bad: dict[str, float]) -> None:
+    with pytest.raises(ValueError, match=next(iter(bad))):
+        FollowerConfig(**bad)  # type: ignore[arg-type]
+
+
+def test_misuse_raises() -> None:
+    follower = PathFollower()
+    with pytest.raises(RuntimeError):
+        follower.command(Pose2D(0, 0, 0), np.zeros(3), DT)
+    with pytest.raises(ValueError):
+        follower.start([])
+    follower.start([Pose2D(0, 0, 0), Pose2D(1, 0, 0)])
+    with pytest.raises(ValueError):
+        follower.command(Pose2D(0, 0, 0), np.zeros(3), 0.0)

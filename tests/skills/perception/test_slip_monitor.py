@@ -1,0 +1,72 @@
+"""The slip monitor of a carried board: fingers every tick, the head camera every frame
+(synthetic frames of a board held in front of a base at the origin, facing +x)."""
+
+from __future__ import annotations
+
+import pytest
+
+from bt_envtool.errors import ObjectSlipped
+from bt_envtool.geometry import Pose2D
+from bt_envtool.robot import CameraFrame, JointGroup
+from bt_envtool.skills.perception.slip_monitor import HeldObjectMonitor, measure_held
+from bt_envtool.skills.perception.types import OrientedBox
+from tests.skills.synthetic_frames import BOARD_RGB, Box, Scene, look_at, render
+
+HELD = OrientedBox((0.89, 0.0, 0.6), (1.0, 0.8, 0.03), 0.0)  # base frame, as after the lift
+HEAD = (0.05, 0.0, 1.35)
+AHEAD = (2.5, 0.0, 0.0)  # where the carry looks: the floor beyond the board
+HOLD = {JointGroup.LEFT_GRIPPER: 0.1, JointGroup.RIGHT_GRIPPER: 0.1}
+
+
+def _frame(dx: float = 0.0, dy: float = 0.0, dz: float = 0.0, look: tuple[float, float, float] = AHEAD) -> CameraFrame:
+    """The board displaced by (dx, dy, dz) from where it was held, seen looking at ``look``."""
+    (x, y, z), size = HELD.center, HELD.size
+    scene = Scene(boxes=[Box((x + dx, y + dy, z + dz), size, HELD.yaw, BOARD_RGB)])
+    return render(scene, look_at(HEAD, look), base_pose=Pose2D(0.0, 0.0, 0.0))
+
+
+def _monitor() -> HeldObjectMonitor:
+    monitor = HeldObjectMonitor(HELD, HOLD)
+    assert monitor.check_view(_frame()) is not None  # the reference view
+    return monitor
+
+
+def test_the_board_where_it_was_held_is_measured_and_is_no_slip() -> None:
+    view = measure_held(_frame(), HELD)
+    assert view is not None
+    assert view.far_top_z == pytest.approx(0.615, abs=0.005) and view.center_y == pytest.approx(0.0, abs=0.005)
+    monitor = _monitor()
+    assert monitor.check_view(_frame(dx=0.01, dy=0.01)) is not None  # a centimetre is not a slip
+
+
+@pytest.mark.parametrize(("dy", "dz"), [(0.0, -0.08), (0.08, 0.0)], ids=["far end dropped", "slid sideways"])
+def test_a_board_that_dropped_or_slid_sideways_is_a_slip_with_its_last_seen_pose(dy: float, dz: float) -> None:
+    monitor = _monitor()
+    with pytest.raises(ObjectSlipped, match="camera sees the object") as err:
+        monitor.check_view(_frame(dy=dy, dz=dz))
+    last = err.value.details["last_seen"]
+    assert last is not None and abs(last[0] - HELD.center[0]) < 0.05 and abs(last[1] - dy) < 0.03
+
+
+@pytest.mark.parametrize("look", [(0.5, -0.4, 0.6), (0.4, -0.3, 0.0), (1.0, -0.8, 0.3)])
+def test_a_view_of_only_part_of_the_board_gives_no_verdict(look: tuple[float, float, float]) -> None:
+    # The head turned to look at the floor beside the base: the board is where it was
+    # held, but the part in view is off-centre; judging from it would call a slip.
+    frame = _frame(look=look)
+    assert measure_held(frame, HELD) is None
+    assert _monitor().check_view(frame) is None
+
+
+def test_fingers_closing_or_losing_contact_are_a_slip_and_a_flicker_is_not() -> None:
+    monitor = HeldObjectMonitor(HELD, HOLD)
+    grip = dict(HOLD)
+    touching = dict.fromkeys(HOLD, True)
+    for _ in range(monitor.config.contact_grace_ticks):
+        monitor.check_grip(grip, {**touching, JointGroup.LEFT_GRIPPER: False})
+    monitor.check_grip(grip, touching)  # contact came back within the grace
+    with pytest.raises(ObjectSlipped, match="left gripper lost contact"):
+        for _ in range(monitor.config.contact_grace_ticks + 1):
+            monitor.check_grip(grip, {**touching, JointGroup.LEFT_GRIPPER: False})
+    monitor = HeldObjectMonitor(HELD, HOLD)
+    with pytest.raises(ObjectSlipped, match="right gripper closed by"):
+        monitor.check_grip({**grip, JointGroup.RIGHT_GRIPPER: 0.1 - 0.05}, touching)
