@@ -13,6 +13,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+BoolArray = NDArray[np.bool_]
+BoolGrid = NDArray[np.bool_]  # a layer on a GridSpec, indexed [row, col]
 
 
 def wrap_angle(angle: float) -> float:

@@ -17,9 +17,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from bt_envtool.geometry import Pose2D
-
-FloatArray = NDArray[np.float64]
+from bt_envtool.geometry import FloatArray, Pose2D
 
 
 class JointGroup(str, enum.Enum):
@@ -33,7 +31,9 @@ class JointGroup(str, enum.Enum):
     RIGHT_GRIPPER = "right_gripper"
 
 
-ARM_GROUPS = (JointGroup.LEFT_ARM, JointGroup.RIGHT_ARM)
+ARMS = (JointGroup.LEFT_ARM, JointGroup.RIGHT_ARM)
+GRIPPERS = (JointGroup.LEFT_GRIPPER, JointGroup.RIGHT_GRIPPER)
+GRIPPER_OF = {JointGroup.LEFT_ARM: JointGroup.LEFT_GRIPPER, JointGroup.RIGHT_ARM: JointGroup.RIGHT_GRIPPER}
 
 
 @dataclass(frozen=True)

@@ -16,16 +16,11 @@ from bt_envtool.behaviours.base import RobotBehaviour, stop_base
 from bt_envtool.behaviours.motion import HeldObject, ScriptBehaviour, look_at
 from bt_envtool.errors import DropMisplaced, ManipulationTimeout
 from bt_envtool.geometry import Pose2D
-from bt_envtool.robot import JointGroup
+from bt_envtool.robot import ARMS, JointGroup
 from bt_envtool.skills.affordance.inverse_affordance import AffordanceQuery
 from bt_envtool.skills.manipulation.grasp_geometry import GraspStance
 from bt_envtool.skills.manipulation.grasp_planning import plan_drop
-from bt_envtool.skills.manipulation.motion_scripts import (
-    ARMS,
-    ExecutionConfig,
-    Script,
-    drop_script,
-)
+from bt_envtool.skills.manipulation.motion_scripts import ExecutionConfig, Script, drop_script
 from bt_envtool.skills.navigation.base_moves import free_backing_distance
 from bt_envtool.skills.navigation.path_following import FollowerConfig, PathFollower
 from bt_envtool.skills.perception.placement_check import (

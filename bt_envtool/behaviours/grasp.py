@@ -27,7 +27,7 @@ from bt_envtool.behaviours.navigation import DEFAULT_PLANNER
 from bt_envtool.behaviours.path_checks import plan_path
 from bt_envtool.errors import GraspFailed, InvalidCandidate, ManipulationTimeout, ObjectSlipped, SkillError
 from bt_envtool.geometry import Pose2D
-from bt_envtool.robot import JointGroup
+from bt_envtool.robot import ARMS, JointGroup
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.skills.manipulation.grasp_geometry import (
     GraspConfig,
@@ -40,13 +40,7 @@ from bt_envtool.skills.manipulation.grasp_planning import (
     plan_grasp,
     plan_release,
 )
-from bt_envtool.skills.manipulation.motion_scripts import (
-    ARMS,
-    ExecutionConfig,
-    Script,
-    grasp_script,
-    release_script,
-)
+from bt_envtool.skills.manipulation.motion_scripts import ExecutionConfig, Script, grasp_script, release_script
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.navigation.base_moves import choose_stance
 from bt_envtool.skills.navigation.path_following import FollowerConfig, PathFollower

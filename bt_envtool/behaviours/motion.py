@@ -19,7 +19,7 @@ from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, result_or_error, stop_base
 from bt_envtool.errors import SkillError
 from bt_envtool.geometry import Pose2D, wrap_angle
-from bt_envtool.robot import JointGroup
+from bt_envtool.robot import ARMS, GRIPPERS, JointGroup
 from bt_envtool.robot_model import ARM_TUCKED_LEFT, ARM_TUCKED_RIGHT
 from bt_envtool.skills.manipulation.grasp_geometry import (
     BoxEstimate,
@@ -30,8 +30,6 @@ from bt_envtool.skills.manipulation.grasp_planning import (
     plan_posture_motion,
 )
 from bt_envtool.skills.manipulation.motion_scripts import (
-    ARMS,
-    GRIPPERS,
     ArmState,
     ExecutionConfig,
     MotionCommand,

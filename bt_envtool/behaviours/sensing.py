@@ -16,7 +16,7 @@ from py_trees.common import Status
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour
 from bt_envtool.geometry import Pose2D
-from bt_envtool.robot import ARM_GROUPS, CameraFrame, JointGroup
+from bt_envtool.robot import ARMS, CameraFrame, JointGroup
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.grid import GridSpec
@@ -91,7 +91,7 @@ class CaptureHeadFrame(RobotBehaviour):
         arms = arm_boxes(
             r.kinematics,
             frame.base_pose,
-            {g: r.joint_positions(g) for g in ARM_GROUPS},
+            {g: r.joint_positions(g) for g in ARMS},
             float(r.joint_positions(JointGroup.TORSO)[0]),
         )
         self.write(keys.SELF_FILTER, robot_self_filter(frame.base_pose, carried=carried) + arms)

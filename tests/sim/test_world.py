@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from bt_envtool.geometry import Pose2D, wrap_angle
-from bt_envtool.robot import ARM_GROUPS, JointGroup
+from bt_envtool.robot import ARMS, JointGroup
 from sim_sapien.robot import SapienRobot
 
 CONTROL_DT = 0.05
@@ -46,10 +46,10 @@ def test_pr2_drives_to_three_base_targets_and_stops(world_factory):
 
 def test_arm_joints_hold_still_for_ten_seconds(world_factory):
     robot = SapienRobot(world_factory("damaged_building"))
-    before = {g: robot.joint_positions(g) for g in ARM_GROUPS}
+    before = {g: robot.joint_positions(g) for g in ARMS}
     for _ in range(int(10.0 / CONTROL_DT)):
         robot.step(CONTROL_DT)
-    for g in ARM_GROUPS:
+    for g in ARMS:
         assert np.max(np.abs(robot.joint_positions(g) - before[g])) < 0.02
 
 

@@ -24,11 +24,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from bt_envtool.geometry import Pose2D
+from bt_envtool.geometry import FloatArray, Pose2D
 from bt_envtool.robot import CameraFrame, CameraIntrinsics
 from bt_envtool.skills.map.grid import GridSpec
-
-FloatArray = NDArray[np.float64]
 
 KINECT = CameraIntrinsics(width=640, height=480, fx=589.4, fy=589.4, cx=320.0, cy=240.0, near=0.05, far=10.0)
 

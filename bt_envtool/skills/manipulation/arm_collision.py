@@ -51,17 +51,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 from scipy.spatial import ConvexHull, QhullError
 
-from bt_envtool.robot import ARM_GROUPS, ArmKinematics, JointGroup
+from bt_envtool.geometry import BoolArray, FloatArray, IntArray
+from bt_envtool.robot import ARMS, ArmKinematics, JointGroup
 from bt_envtool.skills.perception.types import OrientedBox
 
 _log = logging.getLogger(__name__)
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.intp]
-BoolArray = NDArray[np.bool_]
 Validity = Callable[[FloatArray], bool]
 
 MAX_SPHERES_PER_HULL = 4
@@ -337,9 +334,9 @@ def body_pieces(kinematics: ArmKinematics, torso: float) -> tuple[ConvexPiece, .
 
 def other_arm_group(group: JointGroup) -> JointGroup:
     """The other arm of an arm group."""
-    if group not in ARM_GROUPS:
+    if group not in ARMS:
         raise ValueError(f"{group.value} is not an arm group")
-    return ARM_GROUPS[1] if group is ARM_GROUPS[0] else ARM_GROUPS[0]
+    return ARMS[1] if group is ARMS[0] else ARMS[0]
 
 
 def _finite_limits(kinematics: ArmKinematics, group: JointGroup) -> tuple[FloatArray, FloatArray]:

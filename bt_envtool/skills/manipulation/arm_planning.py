@@ -37,13 +37,13 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bt_envtool.errors import ArmPlanningFailed
+from bt_envtool.geometry import FloatArray
 
 _log = logging.getLogger(__name__)
 
-FloatArray = NDArray[np.float64]
 Validity = Callable[[FloatArray], bool]
 
 _LIMIT_SLACK = 0.02  # [rad] a start this far outside a limit (sensor noise) is clipped onto it

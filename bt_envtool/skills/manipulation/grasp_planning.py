@@ -28,10 +28,10 @@ import numpy as np
 
 from bt_envtool.errors import SkillError
 from bt_envtool.geometry import FloatArray
-from bt_envtool.robot import ArmKinematics, JointGroup
+from bt_envtool.robot import ARMS, ArmKinematics, JointGroup
 from bt_envtool.skills.manipulation.arm_collision import ArmCollisionChecker
 from bt_envtool.skills.manipulation.arm_planning import ArmPlannerConfig, plan_arm_motion
-from bt_envtool.skills.manipulation.grasp_geometry import ARMS, HandPoses, tool_pose
+from bt_envtool.skills.manipulation.grasp_geometry import HandPoses, tool_pose
 from bt_envtool.skills.manipulation.ik import cartesian_path, solve_ik
 from bt_envtool.skills.manipulation.motion_scripts import DropMotion, GraspMotion, ReleaseMotion, Trajectory, timed
 from bt_envtool.skills.perception.types import OrientedBox

@@ -21,15 +21,14 @@ import math
 from collections.abc import Callable
 
 import numpy as np
-from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
 from bt_envtool.errors import IKFailed
+from bt_envtool.geometry import FloatArray
 from bt_envtool.robot import ArmKinematics, JointGroup
 
 _log = logging.getLogger(__name__)
 
-FloatArray = NDArray[np.float64]
 Validity = Callable[[FloatArray], bool]
 
 TWO_PI = 2.0 * math.pi

@@ -32,13 +32,9 @@ import numpy as np
 
 from bt_envtool.errors import GraspFailed, ManipulationTimeout, ObjectSlipped
 from bt_envtool.geometry import FloatArray
-from bt_envtool.robot import JointGroup
+from bt_envtool.robot import GRIPPER_OF, GRIPPERS, JointGroup
 
 _log = logging.getLogger(__name__)
-
-ARMS = (JointGroup.LEFT_ARM, JointGroup.RIGHT_ARM)
-GRIPPERS = (JointGroup.LEFT_GRIPPER, JointGroup.RIGHT_GRIPPER)
-GRIPPER_OF = {JointGroup.LEFT_ARM: JointGroup.LEFT_GRIPPER, JointGroup.RIGHT_ARM: JointGroup.RIGHT_GRIPPER}
 
 
 @dataclass(frozen=True)

@@ -18,9 +18,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from bt_envtool.geometry import BoolGrid
 from bt_envtool.skills.map.grid import GridSpec
-
-BoolGrid = NDArray[np.bool_]
 
 
 @dataclass

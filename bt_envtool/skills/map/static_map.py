@@ -18,17 +18,16 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from PIL import Image
 
 from bt_envtool.errors import UserInputError
-from bt_envtool.geometry import FloatArray, rectangle_corners
+from bt_envtool.geometry import BoolGrid, FloatArray, rectangle_corners
 from bt_envtool.scenario import MapBox, StaticMap, Wall
 from bt_envtool.skills.map.grid import GridSpec
 
 log = logging.getLogger(__name__)
 
-BoolGrid = NDArray[np.bool_]
 
 OCCUPIED_VALUE = 0  # black
 FREE_VALUE = 254  # white (map_server's own saver writes 254 for free)

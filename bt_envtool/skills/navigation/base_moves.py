@@ -11,10 +11,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bt_envtool.errors import InvalidCandidate
-from bt_envtool.geometry import FloatArray, Pose2D, points_in_convex_polygon, rectangle_corners, wrap_angle
+from bt_envtool.geometry import BoolGrid, FloatArray, Pose2D, points_in_convex_polygon, rectangle_corners, wrap_angle
 from bt_envtool.skills.manipulation.grasp_geometry import (
     BoxEstimate,
     GraspConfig,
@@ -25,8 +25,6 @@ from bt_envtool.skills.manipulation.grasp_geometry import (
 )
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.grid import GridSpec
-
-BoolGrid = NDArray[np.bool_]
 
 
 def cells_inside(grid: GridSpec, polygon: ArrayLike) -> BoolGrid:

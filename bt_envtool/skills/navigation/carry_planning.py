@@ -30,14 +30,12 @@ from numpy.typing import NDArray
 from scipy import ndimage
 
 from bt_envtool.errors import NoPathFound, StartOccupied, UnreachableDropPose
-from bt_envtool.geometry import FloatArray, Pose2D, wrap_angle
+from bt_envtool.geometry import BoolGrid, FloatArray, Pose2D, wrap_angle
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.grid import GridSpec
 from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, RelaxedPlan, disc_kernel, plan_relaxed
 
 _log = logging.getLogger(__name__)
-
-BoolGrid = NDArray[np.bool_]
 
 
 @dataclass(frozen=True)

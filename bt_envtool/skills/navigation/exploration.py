@@ -54,7 +54,7 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from bt_envtool.geometry import Pose2D
+from bt_envtool.geometry import BoolGrid, Pose2D
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.grid import GridSpec
@@ -62,7 +62,6 @@ from bt_envtool.skills.navigation.relaxed_planner import dilate_disc
 
 logger = logging.getLogger(__name__)
 
-BoolGrid = NDArray[np.bool_]
 WaypointKind = Literal["rotate", "wall", "frontier"]
 FOUR_CONNECTED = ndimage.generate_binary_structure(2, 1)
 EIGHT_CONNECTED = np.ones((3, 3), dtype=bool)

@@ -35,13 +35,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-from bt_envtool.geometry import Pose2D, wrap_angle
+from bt_envtool.geometry import FloatArray, Pose2D, wrap_angle
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.skills.map.costmap import LayeredCostmap
-
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

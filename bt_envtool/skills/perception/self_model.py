@@ -16,7 +16,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from bt_envtool.geometry import FloatArray, Pose2D
-from bt_envtool.robot import ARM_GROUPS, ArmKinematics, JointGroup
+from bt_envtool.robot import ARMS, ArmKinematics, JointGroup
 from bt_envtool.skills.perception.types import OrientedBox
 
 _UPPER = ("shoulder", "upper_arm", "elbow")
@@ -27,7 +27,7 @@ def arm_boxes(
 ) -> list[OrientedBox]:
     """World boxes around both arms at ``arm_q`` (two per arm), grown by ``margin`` [m]."""
     out = []
-    for group in ARM_GROUPS:
+    for group in ARMS:
         hulls = kinematics.link_hulls(group)
         poses = kinematics.link_poses(group, np.asarray(arm_q[group], dtype=float), torso)
         parts: dict[bool, list[FloatArray]] = {True: [], False: []}

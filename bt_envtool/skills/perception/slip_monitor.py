@@ -25,12 +25,10 @@ import numpy as np
 
 from bt_envtool.errors import ObjectSlipped
 from bt_envtool.geometry import FloatArray, Pose2D
-from bt_envtool.robot import CameraFrame, JointGroup
+from bt_envtool.robot import GRIPPERS, CameraFrame, JointGroup
 from bt_envtool.skills.perception.types import OrientedBox
 
 _log = logging.getLogger(__name__)
-
-GRIPPERS = (JointGroup.LEFT_GRIPPER, JointGroup.RIGHT_GRIPPER)
 
 
 @dataclass(frozen=True)

@@ -24,9 +24,11 @@ from typing import Literal, Protocol, runtime_checkable
 
 import cv2
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from bt_envtool.geometry import (
+    BoolArray,
+    FloatArray,
     Pose2D,
     convex_polygons_overlap,
     counter_clockwise,
@@ -34,9 +36,6 @@ from bt_envtool.geometry import (
     rectangle_corners,
 )
 from bt_envtool.robot import CameraFrame
-
-FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
 
 ObstructionKind = Literal["hole", "spill"]
 RestsOn = Literal["floor", "support"]

@@ -6,10 +6,8 @@ import numpy as np
 import pytest
 
 from bt_envtool.errors import GraspFailed, ManipulationTimeout, ObjectSlipped
-from bt_envtool.robot import JointGroup
+from bt_envtool.robot import ARMS, GRIPPERS, JointGroup
 from bt_envtool.skills.manipulation.motion_scripts import (
-    ARMS,
-    GRIPPERS,
     ArmState,
     DropMotion,
     ExecutionConfig,
