@@ -28,15 +28,16 @@ export DEBIAN_FRONTEND=noninteractive
 case "$version" in
   12)
     echo "install_vulkan: Debian 12: installing mesa-vulkan-drivers from bookworm-backports"
+    # The backports source takes its mirror URI and keyring from the machine's own
+    # Debian source (scripts/apt_backports_source.py), so a local mirror or proxy keeps
+    # working. Written only when it is missing or differs; nothing when the machine
+    # already has bookworm-backports configured elsewhere.
     src=/etc/apt/sources.list.d/bookworm-backports.sources
-    if [ ! -f "$src" ]; then
-        $SUDO tee "$src" >/dev/null <<'SRC'
-Types: deb
-URIs: http://deb.debian.org/debian
-Suites: bookworm-backports
-Components: main
-Signed-By: /usr/share/keyrings/debian-archive-keyring.gpg
-SRC
+    stanza=$(python3 "$(dirname "$0")/apt_backports_source.py" --codename bookworm --target "$src")
+    if [ -n "$stanza" ] && [ "$stanza" != "$(cat "$src" 2>/dev/null)" ]; then
+        echo "install_vulkan: writing $src:"
+        printf '%s\n' "$stanza" | sed 's/^/    /'
+        printf '%s\n' "$stanza" | $SUDO tee "$src" >/dev/null
     fi
     $SUDO apt-get update -q
     $SUDO apt-get install -y -q -t bookworm-backports mesa-vulkan-drivers libvulkan1
