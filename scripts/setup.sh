@@ -5,7 +5,8 @@
 # 2. .venv in the repository with the project and its test extras (skipped when
 #    pyproject.toml has not changed since the last successful install).
 # 3. A software Vulkan driver SAPIEN can use (scripts/install_vulkan.sh).
-# Idempotent: a second run takes seconds.
+# 4. Graphviz's `dot` for drawing trees as PNG/SVG (scripts/install_graphviz.sh).
+# Idempotent: a second run takes seconds and runs neither pip nor apt.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -32,3 +33,4 @@ if [ ! -x .venv/bin/python ] || [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$wa
 fi
 
 scripts/install_vulkan.sh .venv/bin/python
+scripts/install_graphviz.sh
