@@ -34,6 +34,7 @@ class _Parser(argparse.ArgumentParser):
 def _build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="bt-envtool", description=__doc__.splitlines()[0] if __doc__ else None)
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more logging (-vv for debug)")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     scene = sub.add_parser("scene", help="build a scenario in SAPIEN and write pictures and the map")
@@ -88,6 +89,16 @@ def _build_parser() -> argparse.ArgumentParser:
         help="write to this file (default: stdout for text formats, tree.<format> for png/svg)",
     )
     return parser
+
+
+def _version() -> str:
+    """The installed distribution's version (its metadata, written from pyproject.toml)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("bt-envtool")
+    except PackageNotFoundError:
+        return "(not installed: run scripts/setup.sh)"
 
 
 def _positive_float(text: str) -> float:
