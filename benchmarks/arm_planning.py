@@ -40,7 +40,7 @@ from bt_envtool.scenario_loader import load_scenario, resolve_scenario
 from bt_envtool.skills.manipulation.arm_collision import ArmCollisionChecker
 from bt_envtool.skills.manipulation.arm_planning import ArmPlannerConfig, plan_arm_motion
 from bt_envtool.skills.manipulation.ik import solve_ik
-from bt_envtool.skills.perception.types import OrientedBox
+from bt_envtool.skills.perception.boxes import OrientedBox
 
 BOARD = OrientedBox((0.85, 0.0, 0.465), (0.8, 1.0, 0.03))
 PEDESTAL = OrientedBox((0.85, 0.0, 0.225), (0.4, 0.4, 0.45))

@@ -57,9 +57,10 @@ from bt_envtool.skills.perception.candidates import (
     evaluate_candidates,
     find_object_clusters,
 )
+from bt_envtool.skills.perception.observations import ObjectCluster
 from bt_envtool.skills.perception.obstruction_detection import detect_obstructions
 from bt_envtool.skills.perception.scanned_space import update_scanned_space
-from bt_envtool.skills.perception.types import ObjectCluster, robot_self_filter
+from bt_envtool.skills.perception.self_filter import robot_self_filter
 from sim_sapien.robot import SapienRobot
 from sim_sapien.world import SapienWorld
 

@@ -24,8 +24,8 @@ from bt_envtool.robot import CameraFrame
 from bt_envtool.services import TimingSummary
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.navigation.relaxed_planner import RelaxedPlan
+from bt_envtool.skills.perception.observations import Candidate
 from bt_envtool.skills.perception.obstruction_tracking import TrackedObstruction
-from bt_envtool.skills.perception.types import Candidate
 
 # The published system's run times (paper V-A) [s], beside ours in the report.
 PAPER_TIMINGS_S: dict[str, float] = {

@@ -45,8 +45,9 @@ from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.navigation.base_moves import choose_stance
 from bt_envtool.skills.navigation.path_following import FollowerConfig, PathFollower
 from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig
+from bt_envtool.skills.perception.boxes import OrientedBox
+from bt_envtool.skills.perception.observations import Candidate
 from bt_envtool.skills.perception.slip_monitor import measure_held
-from bt_envtool.skills.perception.types import Candidate, OrientedBox
 
 _log = logging.getLogger(__name__)
 

@@ -37,7 +37,8 @@ from bt_envtool.skills.manipulation.motion_scripts import (
     follow_trajectories,
 )
 from bt_envtool.skills.navigation.head_scan import PR2_HEAD, head_angles_to_look_at
-from bt_envtool.skills.perception.types import Candidate, OrientedBox
+from bt_envtool.skills.perception.boxes import OrientedBox
+from bt_envtool.skills.perception.observations import Candidate
 
 _log = logging.getLogger(__name__)
 

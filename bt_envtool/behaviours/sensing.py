@@ -21,12 +21,13 @@ from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.grid import GridSpec
 from bt_envtool.skills.map.static_map import rasterise_convex
+from bt_envtool.skills.perception.boxes import OrientedBox
 from bt_envtool.skills.perception.candidates import ClusterConfig, find_object_clusters
+from bt_envtool.skills.perception.observations import ObjectCluster
 from bt_envtool.skills.perception.obstruction_detection import DetectionConfig, detect_obstructions
 from bt_envtool.skills.perception.obstruction_tracking import TrackedObstruction
 from bt_envtool.skills.perception.scanned_space import ScanConfig, update_scanned_space
-from bt_envtool.skills.perception.self_model import arm_boxes
-from bt_envtool.skills.perception.types import ObjectCluster, OrientedBox, robot_self_filter
+from bt_envtool.skills.perception.self_filter import arm_boxes, robot_self_filter
 
 
 class ReadOdometry(RobotBehaviour):

@@ -21,9 +21,9 @@ from bt_envtool.skills.affordance.inverse_affordance import (
 )
 from bt_envtool.skills.navigation.relaxed_planner import RelaxedPlan
 from bt_envtool.skills.perception.candidates import EvaluationConfig, evaluate_candidates
+from bt_envtool.skills.perception.observations import Candidate
 from bt_envtool.skills.perception.obstruction_tracking import TrackedObstruction
 from bt_envtool.skills.perception.placement_check import mark_traversable
-from bt_envtool.skills.perception.types import Candidate
 
 _log = logging.getLogger(__name__)
 

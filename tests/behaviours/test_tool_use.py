@@ -20,8 +20,8 @@ from bt_envtool.geometry import Pose2D, rectangle_corners
 from bt_envtool.services import Services
 from bt_envtool.skills.map.static_map import rasterise_convex
 from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, RelaxedPlan, plan_relaxed
+from bt_envtool.skills.perception.observations import Candidate, ObstructionObservation, RestsOn
 from bt_envtool.skills.perception.obstruction_tracking import ObstructionTracker
-from bt_envtool.skills.perception.types import Candidate, ObstructionObservation, RestsOn
 from tests.behaviours.fakes import FakeRobot, scan_everything, services_for, setup, writer
 
 START = Pose2D(1.0, 2.0, 0.0)

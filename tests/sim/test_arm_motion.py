@@ -19,7 +19,7 @@ from bt_envtool.scenario_loader import load_scenario, resolve_scenario
 from bt_envtool.skills.manipulation.arm_collision import ArmCollisionChecker
 from bt_envtool.skills.manipulation.arm_planning import ArmPlannerConfig, densify, plan_arm_motion
 from bt_envtool.skills.manipulation.ik import cartesian_path, pose_error, solve_ik
-from bt_envtool.skills.perception.types import OrientedBox
+from bt_envtool.skills.perception.boxes import OrientedBox
 from sim_sapien.robot import SapienRobot
 from sim_sapien.world import SapienWorld
 

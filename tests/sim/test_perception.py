@@ -34,11 +34,14 @@ from bt_envtool.skills.map.grid import GridSpec
 from bt_envtool.skills.map.static_map import build_occupancy
 from bt_envtool.skills.navigation.head_scan import head_angles_to_look_at
 from bt_envtool.skills.navigation.relaxed_planner import Violation
+from bt_envtool.skills.perception.boxes import OrientedBox
 from bt_envtool.skills.perception.candidates import CandidateTracker, evaluate_candidates, find_object_clusters
+from bt_envtool.skills.perception.observations import ObjectCluster
 from bt_envtool.skills.perception.obstruction_detection import detect_obstructions
 from bt_envtool.skills.perception.obstruction_tracking import ObstructionTracker
+from bt_envtool.skills.perception.polygons import polygon_extent
 from bt_envtool.skills.perception.scanned_space import update_scanned_space
-from bt_envtool.skills.perception.types import ObjectCluster, OrientedBox, polygon_extent, robot_self_filter
+from bt_envtool.skills.perception.self_filter import robot_self_filter
 from sim_sapien.robot import SapienRobot
 from sim_sapien.world import SapienWorld
 from tests.skills.synthetic_frames import polygon_edge_error

@@ -55,7 +55,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from bt_envtool.geometry import BoolArray, FloatArray, IntArray
 from bt_envtool.robot import ARMS, ArmKinematics, JointGroup
-from bt_envtool.skills.perception.types import OrientedBox
+from bt_envtool.skills.perception.boxes import OrientedBox
 
 _log = logging.getLogger(__name__)
 

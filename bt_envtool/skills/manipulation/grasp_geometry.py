@@ -35,7 +35,7 @@ from bt_envtool.errors import InvalidCandidate
 from bt_envtool.geometry import FloatArray, Pose2D, rectangle_corners, wrap_angle
 from bt_envtool.robot import ARMS, JointGroup
 from bt_envtool.robot_model import PR2_BASE
-from bt_envtool.skills.perception.types import OrientedBox, TopFaceBox
+from bt_envtool.skills.perception.boxes import OrientedBox, TopFaceBox
 
 _SIDE = {JointGroup.LEFT_ARM: 1.0, JointGroup.RIGHT_ARM: -1.0}
 

@@ -34,7 +34,7 @@ from bt_envtool.skills.manipulation.arm_planning import ArmPlannerConfig, plan_a
 from bt_envtool.skills.manipulation.grasp_geometry import HandPoses, tool_pose
 from bt_envtool.skills.manipulation.ik import cartesian_path, solve_ik
 from bt_envtool.skills.manipulation.motion_scripts import DropMotion, GraspMotion, ReleaseMotion, Trajectory, timed
-from bt_envtool.skills.perception.types import OrientedBox
+from bt_envtool.skills.perception.boxes import OrientedBox
 
 _log = logging.getLogger(__name__)
 

@@ -37,23 +37,21 @@ from numpy.typing import NDArray
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from bt_envtool.geometry import convex_polygons_overlap, points_in_convex_polygon, wrap_angle
+from bt_envtool.geometry import FloatArray, convex_polygons_overlap, points_in_convex_polygon, wrap_angle
 from bt_envtool.robot import CameraFrame
 from bt_envtool.skills.map.grid import GridSpec
-from bt_envtool.skills.perception.scanned_space import cell_indices, static_explained
-from bt_envtool.skills.perception.types import (
+from bt_envtool.skills.perception.boxes import OrientedBox, inside_any_box
+from bt_envtool.skills.perception.observations import (
     Candidate,
     CandidateQuery,
     CandidateStatus,
-    FloatArray,
     ObjectCluster,
     ObjectMeasurement,
-    OrientedBox,
     RestsOn,
-    convex_hull_xy,
     frame_problem,
-    inside_any_box,
 )
+from bt_envtool.skills.perception.polygons import convex_hull_xy
+from bt_envtool.skills.perception.scanned_space import cell_indices, static_explained
 
 logger = logging.getLogger(__name__)
 

@@ -43,14 +43,9 @@ from numpy.typing import NDArray
 
 from bt_envtool.geometry import polygon_area
 from bt_envtool.robot import CameraFrame
-from bt_envtool.skills.perception.types import (
-    ObstructionKind,
-    ObstructionObservation,
-    OrientedBox,
-    convex_hull_xy,
-    frame_problem,
-    inside_any_box,
-)
+from bt_envtool.skills.perception.boxes import OrientedBox, inside_any_box
+from bt_envtool.skills.perception.observations import ObstructionKind, ObstructionObservation, frame_problem
+from bt_envtool.skills.perception.polygons import convex_hull_xy
 
 logger = logging.getLogger(__name__)
 

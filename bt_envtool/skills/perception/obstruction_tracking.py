@@ -30,11 +30,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from bt_envtool.geometry import polygon_area
-from bt_envtool.skills.perception.types import (
-    FloatArray,
-    ObstructionKind,
-    ObstructionObservation,
+from bt_envtool.geometry import FloatArray, polygon_area
+from bt_envtool.skills.perception.observations import ObstructionKind, ObstructionObservation
+from bt_envtool.skills.perception.polygons import (
     convex_hull_xy,
     point_polygon_distance,
     polygon_distance,

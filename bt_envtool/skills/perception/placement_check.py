@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike
 from bt_envtool.geometry import FloatArray, Pose2D, points_in_convex_polygon, rectangle_corners
 from bt_envtool.robot import CameraFrame
 from bt_envtool.skills.map.costmap import LayeredCostmap
-from bt_envtool.skills.perception.types import OrientedBox, inside_any_box
+from bt_envtool.skills.perception.boxes import OrientedBox, inside_any_box
 
 _log = logging.getLogger(__name__)
 

@@ -47,7 +47,8 @@ from scipy import ndimage
 from bt_envtool.robot import CameraFrame
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.grid import GridSpec
-from bt_envtool.skills.perception.types import OrientedBox, frame_problem, inside_any_box
+from bt_envtool.skills.perception.boxes import OrientedBox, inside_any_box
+from bt_envtool.skills.perception.observations import frame_problem
 
 logger = logging.getLogger(__name__)
 

@@ -26,7 +26,7 @@ import numpy as np
 from bt_envtool.errors import ObjectSlipped
 from bt_envtool.geometry import FloatArray, Pose2D
 from bt_envtool.robot import GRIPPERS, CameraFrame, JointGroup
-from bt_envtool.skills.perception.types import OrientedBox
+from bt_envtool.skills.perception.boxes import OrientedBox
 
 _log = logging.getLogger(__name__)
 

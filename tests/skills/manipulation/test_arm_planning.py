@@ -25,7 +25,7 @@ from bt_envtool.skills.manipulation.arm_planning import (
     waypoint_accelerations,
 )
 from bt_envtool.skills.manipulation.ik import cartesian_path, nearest_branch, solve_ik
-from bt_envtool.skills.perception.types import OrientedBox
+from bt_envtool.skills.perception.boxes import OrientedBox
 
 LEFT, RIGHT = JointGroup.LEFT_ARM, JointGroup.RIGHT_ARM
 HEIGHT = 0.5  # [m] the plane the arms move in

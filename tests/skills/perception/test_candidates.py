@@ -15,6 +15,7 @@ import pytest
 from bt_envtool.geometry import Pose2D, wrap_angle
 from bt_envtool.robot import CameraFrame
 from bt_envtool.skills.map.grid import GridSpec
+from bt_envtool.skills.perception.boxes import OrientedBox, inside_any_box
 from bt_envtool.skills.perception.candidates import (
     CandidateTracker,
     ClusterConfig,
@@ -23,13 +24,8 @@ from bt_envtool.skills.perception.candidates import (
     evaluate_candidates,
     find_object_clusters,
 )
-from bt_envtool.skills.perception.types import (
-    CandidateQuery,
-    ObjectCluster,
-    OrientedBox,
-    inside_any_box,
-    robot_self_filter,
-)
+from bt_envtool.skills.perception.observations import CandidateQuery, ObjectCluster
+from bt_envtool.skills.perception.self_filter import robot_self_filter
 from tests.skills.synthetic_frames import KINECT, Box, Scene, board_on_pedestal, head_view, room_walls, static_grid
 
 GRID = GridSpec.covering(12.0, 8.0, 0.05)

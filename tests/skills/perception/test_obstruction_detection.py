@@ -13,6 +13,7 @@ import pytest
 
 from bt_envtool.geometry import Pose2D, points_in_convex_polygon, rectangle_corners
 from bt_envtool.robot import CameraFrame
+from bt_envtool.skills.perception.boxes import OrientedBox
 from bt_envtool.skills.perception.obstruction_detection import (
     DetectionConfig,
     HoleClassConfig,
@@ -20,7 +21,6 @@ from bt_envtool.skills.perception.obstruction_detection import (
     SpillClassConfig,
     detect_obstructions,
 )
-from bt_envtool.skills.perception.types import OrientedBox
 from tests.skills.synthetic_frames import (
     Box,
     Pit,

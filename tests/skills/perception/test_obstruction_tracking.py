@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from bt_envtool.geometry import polygon_area, rectangle_corners
+from bt_envtool.skills.perception.observations import ObstructionKind, ObstructionObservation
 from bt_envtool.skills.perception.obstruction_detection import detect_obstructions
 from bt_envtool.skills.perception.obstruction_tracking import ObstructionTracker, TrackerConfig
-from bt_envtool.skills.perception.types import ObstructionKind, ObstructionObservation
 from tests.skills.synthetic_frames import Pit, Scene, head_view, polygon_edge_error, room_walls
 
 FAR_AWAY = (-50.0, -50.0)

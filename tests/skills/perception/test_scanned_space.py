@@ -14,8 +14,8 @@ from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import CameraFrame
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.grid import GridSpec
+from bt_envtool.skills.perception.boxes import OrientedBox
 from bt_envtool.skills.perception.scanned_space import ScanConfig, update_scanned_space
-from bt_envtool.skills.perception.types import OrientedBox
 from tests.skills.synthetic_frames import (
     KINECT,
     Box,

@@ -8,8 +8,8 @@ import pytest
 from bt_envtool.errors import ObjectSlipped
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import CameraFrame, JointGroup
+from bt_envtool.skills.perception.boxes import OrientedBox
 from bt_envtool.skills.perception.slip_monitor import HeldObjectMonitor, measure_held
-from bt_envtool.skills.perception.types import OrientedBox
 from tests.skills.synthetic_frames import BOARD_RGB, Box, Scene, look_at, render
 
 HELD = OrientedBox((0.89, 0.0, 0.6), (1.0, 0.8, 0.03), 0.0)  # base frame, as after the lift
