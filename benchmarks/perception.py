@@ -52,11 +52,8 @@ from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.static_map import build_occupancy
 from bt_envtool.skills.navigation.head_scan import head_angles_to_look_at
 from bt_envtool.skills.navigation.relaxed_planner import Violation
-from bt_envtool.skills.perception.candidates import (
-    CandidateEvaluation,
-    evaluate_candidates,
-    find_object_clusters,
-)
+from bt_envtool.skills.perception.candidate_evaluation import CandidateEvaluation, evaluate_candidates
+from bt_envtool.skills.perception.clusters import find_object_clusters
 from bt_envtool.skills.perception.observations import ObjectCluster
 from bt_envtool.skills.perception.obstruction_detection import detect_obstructions
 from bt_envtool.skills.perception.scanned_space import update_scanned_space

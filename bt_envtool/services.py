@@ -37,7 +37,7 @@ import numpy as np
 from bt_envtool.scenario import StaticMap
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.static_map import build_occupancy
-from bt_envtool.skills.perception.candidates import CandidateTracker, FusionConfig
+from bt_envtool.skills.perception.candidate_fusion import CandidateTracker, FusionConfig
 from bt_envtool.skills.perception.obstruction_tracking import ObstructionTracker, TrackerConfig
 
 _log = logging.getLogger(__name__)

@@ -22,7 +22,7 @@ from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.grid import GridSpec
 from bt_envtool.skills.map.static_map import rasterise_convex
 from bt_envtool.skills.perception.boxes import OrientedBox
-from bt_envtool.skills.perception.candidates import ClusterConfig, find_object_clusters
+from bt_envtool.skills.perception.clusters import ClusterConfig, find_object_clusters
 from bt_envtool.skills.perception.observations import ObjectCluster
 from bt_envtool.skills.perception.obstruction_detection import DetectionConfig, detect_obstructions
 from bt_envtool.skills.perception.obstruction_tracking import TrackedObstruction

@@ -20,7 +20,7 @@ from bt_envtool.skills.affordance.inverse_affordance import (
     inverse_affordance_query,
 )
 from bt_envtool.skills.navigation.relaxed_planner import RelaxedPlan
-from bt_envtool.skills.perception.candidates import EvaluationConfig, evaluate_candidates
+from bt_envtool.skills.perception.candidate_evaluation import EvaluationConfig, evaluate_candidates
 from bt_envtool.skills.perception.observations import Candidate
 from bt_envtool.skills.perception.obstruction_tracking import TrackedObstruction
 from bt_envtool.skills.perception.placement_check import mark_traversable

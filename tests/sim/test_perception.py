@@ -35,7 +35,9 @@ from bt_envtool.skills.map.static_map import build_occupancy
 from bt_envtool.skills.navigation.head_scan import head_angles_to_look_at
 from bt_envtool.skills.navigation.relaxed_planner import Violation
 from bt_envtool.skills.perception.boxes import OrientedBox
-from bt_envtool.skills.perception.candidates import CandidateTracker, evaluate_candidates, find_object_clusters
+from bt_envtool.skills.perception.candidate_evaluation import evaluate_candidates
+from bt_envtool.skills.perception.candidate_fusion import CandidateTracker
+from bt_envtool.skills.perception.clusters import find_object_clusters
 from bt_envtool.skills.perception.observations import ObjectCluster
 from bt_envtool.skills.perception.obstruction_detection import detect_obstructions
 from bt_envtool.skills.perception.obstruction_tracking import ObstructionTracker

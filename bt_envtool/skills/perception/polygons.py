@@ -1,5 +1,5 @@
-"""Convex polygons in the floor plane: hulls of points, extents, and distances between
-points and polygons.
+"""Convex polygons in the floor plane: hulls of points, the minimum-area rectangle around
+them, extents, and distances between points and polygons.
 
 Units: metres; world xy.
 """
@@ -12,7 +12,13 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike
 
-from bt_envtool.geometry import FloatArray, convex_polygons_overlap, counter_clockwise, points_in_convex_polygon
+from bt_envtool.geometry import (
+    FloatArray,
+    convex_polygons_overlap,
+    counter_clockwise,
+    points_in_convex_polygon,
+    wrap_angle,
+)
 
 
 def convex_hull_xy(points: ArrayLike, simplify_tol: float = 0.001) -> FloatArray:
@@ -75,3 +81,18 @@ def polygon_distance(a: ArrayLike, b: ArrayLike) -> float:
         for p0, p1 in zip(dst, np.roll(dst, -1, axis=0), strict=True):
             best = min(best, float(_point_segment_distance(src, p0, p1).min()))
     return best
+
+
+def min_area_rect(xy: FloatArray) -> tuple[FloatArray, float, float, float]:
+    """(centre [m], yaw of the long side in [-pi/2, pi/2), length, width) of the minimum-area
+    rectangle around (N, 2) points (a hull's vertices are enough)."""
+    origin = xy.mean(axis=0)
+    hull = cv2.convexHull((xy - origin).astype(np.float32))
+    rect = cv2.minAreaRect(hull)
+    corners = cv2.boxPoints(rect).astype(np.float64)
+    e1, e2 = corners[1] - corners[0], corners[2] - corners[1]
+    l1, l2 = float(np.hypot(*e1)), float(np.hypot(*e2))
+    long_edge = e1 if l1 >= l2 else e2
+    yaw = wrap_angle(2.0 * math.atan2(long_edge[1], long_edge[0])) / 2.0
+    center = corners.mean(axis=0) + origin
+    return center, yaw, max(l1, l2), min(l1, l2)

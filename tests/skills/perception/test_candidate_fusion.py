@@ -1,0 +1,67 @@
+"""Candidate fusion: views fuse into one candidate, refined as they add up, that can go
+missing and be found again elsewhere."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from bt_envtool.skills.perception.candidate_fusion import CandidateTracker, FusionConfig
+from bt_envtool.skills.perception.clusters import find_object_clusters
+from tests.skills.perception.board_scene import (
+    BAD_FRAMES,
+    BOARD_CENTER,
+    BOARD_YAW,
+    GRID,
+    STATIC,
+    WALLS,
+    bad_frame,
+    board_view,
+    near,
+    yaw_error,
+)
+from tests.skills.synthetic_frames import Box, Scene, head_view
+
+
+def test_views_fuse_into_one_refined_candidate() -> None:
+    tracker = CandidateTracker()
+    # Five poses; the first two see the board cut by the image border.
+    views = [board_view(0.3, 1.5, target_z=1.1), board_view(1.5, 1.5, target_z=1.0)]
+    views += [board_view(a, d, stamp=float(i)) for i, (a, d) in enumerate([(2.5, 2.0), (4.0, 2.2), (5.5, 1.8)])]
+    partial = near(find_object_clusters(views[0], GRID, STATIC), BOARD_CENTER, 1.0)
+    assert partial and partial[0].clipped and partial[0].length * partial[0].width < 0.9 * 0.8
+    for frame in views:
+        tracker.update(near(find_object_clusters(frame, GRID, STATIC), BOARD_CENTER, 1.0))
+    (candidate,) = tracker.candidates()
+    assert candidate.views == 5 and candidate.candidate_id == 1
+    assert candidate.length == pytest.approx(1.0, abs=0.03) and candidate.width == pytest.approx(0.8, abs=0.03)
+    assert math.dist(candidate.center_xy, BOARD_CENTER) < 0.03
+    assert math.degrees(yaw_error(candidate.yaw, BOARD_YAW)) < 3.0
+
+
+def test_a_candidate_seen_gone_goes_missing_and_is_found_again_elsewhere() -> None:
+    tracker = CandidateTracker(FusionConfig())
+    tracker.update(near(find_object_clusters(board_view(0.0, 2.0), GRID, STATIC), BOARD_CENTER))
+    (before,) = tracker.candidates()
+    assert tracker.check_absence(board_view(0.5, 2.0)) == []  # still there
+    empty = Scene(boxes=[Box((6.0, 4.0, 0.225), (0.4, 0.4, 0.45), BOARD_YAW), *WALLS])  # pedestal only
+    assert tracker.check_absence(board_view(0.5, 2.0, scene=empty)) == [before.candidate_id]
+    assert tracker.candidates() == [] and tracker.get(before.candidate_id).status == "missing"
+    # The same board, now lying across somewhere else on the floor.
+    moved = Scene(boxes=[Box((3.0, 6.0, 0.015), (1.0, 0.8, 0.03), 1.2), *WALLS])
+    frame = head_view(moved, (1.5, 5.0), (3.0, 6.0, 0.0))
+    (again,) = tracker.update(near(find_object_clusters(frame, GRID, STATIC), (3.0, 6.0)))
+    assert again.candidate_id == before.candidate_id and again.moves == 1 and again.status == "present"
+    assert math.dist(again.center_xy, (3.0, 6.0)) < 0.03 and again.rests_on == "floor"
+
+
+@BAD_FRAMES
+def test_bad_frames_mark_nothing_missing(depth: np.ndarray, points: np.ndarray) -> None:
+    assert CandidateTracker().check_absence(bad_frame(depth, points)) == []
+
+
+def test_invalid_config_is_refused() -> None:
+    with pytest.raises(ValueError):
+        FusionConfig(association_distance=0.0)
