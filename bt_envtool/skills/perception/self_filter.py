@@ -90,6 +90,7 @@ def robot_self_filter(
     return boxes
 
 
+# Links whose names hold one of these go in the upper-arm box; the rest in the forearm box.
 _UPPER = ("shoulder", "upper_arm", "elbow")
 
 
