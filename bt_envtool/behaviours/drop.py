@@ -18,8 +18,8 @@ from bt_envtool.errors import DropMisplaced, ManipulationTimeout
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import ARMS, JointGroup
 from bt_envtool.skills.affordance.inverse_affordance import AffordanceQuery
-from bt_envtool.skills.manipulation.grasp_geometry import GraspStance
 from bt_envtool.skills.manipulation.grasp_planning import plan_drop
+from bt_envtool.skills.manipulation.grasp_stance import GraspStance
 from bt_envtool.skills.manipulation.motion_scripts import ExecutionConfig, Script, drop_script
 from bt_envtool.skills.navigation.base_moves import free_backing_distance
 from bt_envtool.skills.navigation.path_following import FollowerConfig, PathFollower

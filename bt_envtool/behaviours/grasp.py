@@ -29,20 +29,15 @@ from bt_envtool.errors import GraspFailed, InvalidCandidate, ManipulationTimeout
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import ARMS, JointGroup
 from bt_envtool.robot_model import PR2_BASE
-from bt_envtool.skills.manipulation.grasp_geometry import (
-    GraspConfig,
-    GraspStance,
-    HandPoses,
-    hand_poses,
-)
+from bt_envtool.skills.manipulation.grasp_geometry import GraspConfig, HandPoses, hand_poses
 from bt_envtool.skills.manipulation.grasp_planning import (
     PlannedGrasp,
     plan_grasp,
     plan_release,
 )
+from bt_envtool.skills.manipulation.grasp_stance import GraspStance, choose_stance
 from bt_envtool.skills.manipulation.motion_scripts import ExecutionConfig, Script, grasp_script, release_script
 from bt_envtool.skills.map.costmap import LayeredCostmap
-from bt_envtool.skills.navigation.base_moves import choose_stance
 from bt_envtool.skills.navigation.path_following import FollowerConfig, PathFollower
 from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig
 from bt_envtool.skills.perception.boxes import OrientedBox

@@ -21,10 +21,7 @@ from bt_envtool.errors import SkillError
 from bt_envtool.geometry import Pose2D, wrap_angle
 from bt_envtool.robot import ARMS, GRIPPERS, JointGroup
 from bt_envtool.robot_model import ARM_TUCKED_LEFT, ARM_TUCKED_RIGHT
-from bt_envtool.skills.manipulation.grasp_geometry import (
-    BoxEstimate,
-    ready_poses,
-)
+from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate, ready_poses
 from bt_envtool.skills.manipulation.grasp_planning import (
     plan_posture,
     plan_posture_motion,

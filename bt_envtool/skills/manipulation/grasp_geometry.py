@@ -19,8 +19,12 @@ support at its two side edges, one gripper per edge. Measured in SAPIEN
   the hands (W/2 <= ~0.5 m is within reach) and its length points along the base's x,
   which is the direction it must lie across the obstruction.
 
-All poses are in the base frame (``base_footprint``: x forward, y left, z up) unless named
-``*_world``. Units: metres, radians.
+This module holds the pinch itself (:class:`GraspConfig`, :func:`check_graspable`, the hand
+poses and the "ready" posture); where the base stands for it, and which end of the object
+it docks at, is :mod:`bt_envtool.skills.manipulation.grasp_stance`.
+
+Hand poses are in the base frame (``base_footprint``: x forward, y left, z up); a
+:class:`BoxEstimate` is in the world frame. Units: metres, radians.
 """
 
 from __future__ import annotations
@@ -32,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bt_envtool.errors import InvalidCandidate
-from bt_envtool.geometry import FloatArray, Pose2D, rectangle_corners, wrap_angle
+from bt_envtool.geometry import FloatArray, Pose2D, wrap_angle
 from bt_envtool.robot import ARMS, JointGroup
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.skills.perception.boxes import OrientedBox, TopFaceBox
@@ -115,22 +119,6 @@ class BoxEstimate(TopFaceBox):
 
 
 @dataclass(frozen=True)
-class GraspStance:
-    """Where the base stands for an edge pinch (world frame).
-
-    Attributes:
-        base_pose: the base pose for the grasp, facing along the object's length.
-        approach_pose: ``approach_distance`` straight behind it: where navigation ends and
-            the straight dock starts.
-        object_ahead: base centre to the object's centre along the base x [m].
-    """
-
-    base_pose: Pose2D
-    approach_pose: Pose2D
-    object_ahead: float
-
-
-@dataclass(frozen=True)
 class HandPoses:
     """Tool poses (4x4, base frame) of one edge pinch, per arm, for the base where it is.
 
@@ -186,28 +174,6 @@ def check_graspable(box: BoxEstimate, config: GraspConfig) -> None:
             raise InvalidCandidate(f"candidate out of reach: {message}", dims=dims)
 
 
-def approach_yaws(box: BoxEstimate) -> tuple[float, float]:
-    """The two base headings that face along the object's length axis."""
-    return (wrap_angle(box.yaw), wrap_angle(box.yaw + math.pi))
-
-
-def grasp_stance(box: BoxEstimate, base_yaw: float, config: GraspConfig | None = None) -> GraspStance:
-    """Where to stand to pinch ``box`` with the base heading ``base_yaw`` [rad] (one of
-    :func:`approach_yaws`). Raises :class:`InvalidCandidate` when it cannot be pinched."""
-    c = config or GraspConfig()
-    check_graspable(box, c)
-    ahead = c.near_edge_ahead + box.length / 2
-    u = np.array([math.cos(base_yaw), math.sin(base_yaw)])
-    base_xy = np.asarray(box.center_xy) - ahead * u
-    approach_xy = base_xy - c.approach_distance * u
-    yaw = wrap_angle(base_yaw)
-    return GraspStance(
-        Pose2D(float(base_xy[0]), float(base_xy[1]), yaw),
-        Pose2D(float(approach_xy[0]), float(approach_xy[1]), yaw),
-        ahead,
-    )
-
-
 def hand_poses(box: BoxEstimate, base: Pose2D, config: GraspConfig | None = None) -> HandPoses:
     """The pinch's tool poses for the base at ``base`` (where it really stands after
     docking, not where it was meant to): computed in the object's frame, facing along the
@@ -241,8 +207,3 @@ def ready_poses(config: GraspConfig | None = None) -> dict[JointGroup, FloatArra
     c = config or GraspConfig()
     rx, ry, rz = c.ready_tool
     return {arm: tool_pose((rx, _SIDE[arm] * ry, rz)) for arm in ARMS}
-
-
-def base_footprint_world(pose: Pose2D, margin: float = 0.0) -> FloatArray:
-    """Corners (4, 2) of the base body's rectangle at ``pose``, grown by ``margin`` [m]."""
-    return rectangle_corners(pose.xy, (PR2_BASE.body_length + 2 * margin, PR2_BASE.body_width + 2 * margin), pose.yaw)

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from bt_envtool.geometry import BoolGrid
+from bt_envtool.geometry import BoolGrid, FloatArray
 from bt_envtool.skills.map.grid import GridSpec
 
 
@@ -52,6 +52,15 @@ class LayeredCostmap:
         if unscanned_is_lethal:
             out = out | ~self.known()
         return out
+
+    def lethal_points(self, exempt: BoolGrid | None = None) -> FloatArray:
+        """World xy (K, 2) [m] of the centres of the lethal cells (unscanned ones included)
+        except the ``exempt`` ones: what the base's real rectangle must not cover."""
+        lethal = self.lethal(True)
+        if exempt is not None:
+            lethal = lethal & ~exempt
+        xs, ys = self.grid.cell_centers()
+        return np.column_stack([xs[lethal], ys[lethal]])
 
     def active_obstructions(self) -> NDArray[np.int32]:
         """Obstruction ids with the traversable override applied (0 where drivable)."""

@@ -1,4 +1,5 @@
-"""Grasp geometry: where the base stands and where the hands go, from a perceived box."""
+"""Grasp geometry: where the hands go for the edge pinch, from a perceived box, and which
+boxes the arms cannot pinch."""
 
 from __future__ import annotations
 
@@ -10,28 +11,10 @@ import pytest
 from bt_envtool.errors import InvalidCandidate
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import JointGroup
-from bt_envtool.skills.manipulation.grasp_geometry import (
-    BoxEstimate,
-    GraspConfig,
-    approach_yaws,
-    grasp_stance,
-    hand_poses,
-)
+from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate, GraspConfig, hand_poses
+from bt_envtool.skills.manipulation.grasp_stance import grasp_stance
 
 BOARD = BoxEstimate(center_xy=(3.5, 5.5), yaw=math.pi / 2, length=1.0, width=0.8, thickness=0.03, top_height=0.48)
-
-
-def test_base_faces_along_the_length_with_the_near_edge_clear_of_the_base_front():
-    stance = grasp_stance(BOARD, math.pi / 2)
-    c = GraspConfig()
-    base = stance.base_pose
-    assert base.yaw == pytest.approx(math.pi / 2)
-    # The base centre stands on the board's axis, near_edge_ahead before its near edge (y = 5.0).
-    assert base.x == pytest.approx(3.5)
-    assert base.y == pytest.approx(5.0 - c.near_edge_ahead)
-    assert base.y + 0.334 < 5.0  # the base front stays short of the board
-    assert stance.approach_pose.y == pytest.approx(base.y - c.approach_distance)
-    assert stance.object_ahead == pytest.approx(c.near_edge_ahead + 0.5)
 
 
 def test_hands_pinch_the_side_edges_at_mid_thickness_pointing_forward():
@@ -61,11 +44,6 @@ def test_hands_follow_the_object_when_the_base_docked_off_its_mark():
         # and the pads point along the board, whatever the base heading.
         direction = np.arctan2(hands.grasp[arm][1, 0], hands.grasp[arm][0, 0]) + off.yaw
         assert math.remainder(direction - math.pi / 2, 2 * math.pi) == pytest.approx(0.0, abs=1e-9)
-
-
-def test_both_ends_of_the_length_axis_are_offered():
-    a, b = approach_yaws(BOARD)
-    assert abs(math.remainder(a - b, 2 * math.pi)) == pytest.approx(math.pi)
 
 
 @pytest.mark.parametrize(

@@ -1,0 +1,62 @@
+"""Grasp stance: where the base stands to pinch a board, and which end of it to dock at."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from bt_envtool.errors import InvalidCandidate
+from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate, GraspConfig
+from bt_envtool.skills.manipulation.grasp_stance import approach_yaws, choose_stance, grasp_stance
+from bt_envtool.skills.map.costmap import LayeredCostmap
+from bt_envtool.skills.map.grid import GridSpec
+
+BOARD = BoxEstimate(center_xy=(3.5, 5.5), yaw=math.pi / 2, length=1.0, width=0.8, thickness=0.03, top_height=0.48)
+GRID = GridSpec.covering(8.0, 10.0, 0.05)
+
+
+def _scanned_floor(*obstacles_xy: tuple[float, float]) -> LayeredCostmap:
+    """An empty, fully scanned floor with one obstacle cell at each of ``obstacles_xy``."""
+    costmap = LayeredCostmap(GRID, np.zeros(GRID.shape, dtype=bool))
+    costmap.scanned[:] = True
+    for x, y in obstacles_xy:
+        costmap.obstacles[GRID.world_to_cell(x, y)] = True
+    return costmap
+
+
+def test_base_faces_along_the_length_with_the_near_edge_clear_of_the_base_front():
+    stance = grasp_stance(BOARD, math.pi / 2)
+    c = GraspConfig()
+    base = stance.base_pose
+    assert base.yaw == pytest.approx(math.pi / 2)
+    # The base centre stands on the board's axis, near_edge_ahead before its near edge (y = 5.0).
+    assert base.x == pytest.approx(3.5)
+    assert base.y == pytest.approx(5.0 - c.near_edge_ahead)
+    assert base.y + 0.334 < 5.0  # the base front stays short of the board
+    assert stance.approach_pose.y == pytest.approx(base.y - c.approach_distance)
+    assert stance.object_ahead == pytest.approx(c.near_edge_ahead + 0.5)
+
+
+def test_both_ends_of_the_length_axis_are_offered():
+    a, b = approach_yaws(BOARD)
+    assert abs(math.remainder(a - b, 2 * math.pi)) == pytest.approx(math.pi)
+
+
+def test_the_end_whose_dock_is_blocked_is_not_chosen():
+    # The dock to the lower end runs from y = 4.02 to 4.62 on x = 3.5; a crate stands on it.
+    stance = choose_stance(_scanned_floor((3.5, 4.3)), BOARD, crossing_yaw=math.pi / 2)
+    assert stance.base_pose.yaw == pytest.approx(-math.pi / 2)
+    assert stance.base_pose.y == pytest.approx(6.0 + GraspConfig().near_edge_ahead)
+
+
+def test_with_both_docks_clear_the_end_facing_the_crossing_is_chosen():
+    for crossing_yaw in (math.pi / 2, -math.pi / 2):
+        stance = choose_stance(_scanned_floor(), BOARD, crossing_yaw)
+        assert stance.base_pose.yaw == pytest.approx(crossing_yaw)
+
+
+def test_with_both_docks_blocked_no_stance_is_chosen():
+    with pytest.raises(InvalidCandidate, match="neither end"):
+        choose_stance(_scanned_floor((3.5, 4.3), (3.5, 6.7)), BOARD, crossing_yaw=None)
