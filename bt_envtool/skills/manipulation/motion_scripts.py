@@ -6,8 +6,9 @@ returns its outcome (``StopIteration.value``) or raises a typed
 :class:`~bt_envtool.errors.ManipulationError`. Nothing here talks to a simulator, so the
 scripts are tested with scripted observations, and one tick never blocks.
 
-The motions themselves (joint paths) are planned beforehand (:mod:`bt_envtool.skills.
-grasp_planning`); the scripts stream them and react to what the fingers sense:
+The motions themselves (joint paths) are planned beforehand
+(:mod:`bt_envtool.skills.manipulation.grasp_planning`); the scripts stream them and react
+to what the fingers sense:
 
 * grasp: open the grippers, reach each arm's pre-grasp (planned paths), move both hands
   inward until a finger touches the object (or the planned inset is reached), close,
