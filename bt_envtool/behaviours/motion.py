@@ -21,10 +21,7 @@ from bt_envtool.errors import SkillError
 from bt_envtool.geometry import Pose2D, wrap_angle
 from bt_envtool.robot import ARMS, GRIPPERS, JointGroup
 from bt_envtool.robot_model import ARM_TUCKED_LEFT, ARM_TUCKED_RIGHT
-from bt_envtool.skills.manipulation.grasp_geometry import (
-    BoxEstimate,
-    ready_poses,
-)
+from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate, ready_poses
 from bt_envtool.skills.manipulation.grasp_planning import (
     plan_posture,
     plan_posture_motion,
@@ -37,7 +34,8 @@ from bt_envtool.skills.manipulation.motion_scripts import (
     follow_trajectories,
 )
 from bt_envtool.skills.navigation.head_scan import PR2_HEAD, head_angles_to_look_at
-from bt_envtool.skills.perception.types import Candidate, OrientedBox
+from bt_envtool.skills.perception.boxes import OrientedBox
+from bt_envtool.skills.perception.observations import Candidate
 
 _log = logging.getLogger(__name__)
 
