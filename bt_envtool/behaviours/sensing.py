@@ -20,6 +20,7 @@ from bt_envtool.robot import ARMS, CameraFrame, JointGroup
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.grid import GridSpec
+from bt_envtool.skills.map.kernels import disc_cells
 from bt_envtool.skills.map.static_map import rasterise_convex
 from bt_envtool.skills.perception.candidates import ClusterConfig, find_object_clusters
 from bt_envtool.skills.perception.obstruction_detection import DetectionConfig, detect_obstructions
@@ -175,15 +176,6 @@ class TrackObstructions(_FrameConsumer):
         return Status.SUCCESS
 
 
-def disc_cells(grid: GridSpec, xy: tuple[float, float], radius: float) -> np.ndarray:
-    """Cells whose square a disc of ``radius`` [m] at ``xy`` [m] overlaps."""
-    gx, gy = grid.cell_centers()
-    half = 0.5 * grid.resolution
-    dx = np.maximum(np.abs(gx - xy[0]) - half, 0.0)
-    dy = np.maximum(np.abs(gy - xy[1]) - half, 0.0)
-    return np.asarray(np.hypot(dx, dy) < radius)
-
-
 START_FOOTPRINT_RADIUS = PR2_BASE.body_radius + 0.15  # [m]
 
 
@@ -300,6 +292,5 @@ __all__ = [
     "TrackObstructions",
     "UpdateCandidates",
     "UpdateScannedSpace",
-    "disc_cells",
     "rasterise_obstructions",
 ]

@@ -8,10 +8,10 @@ from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.exploration import LookAround, NextExplorationWaypoint, PlanPathToWaypoint, SkipWaypoint
-from bt_envtool.behaviours.sensing import disc_cells
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import CameraFrame, JointGroup
 from bt_envtool.services import Services
+from bt_envtool.skills.map.kernels import disc_cells
 from bt_envtool.skills.navigation.exploration import ExplorationWaypoint
 from bt_envtool.skills.navigation.head_scan import scan_sequence
 from tests.behaviours.fakes import FakeRobot, scan_everything, services_for, setup, writer

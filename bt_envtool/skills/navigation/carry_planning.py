@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import cv2
@@ -33,7 +32,8 @@ from bt_envtool.errors import NoPathFound, StartOccupied, UnreachableDropPose
 from bt_envtool.geometry import BoolGrid, FloatArray, Pose2D, wrap_angle
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.grid import GridSpec
-from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, RelaxedPlan, disc_kernel, plan_relaxed
+from bt_envtool.skills.map.kernels import disc_kernel, footprint_kernel
+from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, RelaxedPlan, plan_relaxed
 
 _log = logging.getLogger(__name__)
 
@@ -79,28 +79,6 @@ class CarryRoute:
             for a, b in zip(leg.poses[:-1], leg.poses[1:], strict=True):
                 total += a.distance_to(b)
         return total
-
-
-def footprint_kernel(
-    polygon: Sequence[Sequence[float]], yaw: float, resolution: float, margin: float = 0.0
-) -> NDArray[np.uint8]:
-    """Cells (as a centred kernel) a base-frame polygon covers at heading ``yaw`` [rad]
-    when the base centre is at a cell centre; grown by ``margin`` [m] (conservatively by
-    half a cell's diagonal, so that any cell the polygon touches is included)."""
-    poly = np.asarray(polygon, dtype=float)
-    c, s = math.cos(yaw), math.sin(yaw)
-    world = poly @ np.array([[c, s], [-s, c]])
-    grow = margin + resolution * math.sqrt(0.5)
-    reach = math.ceil((np.max(np.abs(world)) + grow) / resolution) + 1
-    size = 2 * reach + 1
-    scale = 8  # rasterise at 1/8 cell, then keep cells with any coverage
-    hi = np.zeros((size * scale, size * scale), dtype=np.uint8)
-    pts = (world / resolution + reach + 0.5) * scale
-    cv2.fillConvexPoly(hi, np.round(pts).astype(np.int32), 1)
-    if grow > 0:
-        k = 2 * math.ceil(grow / resolution * scale) + 1
-        hi = cv2.dilate(hi, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
-    return (hi.reshape(size, scale, size, scale).max(axis=(1, 3)) > 0).astype(np.uint8)
 
 
 def _dilate(mask: BoolGrid, kernel: NDArray[np.uint8]) -> BoolGrid:

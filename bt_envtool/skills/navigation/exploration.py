@@ -58,7 +58,7 @@ from bt_envtool.geometry import BoolGrid, Pose2D
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.grid import GridSpec
-from bt_envtool.skills.navigation.relaxed_planner import dilate_disc
+from bt_envtool.skills.map.kernels import dilate_disc, disc_cells
 
 logger = logging.getLogger(__name__)
 
@@ -160,15 +160,6 @@ class ExplorationWaypoint:
 
 
 # --- configuration space --------------------------------------------------------------------------------
-def _disc_cells(grid: GridSpec, xy: tuple[float, float], radius: float) -> BoolGrid:
-    """Cells a disc of ``radius`` [m] at ``xy`` [m] overlaps (exact disc-square test)."""
-    gx, gy = grid.cell_centers()
-    half = 0.5 * grid.resolution
-    dx = np.maximum(np.abs(gx - xy[0]) - half, 0.0)
-    dy = np.maximum(np.abs(gy - xy[1]) - half, 0.0)
-    return np.asarray(np.hypot(dx, dy) < radius)
-
-
 def _free_configurations(
     costmap: LayeredCostmap, lethal: BoolGrid, body_radius: float, support_radius: float
 ) -> BoolGrid:
@@ -222,7 +213,7 @@ def reachable_now(
     the disc is grown by half a cell diagonal so that the robot's own cell is free)."""
     lethal = costmap.lethal(unscanned_is_lethal=True)
     # Grown by half a cell diagonal so that the configuration of the robot's own cell is free.
-    under_robot = _disc_cells(costmap.grid, robot_xy, body_radius + math.sqrt(0.5) * costmap.grid.resolution)
+    under_robot = disc_cells(costmap.grid, robot_xy, body_radius + math.sqrt(0.5) * costmap.grid.resolution)
     lethal &= ~(under_robot & ~costmap.static & ~costmap.obstacles)
     free = _free_configurations(costmap, lethal, body_radius, support_radius)
     return _component_of(free, costmap.grid, robot_xy, snap_radius=2.0 * costmap.grid.resolution)
@@ -244,7 +235,7 @@ def _seen_floor(
     """Known cells plus the floor under the body now and at visited positions."""
     seen = costmap.known()
     for xy in (robot_xy, *visited):
-        seen = seen | _disc_cells(costmap.grid, (float(xy[0]), float(xy[1])), body_radius)
+        seen = seen | disc_cells(costmap.grid, (float(xy[0]), float(xy[1])), body_radius)
     return np.asarray(seen)
 
 

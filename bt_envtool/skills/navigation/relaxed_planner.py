@@ -73,6 +73,7 @@ from bt_envtool.geometry import Pose2D
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.grid import GridSpec
+from bt_envtool.skills.map.kernels import dilate_disc, rectangle_kernel
 
 logger = logging.getLogger(__name__)
 
@@ -202,43 +203,6 @@ class ConfigSpace:
     grid: GridSpec
     blocked: NDArray[np.bool_]
     obstruction: NDArray[np.int32]
-
-
-def disc_kernel(radius: float, resolution: float) -> NDArray[np.uint8]:
-    """Offsets of the cells a disc of ``radius`` [m] at a cell centre overlaps, as a kernel.
-
-    A cell at offset (dx, dy) [cells] is overlapped when the distance from the disc centre
-    to its square is below the radius; the centre cell always is.
-    """
-    reach = math.ceil(radius / resolution + 0.5)
-    d = np.arange(-reach, reach + 1, dtype=float)
-    gap = np.maximum(np.abs(d) - 0.5, 0.0)
-    near = np.hypot(gap[:, None], gap[None, :]) * resolution < radius
-    near[reach, reach] = True
-    return near.astype(np.uint8)
-
-
-def dilate_disc(mask: NDArray[np.bool_], radius: float, resolution: float, outside: bool) -> NDArray[np.bool_]:
-    """Configurations whose disc of ``radius`` [m] overlaps a True cell; ``outside`` is the
-    value beyond the map."""
-    kernel = disc_kernel(radius, resolution)
-    out = cv2.dilate(mask.astype(np.uint8), kernel, borderType=cv2.BORDER_CONSTANT, borderValue=1 if outside else 0)
-    return out.astype(bool)
-
-
-def rectangle_kernel(half_length: float, half_width: float, yaw: float, resolution: float) -> NDArray[np.uint8]:
-    """Cells a rectangle (half extents [m]) at heading ``yaw`` [rad] overlaps when centred
-    on a cell centre: rasterised at 1/8 cell and grown by half a cell, so a cell counts when
-    the rectangle reaches into its square."""
-    c, s_ = math.cos(yaw), math.sin(yaw)
-    corners = np.array([[sx * half_length, sy * half_width] for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1))])
-    world = corners @ np.array([[c, s_], [-s_, c]])
-    reach = math.ceil(np.max(np.abs(world)) / resolution + 0.5)
-    size, scale = 2 * reach + 1, 8
-    hi = np.zeros((size * scale, size * scale), dtype=np.uint8)
-    cv2.fillConvexPoly(hi, np.round((world / resolution + reach + 0.5) * scale).astype(np.int32), 1)
-    hi = cv2.dilate(hi, np.ones((scale + 1, scale + 1), np.uint8))
-    return (hi.reshape(size, scale, size, scale).max(axis=(1, 3)) > 0).astype(np.uint8)
 
 
 def _support_overlaps(

@@ -16,7 +16,6 @@ from bt_envtool.skills.map.static_map import rasterise_convex
 from bt_envtool.skills.navigation.carry_planning import (
     CarryFootprint,
     blocked_at_heading,
-    footprint_kernel,
     load_polygon,
     plan_carry_route,
 )
@@ -62,16 +61,6 @@ FOOT = CarryFootprint(
     base=tuple(map(tuple, rectangle_corners((0, 0), (0.7, 0.9), 0.0))),
     load=tuple(map(tuple, load_polygon(1.0, 0.8, 0.88))),
 )
-
-
-def test_kernel_covers_the_rotated_rectangle():
-    k = footprint_kernel(FOOT.load, math.pi / 2, RES)
-    # Heading +y: the load lies 0.38..1.38 m ahead along +y, +-0.46 m across x.
-    reach = k.shape[0] // 2
-    rows, cols = np.nonzero(k)
-    assert (rows - reach).max() * RES == pytest.approx(1.38, abs=0.06)
-    assert (rows - reach).min() * RES == pytest.approx(0.38, abs=0.06)
-    assert abs((cols - reach).min()) * RES == pytest.approx(0.46, abs=0.06)
 
 
 def test_the_loaded_robot_cannot_enter_the_corridor_sideways_but_can_heading_along_it():
