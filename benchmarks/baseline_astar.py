@@ -2,7 +2,7 @@
 
 Same objective, moves and configuration-space layers as
 :func:`bt_envtool.skills.navigation.relaxed_planner.plan_relaxed` (it calls the same
-:func:`~bt_envtool.skills.navigation.relaxed_planner.build_config_space`), so only the search differs:
+:func:`~bt_envtool.skills.navigation.configuration_space.build_config_space`), so only the search differs:
 
 * state = cell of the base centre, 8-connected, length 1 or sqrt(2) cells; a diagonal
   move needs both orthogonal neighbours unblocked;
@@ -24,7 +24,8 @@ from dataclasses import dataclass
 
 from bt_envtool.geometry import Pose2D
 from bt_envtool.skills.map.costmap import LayeredCostmap
-from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, build_config_space
+from bt_envtool.skills.navigation.configuration_space import build_config_space
+from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig
 
 SQRT2 = math.sqrt(2.0)
 _MOVES = (

@@ -23,7 +23,7 @@ from bt_envtool.geometry import Pose2D, polygon_area
 from bt_envtool.robot import CameraFrame
 from bt_envtool.services import TimingSummary
 from bt_envtool.skills.map.costmap import LayeredCostmap
-from bt_envtool.skills.navigation.relaxed_planner import RelaxedPlan
+from bt_envtool.skills.navigation.relaxed_planner import RelaxedPath
 from bt_envtool.skills.perception.obstruction_tracking import TrackedObstruction
 from bt_envtool.skills.perception.types import Candidate
 
@@ -69,7 +69,7 @@ class PlanSnapshot:
     """A plan with the costmap it was made on (copied)."""
 
     stamp: float
-    plan: RelaxedPlan
+    plan: RelaxedPath
     costmap: LayeredCostmap
 
 
@@ -122,7 +122,7 @@ class RunRecorder:
         if target is not None:
             self.targets.setdefault(target.candidate_id, target)
         plan_version = int(self.get(keys.PLAN_VERSION, -1))
-        plan: RelaxedPlan | None = self.get(keys.PLAN)
+        plan: RelaxedPath | None = self.get(keys.PLAN)
         if plan is not None and plan_version != self._plan_version:
             self._plan_version = plan_version
             snapshot = PlanSnapshot(stamp, plan, self.get(keys.COSTMAP).copy())

@@ -24,7 +24,7 @@ from bt_envtool.services import TimingRecorder
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.navigation.exploration import ExplorationConfig, ExplorationWaypoint, coverage, plan_exploration
 from bt_envtool.skills.navigation.head_scan import scan_sequence
-from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, RelaxedPlan
+from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, RelaxedPath
 
 _log = logging.getLogger(__name__)
 
@@ -135,7 +135,7 @@ class PlanPathToWaypoint(RobotBehaviour):
         super().__init__(name)
         self.config = replace(config, goal_tolerance=goal_tolerance)
         self.fallback_body_radius = fallback_body_radius
-        self._job: Job[tuple[RelaxedPlan, PlannerConfig]] = Job()
+        self._job: Job[tuple[RelaxedPath, PlannerConfig]] = Job()
         self.reads(keys.WAYPOINT, keys.BASE_POSE, keys.COSTMAP)
         self.writes(keys.WAYPOINT_PATH, keys.WAYPOINT_PATH_VERSION)
 

@@ -25,7 +25,7 @@ typo is an ``AttributeError`` at import, not a silent new key.
     the relaxed planner reads changed: obstacles, obstructions, traversable), scan_version
     (int: rises when cells were newly scanned), traversable_version (int).
 ``/plan``
-    relaxed (RelaxedPlan | None), path (tuple[Pose2D, ...], its poses), version (int: rises
+    relaxed (RelaxedPath | None), path (tuple[Pose2D, ...], its poses), version (int: rises
     with every new plan), map_version (int: /map/version the plan was made for),
     obstructions_to_resolve (tuple[int, ...], obstruction ids the plan crosses),
     violations (tuple[Violation, ...]).

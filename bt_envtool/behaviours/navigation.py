@@ -38,8 +38,7 @@ from bt_envtool.robot import JointGroup
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.skills.navigation.head_scan import PR2_HEAD, head_angles_to_look_at
 from bt_envtool.skills.navigation.path_following import FollowCommand, FollowerConfig, PathFollower, free_distance_ahead
-from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig
-from bt_envtool.skills.navigation.relaxed_planner import RelaxedPlan as Plan
+from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, RelaxedPath
 
 _log = logging.getLogger(__name__)
 
@@ -89,7 +88,7 @@ class RelaxedPlan(RobotBehaviour):
         /task/goal (tuple[float, float]) [m], /perception/base_pose (Pose2D),
         /map/costmap (LayeredCostmap), /map/version (int), /map/traversable_version (int).
     Outputs:
-        /plan/relaxed (RelaxedPlan | None), /plan/path (tuple[Pose2D, ...]),
+        /plan/relaxed (RelaxedPath | None), /plan/path (tuple[Pose2D, ...]),
         /plan/version (int), /plan/map_version (int),
         /plan/obstructions_to_resolve (tuple[int, ...]), /plan/violations (tuple[Violation, ...]).
     Failure codes: the planner's (``no_path_found``, ``start_occupied``, ``goal_occupied``,
@@ -116,7 +115,7 @@ class RelaxedPlan(RobotBehaviour):
             keys.OBSTRUCTIONS_TO_RESOLVE,
             keys.VIOLATIONS,
         )
-        self._job: Job[tuple[Plan, PlannerConfig]] = Job()
+        self._job: Job[tuple[RelaxedPath, PlannerConfig]] = Job()
         self._job_preempts = False
         self._job_reason = ""
         self._job_inputs: tuple[int, int, tuple[float, float]] = (-1, -1, (math.nan, math.nan))
@@ -144,7 +143,7 @@ class RelaxedPlan(RobotBehaviour):
                 return Status.RUNNING
             self.feedback_message = f"replanning in the background ({self._job_reason})"
             return Status.SUCCESS
-        plan: Plan | None = self.read(keys.PLAN)
+        plan: RelaxedPath | None = self.read(keys.PLAN)
         standing = self._standing_failure(pose, goal_xy) if plan is None else None
         if standing is not None:
             return standing
@@ -171,7 +170,9 @@ class RelaxedPlan(RobotBehaviour):
         self._failure = None
         return None
 
-    def _replan_reason(self, plan: Plan | None, pose: Pose2D, goal_xy: tuple[float, float]) -> tuple[str | None, bool]:
+    def _replan_reason(
+        self, plan: RelaxedPath | None, pose: Pose2D, goal_xy: tuple[float, float]
+    ) -> tuple[str | None, bool]:
         map_version = int(self.read(keys.MAP_VERSION, 0))
         traversable_version = int(self.read(keys.TRAVERSABLE_VERSION, 0))
         if plan is None:
@@ -228,7 +229,7 @@ class RelaxedPlan(RobotBehaviour):
         _log.info("%s: background replan failed (%s); keeping the current plan", self.name, error)
         return None
 
-    def _adopt(self, plan: Plan, used: PlannerConfig) -> None:
+    def _adopt(self, plan: RelaxedPath, used: PlannerConfig) -> None:
         self._failure = None
         self._plan_inputs = self._job_inputs
         self._checked_map_version = self._job_inputs[0]
@@ -249,7 +250,7 @@ class RelaxedPlan(RobotBehaviour):
         self.increment(keys.PLAN_VERSION)
 
     @staticmethod
-    def _describe(plan: Plan) -> str:
+    def _describe(plan: RelaxedPath) -> str:
         if plan.is_sound:
             return f"sound path, {plan.length_m:.1f} m"
         ids = ", ".join(str(i) for i in plan.obstruction_ids)
@@ -266,7 +267,7 @@ class RelaxedPlan(RobotBehaviour):
 class PathIsSound(RobotBehaviour):
     """SUCCESS when the relaxed plan crosses no obstruction (it can be driven as it is).
 
-    Inputs: /plan/relaxed (RelaxedPlan | None).
+    Inputs: /plan/relaxed (RelaxedPath | None).
     """
 
     def __init__(self, name: str = "PathIsSound?") -> None:
@@ -274,7 +275,7 @@ class PathIsSound(RobotBehaviour):
         self.reads(keys.PLAN)
 
     def update(self) -> Status:
-        plan: Plan | None = self.read(keys.PLAN)
+        plan: RelaxedPath | None = self.read(keys.PLAN)
         if plan is None:
             self.feedback_message = "no plan"
             return Status.FAILURE

@@ -2,7 +2,7 @@
 planning job RelaxedPlan and the exploration driver share.
 
 A path is checked in the planner's own configuration space
-(:func:`~bt_envtool.skills.navigation.relaxed_planner.build_config_space`) for the footprint it was
+(:func:`~bt_envtool.skills.navigation.configuration_space.build_config_space`) for the footprint it was
 planned with, so a path is invalid exactly when replanning would not return it: a pose
 ahead of the robot is blocked (its body disc overlaps map or seen-obstacle cells: new
 lethal cells) or lies in an obstruction the plan did not mean to cross. Unscanned space is
@@ -24,7 +24,8 @@ from bt_envtool.errors import StartOccupied
 from bt_envtool.geometry import Pose2D
 from bt_envtool.services import TimingRecorder
 from bt_envtool.skills.map.costmap import LayeredCostmap
-from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, RelaxedPlan, build_config_space, plan_relaxed
+from bt_envtool.skills.navigation.configuration_space import build_config_space
+from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, RelaxedPath, plan_relaxed
 
 
 def nearest_index(path: Sequence[Pose2D], xy: tuple[float, float], start: int = 0) -> int:
@@ -90,7 +91,7 @@ def plan_path(
     fallback_body_radius: float | None,
     timings: TimingRecorder | None = None,
     timing_name: str = "relaxed_planning",
-) -> tuple[RelaxedPlan, PlannerConfig]:
+) -> tuple[RelaxedPath, PlannerConfig]:
     """:func:`plan_relaxed` on ``costmap`` (a copy the caller no longer touches); when the
     start is blocked for the padded footprint, once more with ``fallback_body_radius``
     (the robot may stand closer to things than the planner's margin). Returns the plan and

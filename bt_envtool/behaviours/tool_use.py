@@ -19,7 +19,7 @@ from bt_envtool.skills.affordance.inverse_affordance import (
     ObstructionInfo,
     inverse_affordance_query,
 )
-from bt_envtool.skills.navigation.relaxed_planner import RelaxedPlan
+from bt_envtool.skills.navigation.relaxed_planner import RelaxedPath
 from bt_envtool.skills.perception.candidates import EvaluationConfig, evaluate_candidates
 from bt_envtool.skills.perception.obstruction_tracking import TrackedObstruction
 from bt_envtool.skills.perception.placement_check import mark_traversable
@@ -32,7 +32,7 @@ class ObstructionToResolve(RobotBehaviour):
     """SUCCESS when the relaxed plan crosses an obstruction (so one must be resolved) and
     tool-use attempts are left.
 
-    Inputs: /plan/relaxed (RelaxedPlan | None), /task/tool_use_attempts (int).
+    Inputs: /plan/relaxed (RelaxedPath | None), /task/tool_use_attempts (int).
     Failure codes: ``tool_use_attempts_exhausted`` after ``max_attempts`` attempts.
     """
 
@@ -42,7 +42,7 @@ class ObstructionToResolve(RobotBehaviour):
         self.reads(keys.PLAN, keys.TOOL_USE_ATTEMPTS)
 
     def update(self) -> Status:
-        plan: RelaxedPlan | None = self.read(keys.PLAN)
+        plan: RelaxedPath | None = self.read(keys.PLAN)
         if plan is None or plan.is_sound:
             self.feedback_message = "no plan" if plan is None else "the path is sound: nothing to resolve"
             return Status.FAILURE
@@ -61,7 +61,7 @@ class InverseAffordance(RobotBehaviour):
     have (paper IV-C): at least the crossing length plus margins, at least the wheel track
     wide, thin, light and small enough to carry. Counts a tool-use attempt.
 
-    Inputs: /plan/relaxed (RelaxedPlan), /perception/obstructions (list[TrackedObstruction]).
+    Inputs: /plan/relaxed (RelaxedPath), /perception/obstructions (list[TrackedObstruction]).
     Outputs:
         /manipulation/query (AffordanceQuery), /manipulation/crossing_pose (Pose2D: where
         the object's centre should go, yaw along the crossing), /manipulation/obstruction_id
@@ -86,7 +86,7 @@ class InverseAffordance(RobotBehaviour):
         )
 
     def update(self) -> Status:
-        plan: RelaxedPlan | None = self.read(keys.PLAN)
+        plan: RelaxedPath | None = self.read(keys.PLAN)
         if plan is None or not plan.violations:
             return self.fail("no_obstruction", "the plan crosses no obstruction")
         violation = plan.violations[0]

@@ -19,7 +19,7 @@ from bt_envtool.behaviours.tool_use import (
 from bt_envtool.geometry import Pose2D, rectangle_corners
 from bt_envtool.services import Services
 from bt_envtool.skills.map.static_map import rasterise_convex
-from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, RelaxedPlan, plan_relaxed
+from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, RelaxedPath, plan_relaxed
 from bt_envtool.skills.perception.obstruction_tracking import ObstructionTracker
 from bt_envtool.skills.perception.types import Candidate, ObstructionObservation, RestsOn
 from tests.behaviours.fakes import FakeRobot, scan_everything, services_for, setup, writer
@@ -28,7 +28,7 @@ START = Pose2D(1.0, 2.0, 0.0)
 HOLE = np.array([(2.8, 0.05), (3.3, 0.05), (3.3, 3.95), (2.8, 3.95)])  # across the whole room
 
 
-def _blocked_plan(services: Services) -> RelaxedPlan:
+def _blocked_plan(services: Services) -> RelaxedPath:
     """A reported hole across the room, in the costmap and on the blackboard, and the
     relaxed plan that crosses it."""
     tracker = ObstructionTracker()

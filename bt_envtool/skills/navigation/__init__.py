@@ -1,6 +1,13 @@
-"""Moving the base: the constraint-relaxed planner (configuration space, search, API),
-path following and its look-ahead checks, exploration waypoints, carry routes for the
-loaded base, head scans, and short straight base moves next to objects.
+"""Moving the base.
+
+* ``configuration_space``: the planner's configuration space (hard and soft layers, moves).
+* ``relaxed_search``: A* with the least-entries bound over that space, path cost.
+* ``relaxed_planner``: the constraint-relaxed planner's API (``plan_relaxed``, ``RelaxedPath``).
+* ``path_following``: the path follower (base twists along a path) and its look-ahead checks.
+* ``exploration``: exploration waypoints that cover the reachable floor.
+* ``carry_planning``: routes for the base carrying an object (fixed-heading legs, turn spots).
+* ``head_scan``: head angles to look at a point, and scan sequences.
+* ``base_moves``: short straight base moves next to objects (docking, backing off).
 
 May import: ``skills.map``, ``skills.perception`` and ``bt_envtool`` top-level modules.
 Never manipulation or affordance.

@@ -33,7 +33,7 @@ from bt_envtool.geometry import BoolGrid, FloatArray, Pose2D, wrap_angle
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.grid import GridSpec
 from bt_envtool.skills.map.kernels import disc_kernel, footprint_kernel
-from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, RelaxedPlan, plan_relaxed
+from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, RelaxedPath, plan_relaxed
 
 _log = logging.getLogger(__name__)
 
@@ -212,7 +212,7 @@ def _translate(
     planner: PlannerConfig,
     prefix: tuple[Pose2D, ...] = (),
 ) -> CarryLeg:
-    plan: RelaxedPlan = plan_relaxed(costmap, start, (goal.x, goal.y), planner, blocked=blocked)
+    plan: RelaxedPath = plan_relaxed(costmap, start, (goal.x, goal.y), planner, blocked=blocked)
     if not plan.is_sound:
         raise NoPathFound(
             f"carrying from ({start.x:.2f}, {start.y:.2f}) to ({goal.x:.2f}, {goal.y:.2f}) would "

@@ -7,7 +7,7 @@ paper's: on-the-spot rotations (the head pans all round), wall following, and fr
 (paper, footnote 2): space behind an obstruction is neither searched nor driven through.
 
 Configuration space (one configuration per cell centre, as in
-:mod:`bt_envtool.skills.navigation.relaxed_planner`):
+:mod:`bt_envtool.skills.navigation.configuration_space`):
 
 * a configuration is *hard-blocked* when the body disc (``body_radius`` [m]) overlaps a
   lethal cell; a disc overlaps a cell when the distance from its centre to the cell's

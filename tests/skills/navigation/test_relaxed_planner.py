@@ -18,7 +18,8 @@ from bt_envtool.geometry import Pose2D
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.grid import GridSpec
-from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, build_config_space, plan_relaxed
+from bt_envtool.skills.navigation.configuration_space import build_config_space
+from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, plan_relaxed
 
 RES = 0.05
 PENALTY = 1e4
