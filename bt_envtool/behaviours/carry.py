@@ -21,7 +21,8 @@ from bt_envtool.skills.manipulation.grasp_geometry import base_footprint_world
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.navigation.base_moves import object_cells
 from bt_envtool.skills.navigation.carry_planning import CarryFootprint, CarryRoute, load_polygon, plan_carry_route
-from bt_envtool.skills.navigation.path_following import FollowerConfig, PathFollower, free_distance_ahead
+from bt_envtool.skills.navigation.path_clearance import free_distance_ahead
+from bt_envtool.skills.navigation.path_following import FollowerConfig, PathFollower
 from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig
 from bt_envtool.skills.perception.slip_monitor import HeldObjectMonitor
 

@@ -3,7 +3,8 @@
 * ``configuration_space``: the planner's configuration space (hard and soft layers, moves).
 * ``relaxed_search``: A* with the least-entries bound over that space, path cost.
 * ``relaxed_planner``: the constraint-relaxed planner's API (``plan_relaxed``, ``RelaxedPath``).
-* ``path_following``: the path follower (base twists along a path) and its look-ahead checks.
+* ``path_following``: the path follower (base twists along a path).
+* ``path_clearance``: how far the body can go along the path (the look-ahead footprint check).
 * ``exploration``: exploration waypoints that cover the reachable floor.
 * ``carry_planning``: routes for the base carrying an object (fixed-heading legs, turn spots).
 * ``head_scan``: head angles to look at a point, and scan sequences.
