@@ -16,7 +16,6 @@ from py_trees.common import Status
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, result_or_error, stop_base
 from bt_envtool.behaviours.navigation import DEFAULT_PLANNER
-from bt_envtool.behaviours.path_checks import plan_path
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import CameraFrame, JointGroup
 from bt_envtool.robot_model import PR2_BASE
@@ -25,6 +24,7 @@ from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.navigation.exploration import ExplorationConfig, ExplorationWaypoint, coverage, plan_exploration
 from bt_envtool.skills.navigation.head_scan import scan_sequence
 from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, RelaxedPath
+from bt_envtool.skills.navigation.replanning import plan_path
 
 _log = logging.getLogger(__name__)
 

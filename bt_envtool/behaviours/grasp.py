@@ -24,7 +24,6 @@ from bt_envtool.behaviours.motion import (
     to_world_box,
 )
 from bt_envtool.behaviours.navigation import DEFAULT_PLANNER
-from bt_envtool.behaviours.path_checks import plan_path
 from bt_envtool.errors import GraspFailed, InvalidCandidate, ManipulationTimeout, ObjectSlipped, SkillError
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import ARMS, JointGroup
@@ -45,6 +44,7 @@ from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.navigation.base_moves import choose_stance
 from bt_envtool.skills.navigation.path_following import FollowerConfig, PathFollower
 from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig
+from bt_envtool.skills.navigation.replanning import plan_path
 from bt_envtool.skills.perception.slip_monitor import measure_held
 from bt_envtool.skills.perception.types import Candidate, OrientedBox
 

@@ -32,7 +32,6 @@ from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, result_or_error, stop_base
-from bt_envtool.behaviours.path_checks import distance_to_path, plan_path, remaining_path_problem
 from bt_envtool.geometry import Pose2D, wrap_angle
 from bt_envtool.robot import JointGroup
 from bt_envtool.robot_model import PR2_BASE
@@ -40,6 +39,7 @@ from bt_envtool.skills.navigation.head_scan import PR2_HEAD, head_angles_to_look
 from bt_envtool.skills.navigation.path_clearance import free_distance_ahead
 from bt_envtool.skills.navigation.path_following import FollowCommand, FollowerConfig, PathFollower
 from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, RelaxedPath
+from bt_envtool.skills.navigation.replanning import distance_to_path, plan_path, remaining_path_problem
 
 _log = logging.getLogger(__name__)
 

@@ -5,6 +5,7 @@
 * ``relaxed_planner``: the constraint-relaxed planner's API (``plan_relaxed``, ``RelaxedPath``).
 * ``path_following``: the path follower (base twists along a path).
 * ``path_clearance``: how far the body can go along the path (the look-ahead footprint check).
+* ``replanning``: whether the rest of a planned path still holds, and the shared planning call.
 * ``exploration``: exploration waypoints that cover the reachable floor.
 * ``carry_planning``: routes for the base carrying an object (fixed-heading legs, turn spots).
 * ``head_scan``: head angles to look at a point, and scan sequences.

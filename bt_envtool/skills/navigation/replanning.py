@@ -1,14 +1,16 @@
-"""Whether the rest of a planned path is still good on the current costmap, and the one
-planning job RelaxedPlan and the exploration driver share.
+"""When and how to replan a base path on a costmap that keeps changing: whether the rest
+of a planned path is still good, how far the robot is off it, and the one planning call
+the navigation and exploration behaviours share.
 
 A path is checked in the planner's own configuration space
-(:func:`~bt_envtool.skills.navigation.configuration_space.build_config_space`) for the footprint it was
-planned with, so a path is invalid exactly when replanning would not return it: a pose
-ahead of the robot is blocked (its body disc overlaps map or seen-obstacle cells: new
-lethal cells) or lies in an obstruction the plan did not mean to cross. Unscanned space is
-not a problem here (the global plan is optimistic); the follower stops short of it.
+(:func:`~bt_envtool.skills.navigation.configuration_space.build_config_space`) for the
+footprint it was planned with, so a path is invalid exactly when replanning would not
+return it: a pose ahead of the robot is blocked (its body disc overlaps map or
+seen-obstacle cells: new lethal cells) or lies in an obstruction the plan did not mean to
+cross. Unscanned space is not a problem here (the global plan is optimistic); the follower
+stops short of it (:mod:`bt_envtool.skills.navigation.path_clearance`).
 
-Units: metres.
+Units: metres, seconds.
 """
 
 from __future__ import annotations
@@ -17,15 +19,21 @@ import math
 import time
 from collections.abc import Collection, Sequence
 from dataclasses import replace
+from typing import Protocol
 
 import numpy as np
 
 from bt_envtool.errors import StartOccupied
 from bt_envtool.geometry import Pose2D
-from bt_envtool.services import TimingRecorder
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.navigation.configuration_space import build_config_space
 from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, RelaxedPath, plan_relaxed
+
+
+class DurationRecorder(Protocol):
+    """Where :func:`plan_path` records its wall time (``bt_envtool.services.TimingRecorder``)."""
+
+    def record(self, name: str, seconds: float) -> None: ...
 
 
 def nearest_index(path: Sequence[Pose2D], xy: tuple[float, float], start: int = 0) -> int:
@@ -89,7 +97,7 @@ def plan_path(
     goal_xy: tuple[float, float],
     config: PlannerConfig,
     fallback_body_radius: float | None,
-    timings: TimingRecorder | None = None,
+    timings: DurationRecorder | None = None,
     timing_name: str = "relaxed_planning",
 ) -> tuple[RelaxedPath, PlannerConfig]:
     """:func:`plan_relaxed` on ``costmap`` (a copy the caller no longer touches); when the
