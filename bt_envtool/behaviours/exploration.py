@@ -21,7 +21,8 @@ from bt_envtool.robot import CameraFrame, JointGroup
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.services import TimingRecorder
 from bt_envtool.skills.map.costmap import LayeredCostmap
-from bt_envtool.skills.navigation.exploration import ExplorationConfig, ExplorationWaypoint, coverage, plan_exploration
+from bt_envtool.skills.navigation.exploration import ExplorationConfig, ExplorationWaypoint, plan_exploration
+from bt_envtool.skills.navigation.floor_coverage import coverage
 from bt_envtool.skills.navigation.head_scan import scan_sequence
 from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, RelaxedPath
 from bt_envtool.skills.navigation.replanning import plan_path

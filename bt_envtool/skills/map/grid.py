@@ -3,12 +3,15 @@
 Arrays are indexed ``[row, col] = [iy, ix]``; cell ``(iy, ix)`` covers
 ``[x0 + ix*res, x0 + (ix+1)*res) x [y0 + iy*res, y0 + (iy+1)*res)`` in the world frame,
 so row 0 is at the smallest y (the ROS map_server image flips this on save/load).
+
+:func:`block_reduce` coarsens a layer by square blocks of cells (max or sum per block).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -58,3 +61,15 @@ class GridSpec:
         ys = self.origin_y + (np.arange(self.height) + 0.5) * self.resolution
         gx, gy = np.meshgrid(xs, ys)
         return gx, gy
+
+
+def block_reduce(a: NDArray[np.float64], f: int, how: Literal["max", "sum"]) -> NDArray[np.float64]:
+    """``a`` coarsened by ``f`` x ``f`` blocks, each the max or the sum of its cells; the
+    grid is padded with zeros to a multiple of ``f`` (cell ``(r, c)`` lands in block
+    ``(r // f, c // f)``)."""
+    h, w = a.shape
+    hc, wc = -(-h // f), -(-w // f)
+    padded = np.zeros((hc * f, wc * f), dtype=a.dtype)
+    padded[:h, :w] = a
+    blocks = padded.reshape(hc, f, wc, f)
+    return np.asarray(blocks.max(axis=(1, 3)) if how == "max" else blocks.sum(axis=(1, 3)))

@@ -5,7 +5,7 @@ Layers (:func:`build_config_space`):
 
 * hard: a configuration is blocked when the body disc (radius ``body_radius`` [m]) overlaps
   a lethal costmap cell (``costmap.lethal(unscanned_is_lethal)``). Space outside the map
-  is lethal (as in :mod:`bt_envtool.skills.navigation.exploration`).
+  is lethal (as in :mod:`bt_envtool.skills.navigation.floor_coverage`).
 * soft: a configuration is *in obstruction k* when the support disc (radius
   ``support_radius`` [m], the disc holding the wheel contacts) overlaps a cell of active
   obstruction ``k``. When the disc overlaps several obstructions the configuration is

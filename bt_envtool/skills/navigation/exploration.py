@@ -6,27 +6,12 @@ paper's: on-the-spot rotations (the head pans all round), wall following, and fr
 (the edge of scanned space). Obstructions are never resolved just to search more
 (paper, footnote 2): space behind an obstruction is neither searched nor driven through.
 
-Configuration space (one configuration per cell centre, as in
-:mod:`bt_envtool.skills.navigation.configuration_space`):
-
-* a configuration is *hard-blocked* when the body disc (``body_radius`` [m]) overlaps a
-  lethal cell; a disc overlaps a cell when the distance from its centre to the cell's
-  square is below the radius. Space outside the map is lethal.
-* it is *in an obstruction* when the support disc (``support_radius`` [m], the wheels)
-  overlaps an active obstruction cell.
-* it is *reachable* when it is neither and joins the robot's configuration through
-  4-connected steps (a subset of the planner's 8-connected moves, so the planner can
-  drive every step this module calls reachable).
-
-Two variants: :func:`reachable_floor` is optimistic (unscanned cells might be free: where
-the robot *could* get), :func:`reachable_now` is what it may drive today (unscanned cells
-are lethal, except the floor under the robot's body, which it stands on).
-
-Coverage (:func:`coverage`): the *searchable floor* is the floor (not map, obstacle or
-obstruction) that the body disc sweeps over the optimistic reachable configurations; an
-object the robot could fetch stands there. Coverage is the fraction of it that is known
-(scanned, or a traversable override) or lies under the robot's body now or at an
-already visited waypoint (nothing stands where the robot stood).
+Where the robot can drive now, the searchable floor and its coverage are
+:mod:`bt_envtool.skills.navigation.floor_coverage`'s; every waypoint is a configuration
+of :func:`~bt_envtool.skills.navigation.floor_coverage.reachable_now`. Candidates (the
+robot's own spot, wall-following poses, poses facing frontiers) are chosen by greedy set
+cover of the unseen searchable floor they would show, and visited in the order of
+:mod:`bt_envtool.skills.navigation.visit_order`.
 
 Sensor model for waypoint selection: from the base position the camera sees the floor
 between ``sensor_min_range`` and ``sensor_range`` [m] in every direction (the head pans
@@ -40,7 +25,6 @@ Units: metres, radians, square metres for areas. Frame: world.
 from __future__ import annotations
 
 import functools
-import itertools
 import logging
 import math
 import time
@@ -51,19 +35,23 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from bt_envtool.geometry import BoolGrid, Pose2D
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.skills.map.costmap import LayeredCostmap
-from bt_envtool.skills.map.grid import GridSpec
-from bt_envtool.skills.map.kernels import dilate_disc, disc_cells
+from bt_envtool.skills.map.grid import GridSpec, block_reduce
+from bt_envtool.skills.navigation.floor_coverage import (
+    FOUR_CONNECTED,
+    reachable_floor,
+    reachable_now,
+    searchable_floor,
+    seen_floor,
+)
+from bt_envtool.skills.navigation.visit_order import nearest_cell, order_route, path_distances, route_length
 
 logger = logging.getLogger(__name__)
 
 WaypointKind = Literal["rotate", "wall", "frontier"]
-FOUR_CONNECTED = ndimage.generate_binary_structure(2, 1)
 EIGHT_CONNECTED = np.ones((3, 3), dtype=bool)
 
 
@@ -159,103 +147,6 @@ class ExplorationWaypoint:
     gain_m2: float
 
 
-# --- configuration space --------------------------------------------------------------------------------
-def _free_configurations(
-    costmap: LayeredCostmap, lethal: BoolGrid, body_radius: float, support_radius: float
-) -> BoolGrid:
-    res = costmap.grid.resolution
-    blocked = dilate_disc(lethal, body_radius, res, outside=True)
-    active = costmap.active_obstructions() > 0
-    if active.any():
-        blocked |= dilate_disc(active, support_radius, res, outside=False)
-    return ~blocked
-
-
-def _component_of(free: BoolGrid, grid: GridSpec, xy: tuple[float, float], snap_radius: float) -> BoolGrid:
-    """The 4-connected component of ``free`` holding the configuration at ``xy``, or the
-    nearest free one within ``snap_radius`` [m]; all False when there is none."""
-    row, col = grid.world_to_cell(*xy)
-    reach = math.ceil(snap_radius / grid.resolution)
-    r0, r1 = max(row - reach, 0), min(row + reach + 1, grid.height)
-    c0, c1 = max(col - reach, 0), min(col + reach + 1, grid.width)
-    window = free[r0:r1, c0:c1] if r0 < r1 and c0 < c1 else np.zeros((0, 0), dtype=bool)
-    if not window.any():
-        logger.warning("no free configuration within %.2f m of (%.2f, %.2f)", snap_radius, *xy)
-        return np.zeros(grid.shape, dtype=bool)
-    rr, cc = np.nonzero(window)
-    k = int(np.argmin((rr + r0 - row) ** 2 + (cc + c0 - col) ** 2))
-    seed = (int(rr[k] + r0), int(cc[k] + c0))
-    labels, _ = ndimage.label(free, structure=FOUR_CONNECTED)
-    return np.asarray(labels == labels[seed])
-
-
-def reachable_floor(
-    costmap: LayeredCostmap,
-    robot_xy: tuple[float, float],
-    body_radius: float = PR2_BASE.body_radius,
-    support_radius: float = PR2_BASE.support_radius,
-) -> BoolGrid:
-    """Configurations the base could reach from ``robot_xy`` [m] if unscanned space were
-    free: the body disc off map and obstacle cells, the support disc off active
-    obstructions (optimistic; see the module docstring)."""
-    free = _free_configurations(costmap, costmap.lethal(unscanned_is_lethal=False), body_radius, support_radius)
-    return _component_of(free, costmap.grid, robot_xy, snap_radius=0.5 * body_radius)
-
-
-def reachable_now(
-    costmap: LayeredCostmap,
-    robot_xy: tuple[float, float],
-    body_radius: float = PR2_BASE.body_radius,
-    support_radius: float = PR2_BASE.support_radius,
-) -> BoolGrid:
-    """Configurations the base can drive to now: like :func:`reachable_floor` but unscanned
-    cells are lethal, except those under the body disc at ``robot_xy`` (it stands there;
-    the disc is grown by half a cell diagonal so that the robot's own cell is free)."""
-    lethal = costmap.lethal(unscanned_is_lethal=True)
-    # Grown by half a cell diagonal so that the configuration of the robot's own cell is free.
-    under_robot = disc_cells(costmap.grid, robot_xy, body_radius + math.sqrt(0.5) * costmap.grid.resolution)
-    lethal &= ~(under_robot & ~costmap.static & ~costmap.obstacles)
-    free = _free_configurations(costmap, lethal, body_radius, support_radius)
-    return _component_of(free, costmap.grid, robot_xy, snap_radius=2.0 * costmap.grid.resolution)
-
-
-def searchable_floor(
-    costmap: LayeredCostmap, reachable: BoolGrid, body_radius: float = PR2_BASE.body_radius
-) -> BoolGrid:
-    """Floor cells (not map, obstacle or active obstruction) that the body disc sweeps
-    over the ``reachable`` configurations."""
-    swept = dilate_disc(reachable, body_radius, costmap.grid.resolution, outside=False)
-    floor = ~costmap.static & ~costmap.obstacles & (costmap.active_obstructions() == 0)
-    return np.asarray(swept & floor)
-
-
-def _seen_floor(
-    costmap: LayeredCostmap, robot_xy: tuple[float, float], visited: Sequence[tuple[float, float]], body_radius: float
-) -> BoolGrid:
-    """Known cells plus the floor under the body now and at visited positions."""
-    seen = costmap.known()
-    for xy in (robot_xy, *visited):
-        seen = seen | disc_cells(costmap.grid, (float(xy[0]), float(xy[1])), body_radius)
-    return np.asarray(seen)
-
-
-def coverage(
-    costmap: LayeredCostmap,
-    robot_xy: tuple[float, float],
-    body_radius: float = PR2_BASE.body_radius,
-    support_radius: float = PR2_BASE.support_radius,
-    visited: Sequence[tuple[float, float]] = (),
-) -> float:
-    """Fraction in [0, 1] of the searchable floor that is seen (module docstring); 1.0 when
-    there is no searchable floor at all."""
-    search = searchable_floor(costmap, reachable_floor(costmap, robot_xy, body_radius, support_radius), body_radius)
-    total = int(search.sum())
-    if total == 0:
-        return 1.0
-    seen = _seen_floor(costmap, robot_xy, visited, body_radius)
-    return float((search & seen).sum()) / total
-
-
 # --- candidates -----------------------------------------------------------------------------------------
 @dataclass
 class _Candidates:
@@ -330,15 +221,6 @@ def _frontier_candidates(
 
 
 # --- visibility -----------------------------------------------------------------------------------------
-def _block_reduce(a: NDArray[np.float64], f: int, how: Literal["max", "sum"]) -> NDArray[np.float64]:
-    h, w = a.shape
-    hc, wc = -(-h // f), -(-w // f)
-    padded = np.zeros((hc * f, wc * f), dtype=a.dtype)
-    padded[:h, :w] = a
-    blocks = padded.reshape(hc, f, wc, f)
-    return np.asarray(blocks.max(axis=(1, 3)) if how == "max" else blocks.sum(axis=(1, 3)))
-
-
 @functools.lru_cache(maxsize=8)
 def _ray_offsets(range_cells: float) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64]]:
     """Cell offsets (rays x samples) of rays cast all round from a cell centre, sampled
@@ -360,7 +242,7 @@ def _visible_sets(
     grid = costmap.grid
     f = max(1, round(config.gain_resolution / grid.resolution))
     cell = grid.resolution * f
-    occluder = _block_reduce((costmap.static | costmap.obstacles).astype(float), f, "max") > 0
+    occluder = block_reduce((costmap.static | costmap.obstacles).astype(float), f, "max") > 0
     hc, wc = occluder.shape
     dr, dc, dist = _ray_offsets(config.sensor_range / cell)
     row0 = np.floor((xy[:, 1] - grid.origin_y) / cell).astype(np.intp)
@@ -375,64 +257,6 @@ def _visible_sets(
     seen = np.zeros((len(xy), hc * wc), dtype=bool)
     seen[k_idx[visible], flat[visible]] = True
     return seen, f
-
-
-# --- ordering -------------------------------------------------------------------------------------------
-def _path_distances(now: BoolGrid, grid: GridSpec, cells: list[tuple[int, int]]) -> NDArray[np.float64]:
-    """Shortest 8-connected path lengths [m] between the given cells through ``now``,
-    computed on a 2x coarser grid (any fine cell reachable makes a coarse cell reachable);
-    inf where disconnected."""
-    f = 2
-    coarse = _block_reduce(now.astype(float), f, "max") > 0
-    hc, wc = coarse.shape
-    index = -np.ones(coarse.shape, dtype=np.intp)
-    index[coarse] = np.arange(int(coarse.sum()))
-    src, dst, length = [], [], []
-    for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
-        a = index[max(-dr, 0) : hc - max(dr, 0), max(-dc, 0) : wc - max(dc, 0)]
-        b = index[max(-dr, 0) + dr : hc - max(dr, 0) + dr, max(-dc, 0) + dc : wc - max(dc, 0) + dc]
-        ok = (a >= 0) & (b >= 0)
-        src.append(a[ok])
-        dst.append(b[ok])
-        length.append(np.full(int(ok.sum()), math.hypot(dr, dc)))
-    n = int(coarse.sum())
-    graph = coo_matrix((np.concatenate(length), (np.concatenate(src), np.concatenate(dst))), shape=(n, n)).tocsr()
-    nodes = [int(index[r // f, c // f]) for r, c in cells]
-    dist = dijkstra(graph, directed=False, indices=nodes)[:, nodes] * grid.resolution * f
-    return np.asarray(dist)
-
-
-def _nearest_cell(mask: BoolGrid, row: int, col: int) -> tuple[int, int]:
-    """The True cell of a non-empty ``mask`` nearest (row, col)."""
-    rr, cc = np.nonzero(mask)
-    k = int(np.argmin((rr - row) ** 2 + (cc - col) ** 2))
-    return int(rr[k]), int(cc[k])
-
-
-def _route_length(order: list[int], dist: NDArray[np.float64]) -> float:
-    return float(sum(dist[a, b] for a, b in itertools.pairwise(order)))
-
-
-def _order_route(dist: NDArray[np.float64]) -> list[int]:
-    """An open route from node 0 through all nodes: greedy nearest neighbour, then 2-opt."""
-    n = dist.shape[0]
-    order, left = [0], set(range(1, n))
-    while left:
-        nxt = min(left, key=lambda j: (dist[order[-1], j], j))
-        order.append(nxt)
-        left.remove(nxt)
-    improved = True
-    while improved:
-        improved = False
-        for i in range(1, n - 1):
-            for j in range(i + 1, n):
-                after = dist[order[j], order[j + 1]] if j + 1 < n else 0.0
-                new_after = dist[order[i], order[j + 1]] if j + 1 < n else 0.0
-                delta = dist[order[i - 1], order[j]] + new_after - dist[order[i - 1], order[i]] - after
-                if delta < -1e-9:
-                    order[i : j + 1] = order[i : j + 1][::-1]
-                    improved = True
-    return order
 
 
 # --- planning -------------------------------------------------------------------------------------------
@@ -529,7 +353,7 @@ def plan_exploration(
     search = searchable_floor(
         costmap, reachable_floor(costmap, robot_xy, config.body_radius, config.support_radius), config.body_radius
     )
-    unseen = search & ~_seen_floor(costmap, robot_xy, visited, config.body_radius)
+    unseen = search & ~seen_floor(costmap, robot_xy, visited, config.body_radius)
     total = int(search.sum())
     cov = 1.0 if total == 0 else 1.0 - int(unseen.sum()) / total
     if cov >= config.coverage_goal:
@@ -543,17 +367,17 @@ def plan_exploration(
     if len(xy) == 0:
         return []
     seen, f = _visible_sets(costmap, xy, config)
-    weight = _block_reduce(unseen.astype(float), f, "sum").ravel() * grid.resolution**2
+    weight = block_reduce(unseen.astype(float), f, "sum").ravel() * grid.resolution**2
     chosen = _select(seen, weight, xy, config)
     if not chosen:
         logger.debug(
             "exploration: no candidate shows %.2f m^2 of unseen floor (coverage %.3f)", config.min_gain_m2, cov
         )
         return []
-    cells = [_nearest_cell(now, *grid.world_to_cell(*robot_xy))] + [(cand.rows[k], cand.cols[k]) for k, _ in chosen]
-    dist = _path_distances(now, grid, cells)
+    cells = [nearest_cell(now, *grid.world_to_cell(*robot_xy))] + [(cand.rows[k], cand.cols[k]) for k, _ in chosen]
+    dist = path_distances(now, grid, cells)
     dist = np.where(np.isfinite(dist), dist, 1e6)
-    order = _order_route(dist)
+    order = order_route(dist)
     waypoints = []
     for node in order[1:]:
         k, gain = chosen[node - 1]
@@ -567,7 +391,7 @@ def plan_exploration(
         len(waypoints),
         len(xy),
         cov,
-        _route_length(order, dist),
+        route_length(order, dist),
         1e3 * (time.perf_counter() - t0),
     )
     return waypoints

@@ -21,14 +21,8 @@ from bt_envtool.geometry import Pose2D
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.grid import GridSpec
-from bt_envtool.skills.navigation.exploration import (
-    ExplorationConfig,
-    ExplorationWaypoint,
-    coverage,
-    plan_exploration,
-    reachable_floor,
-    reachable_now,
-)
+from bt_envtool.skills.navigation.exploration import ExplorationConfig, ExplorationWaypoint, plan_exploration
+from bt_envtool.skills.navigation.floor_coverage import coverage, reachable_floor, reachable_now
 
 RES = 0.05
 HOLE_X = (7.6, 8.1)
