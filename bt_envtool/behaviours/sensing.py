@@ -18,13 +18,11 @@ from bt_envtool.behaviours.base import Job, RobotBehaviour
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import ARMS, CameraFrame, JointGroup
 from bt_envtool.robot_model import PR2_BASE
-from bt_envtool.skills.map.costmap import LayeredCostmap
+from bt_envtool.skills.map.costmap import rasterise_obstructions
 from bt_envtool.skills.map.grid import GridSpec
 from bt_envtool.skills.map.kernels import disc_cells
-from bt_envtool.skills.map.static_map import rasterise_convex
 from bt_envtool.skills.perception.candidates import ClusterConfig, find_object_clusters
 from bt_envtool.skills.perception.obstruction_detection import DetectionConfig, detect_obstructions
-from bt_envtool.skills.perception.obstruction_tracking import TrackedObstruction
 from bt_envtool.skills.perception.scanned_space import ScanConfig, update_scanned_space
 from bt_envtool.skills.perception.self_model import arm_boxes
 from bt_envtool.skills.perception.types import ObjectCluster, OrientedBox, robot_self_filter
@@ -119,17 +117,6 @@ class _FrameConsumer(RobotBehaviour):
 
     def self_filter(self) -> list[OrientedBox]:
         return list(self.read(keys.SELF_FILTER, []))
-
-
-def rasterise_obstructions(costmap: LayeredCostmap, reported: list[TrackedObstruction]) -> None:
-    """Rewrite ``costmap.obstructions``: every cell sharing area with a reported polygon
-    gets its report id (later reports win where polygons overlap)."""
-    layer = np.zeros(costmap.grid.shape, dtype=np.int32)
-    for track in reported:
-        mask = np.zeros(costmap.grid.shape, dtype=bool)
-        rasterise_convex(mask, costmap.grid, track.polygon)
-        layer[mask] = int(track.report_id or 0)
-    costmap.obstructions[:] = layer
 
 
 class TrackObstructions(_FrameConsumer):
@@ -292,5 +279,4 @@ __all__ = [
     "TrackObstructions",
     "UpdateCandidates",
     "UpdateScannedSpace",
-    "rasterise_obstructions",
 ]

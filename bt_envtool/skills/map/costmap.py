@@ -9,17 +9,22 @@ Layers, all on one :class:`~bt_envtool.skills.map.grid.GridSpec`:
   not explain (pedestals, boxes). Hard.
 * ``obstructions``: int32 ids of soft ground obstructions (holes, spills); 0 = none.
 * ``traversable``: overrides that make obstruction cells drivable again (a placed board).
+
+:func:`rasterise_obstructions` rewrites the obstruction layer from the reported tracks.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
-from bt_envtool.geometry import BoolGrid
+from bt_envtool.geometry import BoolGrid, FloatArray
 from bt_envtool.skills.map.grid import GridSpec
+from bt_envtool.skills.map.static_map import rasterise_convex
 
 
 @dataclass
@@ -64,3 +69,24 @@ class LayeredCostmap:
         out.obstructions = self.obstructions.copy()
         out.traversable = self.traversable.copy()
         return out
+
+
+class ReportedObstruction(Protocol):
+    """What the obstruction layer needs of a reported obstruction (perception's
+    ``TrackedObstruction`` has it): its convex polygon (M, 2) [m] and the id planning sees."""
+
+    @property
+    def polygon(self) -> FloatArray: ...
+    @property
+    def report_id(self) -> int | None: ...
+
+
+def rasterise_obstructions(costmap: LayeredCostmap, reported: Sequence[ReportedObstruction]) -> None:
+    """Rewrite ``costmap.obstructions``: every cell sharing area with a reported polygon
+    gets its report id (later reports win where polygons overlap)."""
+    layer = np.zeros(costmap.grid.shape, dtype=np.int32)
+    for track in reported:
+        mask = np.zeros(costmap.grid.shape, dtype=bool)
+        rasterise_convex(mask, costmap.grid, track.polygon)
+        layer[mask] = int(track.report_id or 0)
+    costmap.obstructions[:] = layer
