@@ -2,6 +2,8 @@
 
 The base frame is ``base_footprint``: on the floor under the base centre, x forward,
 y left, z up. Values are taken from the real PR2 URDF shipped by ``example-robot-data``.
+:func:`base_footprint_world` places the body's rectangle at a world pose (navigation and
+manipulation both check it against the costmap).
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bt_envtool.geometry import FloatArray
+from bt_envtool.geometry import FloatArray, Pose2D, rectangle_corners
 
 
 @dataclass(frozen=True)
@@ -60,6 +62,13 @@ class BaseGeometry:
 
 
 PR2_BASE = BaseGeometry()
+
+
+def base_footprint_world(pose: Pose2D, margin: float = 0.0) -> FloatArray:
+    """Corners (4, 2) [m] of the PR2 base body's rectangle at ``pose`` (world frame), grown
+    by ``margin`` [m] on every side."""
+    return rectangle_corners(pose.xy, (PR2_BASE.body_length + 2 * margin, PR2_BASE.body_width + 2 * margin), pose.yaw)
+
 
 # Head camera: Kinect-like (640x480, 57 deg horizontal field of view).
 HEAD_CAMERA_WIDTH = 640

@@ -16,8 +16,7 @@ from bt_envtool.behaviours.motion import HeldObject, box_estimate, look_at, to_w
 from bt_envtool.errors import ObjectSlipped
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import GRIPPERS
-from bt_envtool.robot_model import PR2_BASE
-from bt_envtool.skills.manipulation.grasp_geometry import base_footprint_world
+from bt_envtool.robot_model import PR2_BASE, base_footprint_world
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.navigation.base_moves import object_cells
 from bt_envtool.skills.navigation.carry_planning import CarryFootprint, CarryRoute, load_polygon, plan_carry_route

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bt_envtool.errors import InvalidCandidate
-from bt_envtool.geometry import FloatArray, Pose2D, rectangle_corners, wrap_angle
+from bt_envtool.geometry import FloatArray, Pose2D, wrap_angle
 from bt_envtool.robot import ARMS, JointGroup
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.skills.perception.types import OrientedBox, TopFaceBox
@@ -241,8 +241,3 @@ def ready_poses(config: GraspConfig | None = None) -> dict[JointGroup, FloatArra
     c = config or GraspConfig()
     rx, ry, rz = c.ready_tool
     return {arm: tool_pose((rx, _SIDE[arm] * ry, rz)) for arm in ARMS}
-
-
-def base_footprint_world(pose: Pose2D, margin: float = 0.0) -> FloatArray:
-    """Corners (4, 2) of the base body's rectangle at ``pose``, grown by ``margin`` [m]."""
-    return rectangle_corners(pose.xy, (PR2_BASE.body_length + 2 * margin, PR2_BASE.body_width + 2 * margin), pose.yaw)

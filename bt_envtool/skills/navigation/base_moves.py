@@ -15,16 +15,17 @@ from numpy.typing import ArrayLike
 
 from bt_envtool.errors import InvalidCandidate
 from bt_envtool.geometry import BoolGrid, FloatArray, Pose2D, points_in_convex_polygon, rectangle_corners, wrap_angle
+from bt_envtool.robot_model import base_footprint_world
 from bt_envtool.skills.manipulation.grasp_geometry import (
     BoxEstimate,
     GraspConfig,
     GraspStance,
     approach_yaws,
-    base_footprint_world,
     grasp_stance,
 )
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.grid import GridSpec
+from bt_envtool.skills.perception.types import TopFaceBox
 
 
 def cells_inside(grid: GridSpec, polygon: ArrayLike) -> BoolGrid:
@@ -33,7 +34,7 @@ def cells_inside(grid: GridSpec, polygon: ArrayLike) -> BoolGrid:
     return points_in_convex_polygon(np.column_stack([xs.ravel(), ys.ravel()]), polygon).reshape(grid.shape)
 
 
-def object_cells(grid: GridSpec, box: BoxEstimate, margin: float) -> BoolGrid:
+def object_cells(grid: GridSpec, box: TopFaceBox, margin: float) -> BoolGrid:
     """The cells of an object's footprint grown by ``margin`` [m] (its own cells, and its
     support's, which the base may approach or the carried object pass over)."""
     return cells_inside(
