@@ -16,15 +16,16 @@ from py_trees.common import Status
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, result_or_error, stop_base
 from bt_envtool.behaviours.navigation import DEFAULT_PLANNER
-from bt_envtool.behaviours.path_checks import plan_path
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import CameraFrame, JointGroup
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.services import TimingRecorder
 from bt_envtool.skills.map.costmap import LayeredCostmap
-from bt_envtool.skills.navigation.exploration import ExplorationConfig, ExplorationWaypoint, coverage, plan_exploration
+from bt_envtool.skills.navigation.exploration import ExplorationConfig, ExplorationWaypoint, plan_exploration
+from bt_envtool.skills.navigation.floor_coverage import coverage
 from bt_envtool.skills.navigation.head_scan import scan_sequence
-from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, RelaxedPlan
+from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, RelaxedPath
+from bt_envtool.skills.navigation.replanning import plan_path
 
 _log = logging.getLogger(__name__)
 
@@ -135,7 +136,7 @@ class PlanPathToWaypoint(RobotBehaviour):
         super().__init__(name)
         self.config = replace(config, goal_tolerance=goal_tolerance)
         self.fallback_body_radius = fallback_body_radius
-        self._job: Job[tuple[RelaxedPlan, PlannerConfig]] = Job()
+        self._job: Job[tuple[RelaxedPath, PlannerConfig]] = Job()
         self.reads(keys.WAYPOINT, keys.BASE_POSE, keys.COSTMAP)
         self.writes(keys.WAYPOINT_PATH, keys.WAYPOINT_PATH_VERSION)
 

@@ -18,14 +18,13 @@ from bt_envtool.behaviours.base import Job, RobotBehaviour
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import ARMS, CameraFrame, JointGroup
 from bt_envtool.robot_model import PR2_BASE
-from bt_envtool.skills.map.costmap import LayeredCostmap
+from bt_envtool.skills.map.costmap import rasterise_obstructions
 from bt_envtool.skills.map.grid import GridSpec
-from bt_envtool.skills.map.static_map import rasterise_convex
+from bt_envtool.skills.map.kernels import disc_cells
 from bt_envtool.skills.perception.boxes import OrientedBox
 from bt_envtool.skills.perception.clusters import ClusterConfig, find_object_clusters
 from bt_envtool.skills.perception.observations import ObjectCluster
 from bt_envtool.skills.perception.obstruction_detection import DetectionConfig, detect_obstructions
-from bt_envtool.skills.perception.obstruction_tracking import TrackedObstruction
 from bt_envtool.skills.perception.scanned_space import ScanConfig, update_scanned_space
 from bt_envtool.skills.perception.self_filter import arm_boxes, robot_self_filter
 
@@ -121,17 +120,6 @@ class _FrameConsumer(RobotBehaviour):
         return list(self.read(keys.SELF_FILTER, []))
 
 
-def rasterise_obstructions(costmap: LayeredCostmap, reported: list[TrackedObstruction]) -> None:
-    """Rewrite ``costmap.obstructions``: every cell sharing area with a reported polygon
-    gets its report id (later reports win where polygons overlap)."""
-    layer = np.zeros(costmap.grid.shape, dtype=np.int32)
-    for track in reported:
-        mask = np.zeros(costmap.grid.shape, dtype=bool)
-        rasterise_convex(mask, costmap.grid, track.polygon)
-        layer[mask] = int(track.report_id or 0)
-    costmap.obstructions[:] = layer
-
-
 class TrackObstructions(_FrameConsumer):
     """Detect holes and spills in each new frame and fold them into the tracker (paper
     IV-A); reported tracks are written into the costmap's obstruction layer.
@@ -174,15 +162,6 @@ class TrackObstructions(_FrameConsumer):
             f"{len(observations)} seen, {len(tracks)} tracked, {len(reported)} reported (v{tracker.version})"
         )
         return Status.SUCCESS
-
-
-def disc_cells(grid: GridSpec, xy: tuple[float, float], radius: float) -> np.ndarray:
-    """Cells whose square a disc of ``radius`` [m] at ``xy`` [m] overlaps."""
-    gx, gy = grid.cell_centers()
-    half = 0.5 * grid.resolution
-    dx = np.maximum(np.abs(gx - xy[0]) - half, 0.0)
-    dy = np.maximum(np.abs(gy - xy[1]) - half, 0.0)
-    return np.asarray(np.hypot(dx, dy) < radius)
 
 
 START_FOOTPRINT_RADIUS = PR2_BASE.body_radius + 0.15  # [m]
@@ -301,6 +280,4 @@ __all__ = [
     "TrackObstructions",
     "UpdateCandidates",
     "UpdateScannedSpace",
-    "disc_cells",
-    "rasterise_obstructions",
 ]

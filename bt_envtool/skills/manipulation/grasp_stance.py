@@ -22,8 +22,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from bt_envtool.errors import InvalidCandidate
-from bt_envtool.geometry import BoolGrid, FloatArray, Pose2D, points_in_convex_polygon, rectangle_corners, wrap_angle
-from bt_envtool.robot_model import PR2_BASE
+from bt_envtool.geometry import BoolGrid, Pose2D, points_in_convex_polygon, rectangle_corners, wrap_angle
+from bt_envtool.robot_model import base_footprint_world
 from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate, GraspConfig, check_graspable
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.grid import GridSpec
@@ -84,11 +84,6 @@ def choose_stance(
     if not options:
         raise InvalidCandidate("neither end of the object can be docked at (something stands where the base would go)")
     return min(options, key=lambda o: o[0])[1]
-
-
-def base_footprint_world(pose: Pose2D, margin: float = 0.0) -> FloatArray:
-    """Corners (4, 2) of the base body's rectangle at ``pose``, grown by ``margin`` [m]."""
-    return rectangle_corners(pose.xy, (PR2_BASE.body_length + 2 * margin, PR2_BASE.body_width + 2 * margin), pose.yaw)
 
 
 def straight_move_clear(

@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from bt_envtool.geometry import Pose2D, points_in_convex_polygon
-from bt_envtool.skills.manipulation.grasp_stance import base_footprint_world
+from bt_envtool.robot_model import base_footprint_world
 from bt_envtool.skills.map.costmap import LayeredCostmap
 
 
