@@ -20,7 +20,9 @@ from numpy.typing import ArrayLike, NDArray
 from bt_envtool.geometry import FloatArray, Pose2D
 
 
-class JointGroup(str, enum.Enum):
+# Not a StrEnum (ruff UP042): str() and f-strings of a member print ``JointGroup.LEFT_ARM``
+# in messages and logs; a StrEnum would print ``left_arm`` and change those texts.
+class JointGroup(str, enum.Enum):  # noqa: UP042
     """Groups of joints commanded together."""
 
     TORSO = "torso"

@@ -198,7 +198,7 @@ class _Context:
     source: str
     nodes: list[_Node] = field(default_factory=list)
 
-    def fail(self, path: str, problem: str) -> NoReturn:
+    def reject(self, path: str, problem: str) -> NoReturn:
         raise ScenarioError(self.source, path, problem)
 
     def log_unknown_keys(self) -> None:
@@ -227,12 +227,12 @@ class _Node:
         try:
             return check(value)
         except _FieldError as exc:
-            self.ctx.fail(self.path_of(key) + exc.suffix, exc.problem)
+            self.ctx.reject(self.path_of(key) + exc.suffix, exc.problem)
 
     def req(self, key: str, check: Callable[[object], T], hint: str = "") -> T:
         value = self._raw(key)
         if value is _MISSING:
-            self.ctx.fail(self.path_of(key), f"is required{hint}")
+            self.ctx.reject(self.path_of(key), f"is required{hint}")
         return self._checked(key, value, check)
 
     def opt(self, key: str, check: Callable[[object], T]) -> T | None:
@@ -243,24 +243,24 @@ class _Node:
         value = self._raw(key)
         if value is _MISSING:
             if required:
-                self.ctx.fail(self.path_of(key), "is required")
+                self.ctx.reject(self.path_of(key), "is required")
             value = {}
         if not isinstance(value, Mapping):
-            self.ctx.fail(self.path_of(key), f"must be a mapping, got {_show(value)}")
+            self.ctx.reject(self.path_of(key), f"must be a mapping, got {_show(value)}")
         return _Node(self.ctx, value, self.path_of(key))
 
     def items(self, key: str, required: bool = False) -> Iterator[_Node]:
         value = self._raw(key)
         if value is _MISSING:
             if required:
-                self.ctx.fail(self.path_of(key), "is required (an empty list [] is fine)")
+                self.ctx.reject(self.path_of(key), "is required (an empty list [] is fine)")
             value = []
         if not isinstance(value, (list, tuple)):
-            self.ctx.fail(self.path_of(key), f"must be a list, got {_show(value)}")
+            self.ctx.reject(self.path_of(key), f"must be a list, got {_show(value)}")
         for i, item in enumerate(value):
             path = f"{self.path_of(key)}[{i}]"
             if not isinstance(item, Mapping):
-                self.ctx.fail(path, f"must be a mapping, got {_show(item)}")
+                self.ctx.reject(path, f"must be a mapping, got {_show(item)}")
             yield _Node(self.ctx, item, path)
 
 
@@ -335,7 +335,7 @@ def _parse_unknown(node: _Node) -> UnknownWorld:
     first_use: dict[str, int] = {}
     for i, obj in enumerate(objects):
         if obj.name in first_use:
-            node.ctx.fail(
+            node.ctx.reject(
                 f"unknown.objects[{i}].name",
                 f"{obj.name!r} is already the name of unknown.objects[{first_use[obj.name]}]; names must be unique",
             )
@@ -352,18 +352,18 @@ def _check_inside_floor(ctx: _Context, s: Scenario) -> None:
         return -1e-9 <= x <= sx + 1e-9 and -1e-9 <= y <= sy + 1e-9
 
     if not inside(s.robot.x, s.robot.y):
-        ctx.fail("robot.start", f"must lie inside {floor}, got {_xy((s.robot.x, s.robot.y))}")
+        ctx.reject("robot.start", f"must lie inside {floor}, got {_xy((s.robot.x, s.robot.y))}")
     if not inside(*s.goal.position):
-        ctx.fail("goal.position", f"must lie inside {floor}, got {_xy(s.goal.position)}")
+        ctx.reject("goal.position", f"must lie inside {floor}, got {_xy(s.goal.position)}")
     for i, obj in enumerate(s.unknown.objects):
         if not inside(obj.pose[0], obj.pose[1]):
-            ctx.fail(f"unknown.objects[{i}].pose", f"must lie inside {floor}, got x, y = {_xy(obj.pose)}")
+            ctx.reject(f"unknown.objects[{i}].pose", f"must lie inside {floor}, got x, y = {_xy(obj.pose)}")
     polygons = [(f"unknown.holes[{i}].polygon", h.polygon) for i, h in enumerate(s.unknown.holes)]
     polygons += [(f"unknown.spills[{i}].polygon", sp.polygon) for i, sp in enumerate(s.unknown.spills)]
     for path, points in polygons:
         outside = [p for p in points if not inside(*p)]
         if outside:
-            ctx.fail(path, f"must lie inside {floor}, but {_xy(outside[0])} is outside")
+            ctx.reject(path, f"must lie inside {floor}, but {_xy(outside[0])} is outside")
 
 
 def _check_start_clear(ctx: _Context, s: Scenario) -> None:
@@ -378,7 +378,7 @@ def _check_start_clear(ctx: _Context, s: Scenario) -> None:
     ]
     for label, shape in blockers:
         if convex_polygons_overlap(footprint, shape):
-            ctx.fail(
+            ctx.reject(
                 "robot.start",
                 f"the robot's {side[0]:g} m x {side[1]:g} m base footprint at "
                 f"({s.robot.x:g}, {s.robot.y:g}, yaw {s.robot.yaw:g}) overlaps {label}",
@@ -393,7 +393,7 @@ def _check_holes_apart(ctx: _Context, s: Scenario) -> None:
     for j in range(len(holes)):
         for i in range(j):
             if convex_polygons_overlap(holes[i].polygon, holes[j].polygon):
-                ctx.fail(f"unknown.holes[{j}].polygon", f"overlaps unknown.holes[{i}]; holes must not overlap")
+                ctx.reject(f"unknown.holes[{j}].polygon", f"overlaps unknown.holes[{i}]; holes must not overlap")
 
 
 # --- entry points -------------------------------------------------------------------
@@ -401,9 +401,9 @@ def parse_scenario(data: object, source: str) -> Scenario:
     """Validate already-parsed YAML ``data`` read from ``source`` into a :class:`Scenario`."""
     ctx = _Context(source)
     if data is None:
-        ctx.fail("", "is empty; a scenario needs format, name, map, robot and goal")
+        ctx.reject("", "is empty; a scenario needs format, name, map, robot and goal")
     if not isinstance(data, Mapping):
-        ctx.fail("", f"must be a YAML mapping at the top level, got {type(data).__name__}")
+        ctx.reject("", f"must be a YAML mapping at the top level, got {type(data).__name__}")
     root = _Node(ctx, data, "")
     root.req("format", _one_of(FORMAT_VERSION), hint=f" (this loader reads format {FORMAT_VERSION})")
     scenario = Scenario(

@@ -17,7 +17,7 @@ import py_trees
 from py_trees.common import Access, Status
 
 from bt_envtool.behaviours import keys
-from bt_envtool.errors import SkillError
+from bt_envtool.errors import ErrorCode, SkillError
 from bt_envtool.robot import Robot
 from bt_envtool.services import Services
 
@@ -97,7 +97,7 @@ class RobotBehaviour(py_trees.behaviour.Behaviour):
         self.write(name, value)
         return value
 
-    def fail(self, code: str, message: str) -> Status:
+    def fail(self, code: ErrorCode, message: str) -> Status:
         """Record a failure (code + message) on ``/task/error`` and return FAILURE."""
         tick = int(self.read(keys.TICK, 0))
         self.write(keys.ERROR, keys.TaskError(code, message, self.name, tick))

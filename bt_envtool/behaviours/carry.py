@@ -13,7 +13,7 @@ from py_trees.common import Status
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, result_or_error, stop_base
 from bt_envtool.behaviours.motion import HeldObject, box_estimate, look_at, to_world_box
-from bt_envtool.errors import ObjectSlipped
+from bt_envtool.errors import ErrorCode, ObjectSlipped
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import GRIPPERS
 from bt_envtool.robot_model import PR2_BASE
@@ -100,7 +100,7 @@ class PlanCarry(RobotBehaviour):
 
     def update(self) -> Status:
         if self._goal is None:
-            return self.fail("no_held_object", "nothing held, or no crossing to carry it to")
+            return self.fail(ErrorCode.NO_HELD_OBJECT, "nothing held, or no crossing to carry it to")
         done = self._job.poll()
         if done is None:
             self.feedback_message = "planning the carry with the load's footprint"
@@ -196,7 +196,7 @@ class CarryToCrossing(RobotBehaviour):
             if self._blocked(math.hypot(cmd.vx, cmd.vy) < 1e-3):
                 stop_base(self.robot)
                 return self.fail(
-                    "path_blocked",
+                    ErrorCode.PATH_BLOCKED,
                     f"unscanned floor at ({first[0]:.2f}, {first[1]:.2f}) stayed "
                     f"unseen for {self.blocked_timeout_s:.0f} s while carrying",
                 )

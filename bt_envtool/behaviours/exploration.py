@@ -17,6 +17,7 @@ from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, result_or_error, stop_base
 from bt_envtool.behaviours.navigation import DEFAULT_PLANNER
 from bt_envtool.behaviours.path_checks import plan_path
+from bt_envtool.errors import ErrorCode
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import CameraFrame, JointGroup
 from bt_envtool.robot_model import PR2_BASE
@@ -82,7 +83,7 @@ class NextExplorationWaypoint(RobotBehaviour):
             self.write(EXPLORE_COVERAGE, seen)
             if not waypoints:
                 return self.fail(
-                    "exploration_exhausted",
+                    ErrorCode.EXPLORATION_EXHAUSTED,
                     f"the reachable floor is explored ({100 * seen:.0f} % of it seen) and no object fits",
                 )
             waypoint = waypoints[0]
@@ -100,7 +101,7 @@ class NextExplorationWaypoint(RobotBehaviour):
         attempts = int(self.read(keys.EXPLORE_ATTEMPTS, 0))
         if attempts >= self.max_attempts:
             return self.fail(
-                "exploration_exhausted", f"the budget of {self.max_attempts} exploration waypoints is spent"
+                ErrorCode.EXPLORATION_EXHAUSTED, f"the budget of {self.max_attempts} exploration waypoints is spent"
             )
         pose: Pose2D = self.read(keys.BASE_POSE)
         visited = list(self.read(keys.VISITED, []))
@@ -161,7 +162,7 @@ class PlanPathToWaypoint(RobotBehaviour):
     def update(self) -> Status:
         waypoint: ExplorationWaypoint | None = self.read(keys.WAYPOINT)
         if waypoint is None:
-            return self.fail("no_waypoint", "no exploration waypoint to plan to")
+            return self.fail(ErrorCode.NO_WAYPOINT, "no exploration waypoint to plan to")
         finished = self._job.poll()
         if finished is None:
             self.feedback_message = f"planning to ({waypoint.pose.x:.2f}, {waypoint.pose.y:.2f})"
@@ -173,7 +174,7 @@ class PlanPathToWaypoint(RobotBehaviour):
         plan, _ = result
         if not plan.is_sound:
             return self.fail(
-                "waypoint_unreachable",
+                ErrorCode.WAYPOINT_UNREACHABLE,
                 f"the waypoint at ({waypoint.pose.x:.2f}, {waypoint.pose.y:.2f}) "
                 f"is only reachable across obstruction {plan.obstruction_ids[0]}",
             )

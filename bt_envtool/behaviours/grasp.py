@@ -25,7 +25,7 @@ from bt_envtool.behaviours.motion import (
 )
 from bt_envtool.behaviours.navigation import DEFAULT_PLANNER
 from bt_envtool.behaviours.path_checks import plan_path
-from bt_envtool.errors import GraspFailed, InvalidCandidate, ManipulationTimeout, ObjectSlipped, SkillError
+from bt_envtool.errors import ErrorCode, GraspFailed, InvalidCandidate, ManipulationTimeout, ObjectSlipped, SkillError
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import ARMS, JointGroup
 from bt_envtool.robot_model import PR2_BASE
@@ -117,7 +117,7 @@ class PlanGraspApproach(RobotBehaviour):
 
     def update(self) -> Status:
         if not self._job.running and current_target(self) is None:
-            return self.fail("no_target", "no target candidate to grasp")
+            return self.fail(ErrorCode.NO_TARGET, "no target candidate to grasp")
         done = self._job.poll()
         if done is None:
             self.feedback_message = "choosing a stance and planning the approach"
@@ -245,7 +245,7 @@ class GraspObject(ScriptBehaviour):
         if self._failure is not None:
             return self.fail_from(self._failure)
         if self._target is None:
-            return self.fail("no_target", "no target candidate to grasp")
+            return self.fail(ErrorCode.NO_TARGET, "no target candidate to grasp")
         return super().update()
 
     def failed(self, error: SkillError) -> Status:
@@ -293,7 +293,7 @@ class VerifyGrasp(RobotBehaviour):
     def update(self) -> Status:
         held: HeldObject | None = self.read(keys.HELD)
         if held is None:
-            return self.fail("no_held_object", "nothing was grasped")
+            return self.fail(ErrorCode.NO_HELD_OBJECT, "nothing was grasped")
         pose: Pose2D = self.read(keys.BASE_POSE)
         far = pose.to_world((held.box_base.center[0] + held.box_base.size[0] / 2 - 0.2, 0.0))
         look_at(self, pose, (float(far[0]), float(far[1]), held.box_base.center[2]))
@@ -365,8 +365,8 @@ class CountGraspFailure(RobotBehaviour):
         failures[target] = failures.get(target, 0) + 1
         self.write(keys.GRASP_FAILURES, failures)
         error: keys.TaskError | None = self.read(keys.ERROR)
-        code = error.code if error is not None else "grasp_failed"
-        unusable = code in ("invalid_candidate",)
+        code = error.code if error is not None else ErrorCode.GRASP_FAILED
+        unusable = code == ErrorCode.INVALID_CANDIDATE
         if failures[target] >= self.max_per_candidate or unusable:
             excluded = frozenset(self.read(keys.EXCLUDED_CANDIDATES, frozenset())) | {target}
             self.write(keys.EXCLUDED_CANDIDATES, excluded)

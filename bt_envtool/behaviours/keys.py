@@ -49,6 +49,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from bt_envtool.errors import ErrorCode
+
 # --- /task ---------------------------------------------------------------------------
 GOAL = "/task/goal"
 GOAL_TOLERANCE = "/task/goal_tolerance"
@@ -142,14 +144,15 @@ class TaskError:
     """A behaviour's failure, for recovery branches and the run's outcome.
 
     Attributes:
-        code: machine-readable cause (``SkillError.code``, e.g. ``exploration_exhausted``).
+        code: machine-readable cause (:class:`~bt_envtool.errors.ErrorCode`: a
+            ``SkillError.code`` or a behaviour's own, e.g. ``exploration_exhausted``).
         message: one sentence for a person.
         source: the behaviour's name.
         tick: the tick it happened on (:data:`TICK`), so a later reader can tell a fresh
             failure from an old one.
     """
 
-    code: str
+    code: ErrorCode
     message: str
     source: str
     tick: int
@@ -160,6 +163,6 @@ INFEASIBLE_NO_OBJECT = "infeasible_no_object"
 OUTCOME_ERROR = "error"
 
 # Error codes that mean "no object can resolve the obstruction": the task is infeasible.
-INFEASIBLE_CODES = frozenset(
-    {"exploration_exhausted", "no_candidate_found", "query_unsatisfiable", "tool_use_attempts_exhausted"}
+INFEASIBLE_CODES: frozenset[ErrorCode] = frozenset(
+    {ErrorCode.EXPLORATION_EXHAUSTED, ErrorCode.QUERY_UNSATISFIABLE, ErrorCode.TOOL_USE_ATTEMPTS_EXHAUSTED}
 )

@@ -33,6 +33,7 @@ from py_trees.common import Status
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, result_or_error, stop_base
 from bt_envtool.behaviours.path_checks import distance_to_path, plan_path, remaining_path_problem
+from bt_envtool.errors import ErrorCode
 from bt_envtool.geometry import Pose2D, wrap_angle
 from bt_envtool.robot import JointGroup
 from bt_envtool.robot_model import PR2_BASE
@@ -125,13 +126,13 @@ class RelaxedPlan(RobotBehaviour):
         self._checked_map_version = -1
         self._used_config = config
         self._job_start_xy = (math.nan, math.nan)
-        self._failure: tuple[tuple[int, int, tuple[float, float]], tuple[float, float], str, str] | None = None
+        self._failure: tuple[tuple[int, int, tuple[float, float]], tuple[float, float], ErrorCode, str] | None = None
 
     def update(self) -> Status:
         goal = self.read(keys.GOAL)
         pose: Pose2D | None = self.read(keys.BASE_POSE)
         if goal is None or pose is None:
-            return self.fail("no_goal", "no goal (or no odometry) on the blackboard")
+            return self.fail(ErrorCode.NO_GOAL, "no goal (or no odometry) on the blackboard")
         goal_xy = (float(goal[0]), float(goal[1]))
         finished = self._job.poll()
         if finished is not None:
@@ -345,7 +346,7 @@ class FollowPath(RobotBehaviour):
     def update(self) -> Status:
         path: tuple[Pose2D, ...] = tuple(self.read(self.path_key, ()))
         if not path:
-            return self.fail("no_path", f"nothing to follow at {self.path_key}")
+            return self.fail(ErrorCode.NO_PATH, f"nothing to follow at {self.path_key}")
         version = self.read(self.version_key)
         if version != self._following or self._following is None:
             self._follower.start(path)
@@ -401,7 +402,7 @@ class FollowPath(RobotBehaviour):
         elif now - self._blocked_since > self.blocked_timeout_s:
             stop_base(self.robot)
             return self.fail(
-                "path_blocked",
+                ErrorCode.PATH_BLOCKED,
                 f"unscanned floor at ({first[0]:.2f}, {first[1]:.2f}) stayed unseen for {self.blocked_timeout_s:.0f} s",
             )
         self.feedback_message = f"looking at unscanned floor at ({first[0]:.2f}, {first[1]:.2f})"

@@ -12,6 +12,7 @@ from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import RobotBehaviour
+from bt_envtool.errors import ErrorCode
 from bt_envtool.geometry import Pose2D
 from bt_envtool.skills.affordance.inverse_affordance import (
     AffordanceConfig,
@@ -49,7 +50,7 @@ class ObstructionToResolve(RobotBehaviour):
         attempts = int(self.read(keys.TOOL_USE_ATTEMPTS, 0))
         if attempts >= self.max_attempts:
             return self.fail(
-                "tool_use_attempts_exhausted",
+                ErrorCode.TOOL_USE_ATTEMPTS_EXHAUSTED,
                 f"{attempts} attempts to resolve obstruction {plan.obstruction_ids[0]} did not clear the way",
             )
         self.feedback_message = f"obstruction {plan.obstruction_ids[0]} blocks every path (attempt {attempts + 1})"
@@ -88,17 +89,21 @@ class InverseAffordance(RobotBehaviour):
     def update(self) -> Status:
         plan: RelaxedPlan | None = self.read(keys.PLAN)
         if plan is None or not plan.violations:
-            return self.fail("no_obstruction", "the plan crosses no obstruction")
+            return self.fail(ErrorCode.NO_OBSTRUCTION, "the plan crosses no obstruction")
         violation = plan.violations[0]
         reported: list[TrackedObstruction] = list(self.read(keys.OBSTRUCTIONS, []))
         track = next((t for t in reported if t.report_id == violation.obstruction_id), None)
         if track is None:
-            return self.fail("unknown_obstruction", f"obstruction {violation.obstruction_id} is not among the reported")
+            return self.fail(
+                ErrorCode.UNKNOWN_OBSTRUCTION, f"obstruction {violation.obstruction_id} is not among the reported"
+            )
         info = ObstructionInfo(violation.obstruction_id, track.kind, tuple(map(tuple, track.polygon.tolist())))
         try:
             query = inverse_affordance_query(info, violation, self.config)
         except ValueError as exc:
-            return self.fail("affordance_failed", f"the crossing of obstruction {info.id} cannot be measured: {exc}")
+            return self.fail(
+                ErrorCode.AFFORDANCE_FAILED, f"the crossing of obstruction {info.id} cannot be measured: {exc}"
+            )
         attempt = self.increment(keys.TOOL_USE_ATTEMPTS)
         self.write(keys.ATTEMPT_TICK, int(self.read(keys.TICK, 0)))
         self.write(keys.QUERY, query)
@@ -107,7 +112,7 @@ class InverseAffordance(RobotBehaviour):
         self.write(keys.VIOLATION, violation)
         ok, why = query.satisfiable()
         if not ok:
-            return self.fail("query_unsatisfiable", f"{track.kind} {info.id} needs {why}")
+            return self.fail(ErrorCode.QUERY_UNSATISFIABLE, f"{track.kind} {info.id} needs {why}")
         role = "bridge" if track.kind == "hole" else "cover"
         self.feedback_message = (
             f"attempt {attempt}: need a {track.kind} {role} >= {query.min_length:.2f} m long, "
@@ -156,27 +161,6 @@ class SuitableCandidateKnown(RobotBehaviour):
         return Status.SUCCESS
 
 
-class ManipulationUnavailable(RobotBehaviour):
-    """The placeholder of the manipulation hook (``trees.escape.tool_use_subtree``): always
-    FAILURE with code ``manipulation_unavailable``, so that a run that would need to grasp
-    ends honestly with outcome ``error`` instead of pretending.
-
-    Inputs: /manipulation/target_candidate_id (int | None).
-    """
-
-    def __init__(self, name: str = "ManipulationUnavailable") -> None:
-        super().__init__(name)
-        self.reads(keys.TARGET_CANDIDATE_ID)
-
-    def update(self) -> Status:
-        target = self.read(keys.TARGET_CANDIDATE_ID)
-        return self.fail(
-            "manipulation_unavailable",
-            f"candidate {target} fits, but grasping, carrying and dropping are not wired into the "
-            "tree yet (trees.escape.tool_use_subtree is a placeholder)",
-        )
-
-
 class MarkTraversableAndReplan(RobotBehaviour):
     """Make the obstruction cells under a placed object drivable (paper IV-D: "marks the new
     location of the object as traversable space and re-starts the constraint relaxed
@@ -202,7 +186,7 @@ class MarkTraversableAndReplan(RobotBehaviour):
     def update(self) -> Status:
         polygon = self.read(keys.TRAVERSABLE_POLYGON)
         if polygon is None or len(polygon) < 3:
-            return self.fail("no_placement", "no verified placement to mark traversable")
+            return self.fail(ErrorCode.NO_PLACEMENT, "no verified placement to mark traversable")
         costmap = self.services.costmap
         newly = mark_traversable(costmap, np.asarray(polygon, dtype=float))
         self.write(keys.COSTMAP, costmap)
@@ -214,16 +198,15 @@ class MarkTraversableAndReplan(RobotBehaviour):
 
 
 # Failures after which another tool-use attempt cannot help: nothing can resolve the
-# obstruction, there is no manipulation, or the goal cannot be reached even across
+# obstruction, the obstruction cannot be measured, or the goal cannot be reached even across
 # obstructions (e.g. a dropped object now blocks the way: the paper's task-level failure).
-FINAL_CODES = keys.INFEASIBLE_CODES | {
-    "manipulation_unavailable",
-    "affordance_failed",
-    "unknown_obstruction",
-    "no_obstruction",
-    "no_path_found",
-    "start_occupied",
-    "goal_occupied",
+FINAL_CODES: frozenset[ErrorCode] = keys.INFEASIBLE_CODES | {
+    ErrorCode.AFFORDANCE_FAILED,
+    ErrorCode.UNKNOWN_OBSTRUCTION,
+    ErrorCode.NO_OBSTRUCTION,
+    ErrorCode.NO_PATH_FOUND,
+    ErrorCode.START_OCCUPIED,
+    ErrorCode.GOAL_OCCUPIED,
 }
 
 
@@ -233,8 +216,8 @@ class RecoverableFailure(RobotBehaviour):
     framework loops whether the use of the object succeeded or not): the object that
     slipped is re-perceived where it fell and grasped again, a candidate manipulation gave
     up on is skipped for the next, or exploration goes on. FAILURE when the failure is
-    final (:data:`FINAL_CODES`: nothing can resolve the obstruction, manipulation is
-    unavailable) or nobody said why; attempts are bounded by ObstructionToResolve?.
+    final (:data:`FINAL_CODES`: nothing can resolve the obstruction, or the goal cannot
+    be reached even across obstructions) or nobody said why; attempts are bounded by ObstructionToResolve?.
 
     Inputs: /task/error (TaskError | None), /task/tick (int), /task/attempt_tick (int).
     """
@@ -259,8 +242,8 @@ class DeclareInfeasible(RobotBehaviour):
     """The last resort of Solve: turn the failure that brought the tree here into the run's
     outcome and return FAILURE (the run ends). ``infeasible_no_object`` when the failure
     means no object can resolve the obstruction (exploration exhausted, nothing carriable
-    fits, attempts spent), ``error`` for anything else (e.g. ``manipulation_unavailable``,
-    ``no_path_found``).
+    fits, attempts spent), ``error`` for anything else (e.g. ``no_path_found``,
+    ``unknown_obstruction``).
 
     Inputs: /task/error (TaskError | None), /task/tick (int), /task/attempt_tick (int),
         /task/exploration_poses (int).

@@ -9,6 +9,7 @@ from py_trees.common import Status
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.exploration import LookAround, NextExplorationWaypoint, PlanPathToWaypoint, SkipWaypoint
 from bt_envtool.behaviours.sensing import disc_cells
+from bt_envtool.errors import ErrorCode
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import CameraFrame, JointGroup
 from bt_envtool.services import Services
@@ -46,7 +47,7 @@ def test_next_waypoint_when_little_is_seen_then_exhausted_when_all_is() -> None:
     assert writer(keys.EXPLORE_ATTEMPTS).get(keys.EXPLORE_ATTEMPTS) == 1
     scan_everything(services)
     assert _run(nxt, services) == Status.FAILURE
-    assert writer(keys.ERROR).get(keys.ERROR).code == "exploration_exhausted"
+    assert writer(keys.ERROR).get(keys.ERROR).code == ErrorCode.EXPLORATION_EXHAUSTED
 
 
 def test_next_waypoint_stops_at_its_budget() -> None:
@@ -82,7 +83,7 @@ def test_plan_path_to_waypoint_refuses_to_cross_an_obstruction() -> None:
     plan = PlanPathToWaypoint()
     setup(plan, robot, services)
     assert _run(plan, services) == Status.FAILURE
-    assert writer(keys.ERROR).get(keys.ERROR).code == "waypoint_unreachable"
+    assert writer(keys.ERROR).get(keys.ERROR).code == ErrorCode.WAYPOINT_UNREACHABLE
 
 
 def _frame(stamp: float) -> CameraFrame:

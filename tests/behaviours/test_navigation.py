@@ -11,6 +11,7 @@ from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.navigation import AtGoal, FollowPath, PathIsSound, PathStillValid, RelaxedPlan
+from bt_envtool.errors import ErrorCode
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import JointGroup
 from bt_envtool.services import Services
@@ -133,7 +134,7 @@ def test_an_unreachable_goal_fails_with_the_planner_code() -> None:
     plan = _planned(robot, services, goal=(0.02, 2.0))  # inside the wall
     assert plan.status == Status.FAILURE
     error = writer(keys.ERROR).get(keys.ERROR)
-    assert error.code == "goal_occupied" and error.source == "RelaxedPlan"
+    assert error.code == ErrorCode.GOAL_OCCUPIED and error.source == "RelaxedPlan"
 
 
 def test_an_obstruction_across_the_room_makes_the_plan_unsound() -> None:
@@ -189,7 +190,7 @@ def test_follow_path_stops_short_of_unscanned_floor_looks_there_then_gives_up() 
         if _tick(follow, robot, services) != Status.RUNNING:
             break
     assert follow.status == Status.FAILURE
-    assert writer(keys.ERROR).get(keys.ERROR).code == "path_blocked"
+    assert writer(keys.ERROR).get(keys.ERROR).code == ErrorCode.PATH_BLOCKED
     assert robot.base_pose().x + 0.472 < 3.0  # the body never entered unseen floor
     assert robot.base_pose().x > 2.0  # but it got close
     pan, tilt = robot.joint_positions(JointGroup.HEAD)
@@ -233,7 +234,7 @@ def test_a_failed_plan_stands_until_something_changes() -> None:
     services.costmap.obstacles |= wall  # the room is cut in two
     plan = _planned(robot, services)
     assert plan.status == Status.FAILURE
-    assert writer(keys.ERROR).get(keys.ERROR).code == "no_path_found"
+    assert writer(keys.ERROR).get(keys.ERROR).code == ErrorCode.NO_PATH_FOUND
     for _ in range(3):  # no replanning (which would be RUNNING) while nothing changed
         assert _tick(plan, robot, services) == Status.FAILURE
     assert writer(keys.ERROR).get(keys.ERROR).tick == round(robot.time / 0.05) - 1  # a fresh error each tick

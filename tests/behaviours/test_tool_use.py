@@ -11,11 +11,11 @@ from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.tool_use import (
     DeclareInfeasible,
     InverseAffordance,
-    ManipulationUnavailable,
     MarkTraversableAndReplan,
     ObstructionToResolve,
     SuitableCandidateKnown,
 )
+from bt_envtool.errors import ErrorCode
 from bt_envtool.geometry import Pose2D, rectangle_corners
 from bt_envtool.services import Services
 from bt_envtool.skills.map.static_map import rasterise_convex
@@ -83,7 +83,7 @@ def test_obstruction_to_resolve_only_for_an_unsound_plan_and_within_the_attempts
     writer(keys.TOOL_USE_ATTEMPTS).set(keys.TOOL_USE_ATTEMPTS, 2)
     check.tick_once()
     assert check.status == Status.FAILURE
-    assert _error().code == "tool_use_attempts_exhausted"
+    assert _error().code == ErrorCode.TOOL_USE_ATTEMPTS_EXHAUSTED
 
 
 def test_inverse_affordance_asks_for_a_bridge_longer_than_the_hole_and_wider_than_the_wheels() -> None:
@@ -125,15 +125,6 @@ def test_suitable_candidate_known_picks_the_fitting_object() -> None:
     assert known.status == Status.FAILURE
 
 
-def test_manipulation_placeholder_fails_honestly() -> None:
-    robot, services = FakeRobot(START), services_for()
-    placeholder = ManipulationUnavailable()
-    setup(placeholder, robot, services)
-    placeholder.tick_once()
-    assert placeholder.status == Status.FAILURE
-    assert _error().code == "manipulation_unavailable"
-
-
 def test_mark_traversable_makes_the_covered_obstruction_cells_drivable() -> None:
     robot, services = FakeRobot(START), services_for()
     _blocked_plan(services)
@@ -141,7 +132,7 @@ def test_mark_traversable_makes_the_covered_obstruction_cells_drivable() -> None
     mark = MarkTraversableAndReplan()
     setup(mark, robot, services)
     mark.tick_once()
-    assert mark.status == Status.FAILURE and _error().code == "no_placement"
+    assert mark.status == Status.FAILURE and _error().code == ErrorCode.NO_PLACEMENT
     client = writer(keys.TRAVERSABLE_POLYGON, keys.TARGET_CANDIDATE_ID)
     client.set(keys.TRAVERSABLE_POLYGON, rectangle_corners((3.05, 2.0), (1.0, 0.8), 0.0))
     client.set(keys.TARGET_CANDIDATE_ID, 3)
@@ -159,13 +150,13 @@ def test_mark_traversable_makes_the_covered_obstruction_cells_drivable() -> None
 @pytest.mark.parametrize(
     ("code", "outcome"),
     [
-        ("exploration_exhausted", "infeasible_no_object"),
-        ("tool_use_attempts_exhausted", "infeasible_no_object"),
-        ("manipulation_unavailable", "error"),
-        ("no_path_found", "error"),
+        (ErrorCode.EXPLORATION_EXHAUSTED, "infeasible_no_object"),
+        (ErrorCode.TOOL_USE_ATTEMPTS_EXHAUSTED, "infeasible_no_object"),
+        (ErrorCode.UNKNOWN_OBSTRUCTION, "error"),
+        (ErrorCode.NO_PATH_FOUND, "error"),
     ],
 )
-def test_declare_infeasible_turns_this_ticks_failure_into_the_outcome(code: str, outcome: str) -> None:
+def test_declare_infeasible_turns_this_ticks_failure_into_the_outcome(code: ErrorCode, outcome: str) -> None:
     robot, services = FakeRobot(START), services_for()
     declare = DeclareInfeasible()
     setup(declare, robot, services)
@@ -185,7 +176,7 @@ def test_declare_infeasible_ignores_an_old_failure() -> None:
     setup(declare, robot, services)
     client = writer(keys.ERROR, keys.TICK)
     client.set(keys.TICK, 9)
-    client.set(keys.ERROR, keys.TaskError("exploration_exhausted", "long ago", "Somebody", 3))
+    client.set(keys.ERROR, keys.TaskError(ErrorCode.EXPLORATION_EXHAUSTED, "long ago", "Somebody", 3))
     declare.tick_once()
     assert writer(keys.OUTCOME).get(keys.OUTCOME) == "error"
 
@@ -197,7 +188,7 @@ def test_declare_infeasible_uses_a_failure_from_earlier_in_the_attempt() -> None
     client = writer(keys.ERROR, keys.TICK, keys.ATTEMPT_TICK)
     client.set(keys.ATTEMPT_TICK, 4)
     client.set(keys.TICK, 9)
-    client.set(keys.ERROR, keys.TaskError("grasp_failed", "it slid out", "GraspObject", 6))
+    client.set(keys.ERROR, keys.TaskError(ErrorCode.GRASP_FAILED, "it slid out", "GraspObject", 6))
     declare.tick_once()
     reader = writer(keys.OUTCOME, keys.REASON)
     assert reader.get(keys.OUTCOME) == "error"

@@ -18,7 +18,7 @@ from bt_envtool.app.run import behaviour_in_traceback, build_tree
 from bt_envtool.app.views import TreeSnapshots, progress_line, render_tree
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import RobotBehaviour
-from bt_envtool.errors import UserInputError
+from bt_envtool.errors import ErrorCode, UserInputError
 from bt_envtool.geometry import Pose2D
 from trees.escape import create_root, navigate_subtree, sense_subtree
 
@@ -146,7 +146,7 @@ def test_a_failed_tool_use_lands_in_declare_infeasible(root: Behaviour) -> None:
 class FailsWith(RobotBehaviour):
     """Fails with ``code`` on the blackboard, as a failing manipulation behaviour does."""
 
-    def __init__(self, name: str, code: str) -> None:
+    def __init__(self, name: str, code: ErrorCode) -> None:
         super().__init__(name)
         self.code = code
 
@@ -164,13 +164,13 @@ def _tick_numbered(root: Behaviour, tick: int) -> None:
 @pytest.mark.parametrize(
     ("code", "loops"),
     [
-        ("object_slipped", True),
-        ("drop_misplaced", True),
-        ("manipulation_unavailable", False),
-        ("exploration_exhausted", False),
+        (ErrorCode.OBJECT_SLIPPED, True),
+        (ErrorCode.DROP_MISPLACED, True),
+        (ErrorCode.NO_PATH_FOUND, False),
+        (ErrorCode.EXPLORATION_EXHAUSTED, False),
     ],
 )
-def test_a_failed_attempt_loops_unless_the_failure_is_final(root: Behaviour, code: str, loops: bool) -> None:
+def test_a_failed_attempt_loops_unless_the_failure_is_final(root: Behaviour, code: ErrorCode, loops: bool) -> None:
     script(root, "AtGoal?", F)
     script(root, "Navigate", F)
     check = script(root, "ObstructionToResolve?", S)
@@ -198,7 +198,7 @@ def test_a_failed_attempt_puts_down_what_it_holds_and_backs_off_before_the_next(
     script(root, "ObstructionToResolve?", S)
     script(root, "InverseAffordance", S)
     script(root, "FindCandidate", S)
-    replace(root, hook_name(root), FailsWith("Manipulate", "object_slipped"))
+    replace(root, hook_name(root), FailsWith("Manipulate", ErrorCode.OBJECT_SLIPPED))
     script(root, "HandsEmpty?", F if holding else S)
     put_down = script(root, "PutDown", S)
     back_off = script(root, "BackOffAfterPutDown", S)

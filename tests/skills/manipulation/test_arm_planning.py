@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
-from bt_envtool.errors import ArmPlanningFailed, IKFailed
+from bt_envtool.errors import ArmPlanningFailed, ErrorCode, IKFailed
 from bt_envtool.robot import ArmKinematics, JointGroup
 from bt_envtool.skills.manipulation.arm_collision import ArmCollisionChecker, arm_sphere_model, fit_hull_spheres
 from bt_envtool.skills.manipulation.arm_planning import (
@@ -298,7 +298,7 @@ def test_solve_ik_raises_for_an_unreachable_target_with_its_coordinates(kin):
         solve_ik(
             kin, LEFT, _planar_pose(2.0, 0.3, 0.0), 0.0, seed=np.zeros(3), rng=np.random.default_rng(0), restarts=5
         )
-    assert err.value.code == "ik_failed"
+    assert err.value.code == ErrorCode.IK_FAILED
     assert err.value.details["target"] == pytest.approx([2.0, 0.3, 0.5])
     assert kin.inverse_calls == 6  # the seed and five restarts
 

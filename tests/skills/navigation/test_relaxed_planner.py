@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from bt_envtool.errors import GoalOccupied, NoPathFound, PlanningTimeout, StartOccupied
+from bt_envtool.errors import ErrorCode, GoalOccupied, NoPathFound, PlanningTimeout, StartOccupied
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.skills.map.costmap import LayeredCostmap
@@ -265,7 +265,7 @@ def test_start_outside_the_map() -> None:
     with pytest.raises(StartOccupied, match=r"\(-1\.000, 2\.000\)") as err:
         plan_relaxed(costmap, Pose2D(-1.0, 2.0), (2.0, 2.0), PlannerConfig())
     assert err.value.details["x"] == -1.0 and err.value.details["y"] == 2.0
-    assert err.value.code == "start_occupied"
+    assert err.value.code == ErrorCode.START_OCCUPIED
 
 
 def test_start_in_a_wall() -> None:
