@@ -14,14 +14,13 @@ The loop, one tick per control period (``CONTROL_DT`` = 0.05 s, 20 Hz):
 
 An exception inside a behaviour ends the run with outcome ``error``, its message and the
 behaviour's name; Ctrl-C ends it with ``error`` too; the report is written either way and
-the base is stopped.
+the base is stopped. The tree comes from :mod:`bt_envtool.app.tree_loading`; the report's
+``ground_truth`` section from :mod:`bt_envtool.app.ground_truth`.
 """
 
 from __future__ import annotations
 
-import importlib
 import logging
-import math
 import sys
 import time
 import traceback
@@ -35,21 +34,20 @@ import py_trees
 from py_trees.behaviour import Behaviour
 from py_trees.common import Access, Status
 
+from bt_envtool.app.ground_truth import ground_truth
 from bt_envtool.app.report import RunRecorder, build_report, summary_text, write_report
 from bt_envtool.app.run_pictures import write_pictures
+from bt_envtool.app.tree_loading import DEFAULT_TREE, build_tree
 from bt_envtool.app.views import ProgressDisplay, TreeSnapshots, ViewStyle, leaf_description
 from bt_envtool.behaviours import keys
-from bt_envtool.errors import UserInputError
-from bt_envtool.geometry import Pose2D, points_in_convex_polygon
+from bt_envtool.geometry import Pose2D
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.scenario import Scenario
 from bt_envtool.services import Services, create_services, normalise_seed
-from bt_envtool.skills.affordance.inverse_affordance import lane_extent
 
 _log = logging.getLogger(__name__)
 
 DEFAULT_TIME_LIMIT_S = 900.0
-DEFAULT_TREE = "trees.escape:create_root"
 VIDEO_PERIOD_S = 0.5
 
 
@@ -98,34 +96,6 @@ class RunResult:
     report_path: Path | None
     recorder: RunRecorder
     final_pose: Pose2D
-
-
-def load_tree_factory(spec: str) -> Callable[..., Behaviour]:
-    """The function named by ``MODULE:FUNCTION``, or :class:`UserInputError` in one sentence."""
-    module_name, sep, function_name = spec.partition(":")
-    if not sep or not module_name or not function_name:
-        raise UserInputError(f"--tree must look like MODULE:FUNCTION (e.g. {DEFAULT_TREE}), got {spec!r}")
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise UserInputError(f"--tree {spec}: cannot import module {module_name!r} ({exc})") from exc
-    factory = getattr(module, function_name, None)
-    if not callable(factory):
-        raise UserInputError(f"--tree {spec}: module {module_name!r} has no function {function_name!r}")
-    return factory  # type: ignore[no-any-return]
-
-
-def build_tree(spec: str = DEFAULT_TREE, params: dict[str, Any] | None = None) -> Behaviour:
-    """Call the tree function; bad parameters or a result that is not a behaviour are
-    user input errors."""
-    factory = load_tree_factory(spec)
-    try:
-        root = factory(**(params or {}))
-    except TypeError as exc:
-        raise UserInputError(f"--tree {spec}: {exc}") from exc
-    if not isinstance(root, Behaviour):
-        raise UserInputError(f"--tree {spec} returned {type(root).__name__}, not a py_trees behaviour")
-    return root
 
 
 def behaviour_in_traceback(exc: BaseException) -> Behaviour | None:
@@ -283,80 +253,6 @@ class _Episode:
         self.progress.update(self.robot.time, wall, self.robot.base_pose(), leaf_description(self.root), force=True)
         self.progress.close()
 
-    # --- scoring (ground truth) ---------------------------------------------------------
-    def ground_truth(self) -> dict[str, Any]:
-        pose = self.world.pr2.base_pose()
-        goal = self.scenario.goal
-        distance = math.hypot(goal.position[0] - pose.x, goal.position[1] - pose.y)
-        out: dict[str, Any] = {
-            "final_pose": [round(pose.x, 4), round(pose.y, 4), round(pose.yaw, 4)],
-            "distance_to_goal_m": round(distance, 4),
-            "within_goal_tolerance": distance <= goal.tolerance,
-            "supported": bool(self.world.support().supported),
-            "obstructions_crossed": crossed_obstructions(self.scenario, self.recorder.trajectory),
-            "object": self._object_truth(),
-        }
-        return out
-
-    def _object_truth(self) -> dict[str, Any] | None:
-        used_id = self.recorder.get(keys.OBJECT_USED)
-        target = self.recorder.targets.get(int(used_id)) if used_id is not None else None
-        if target is None:
-            return None
-        movable = [o for o in self.scenario.unknown.objects if not o.static]
-        if not movable:
-            return None
-        obj = min(movable, key=lambda o: math.hypot(o.pose[0] - target.center_xy[0], o.pose[1] - target.center_xy[1]))
-        pose = self.world.object_pose(obj.name)
-        yaw = math.atan2(pose[1, 0], pose[0, 0])
-        return {
-            "name": obj.name,
-            "final_pose": [
-                round(float(pose[0, 3]), 4),
-                round(float(pose[1, 3]), 4),
-                round(float(pose[2, 3]), 4),
-                round(yaw, 4),
-            ],
-            "across_obstruction": object_across_obstruction(self.scenario, pose, obj.size),
-        }
-
-
-def crossed_obstructions(scenario: Scenario, trajectory: list[tuple[float, float, float, float]]) -> list[str]:
-    """Holes and spills (``hole 0``, ``spill 1``) any wheel contact of the base entered (ground truth)."""
-    contacts = PR2_BASE.wheel_contacts()
-    out: list[str] = []
-    named = [(f"hole {i}", h.polygon) for i, h in enumerate(scenario.unknown.holes)]
-    named += [(f"spill {i}", s.polygon) for i, s in enumerate(scenario.unknown.spills)]
-    if not trajectory:
-        return out
-    traj = np.asarray(trajectory, dtype=float)[::2]
-    c, s = np.cos(traj[:, 3]), np.sin(traj[:, 3])
-    wx = traj[:, 1, None] + c[:, None] * contacts[:, 0] - s[:, None] * contacts[:, 1]
-    wy = traj[:, 2, None] + s[:, None] * contacts[:, 0] + c[:, None] * contacts[:, 1]
-    points = np.column_stack([wx.ravel(), wy.ravel()])
-    for name, polygon in named:
-        if points_in_convex_polygon(points, np.asarray(polygon, dtype=float), margin=-0.01).any():
-            out.append(name)
-    return out
-
-
-def object_across_obstruction(scenario: Scenario, pose: np.ndarray, size: tuple[float, float, float]) -> bool:
-    """Whether a box lying at ``pose`` (4x4) spans a hole or spill along its own long axis,
-    across a strip as wide as the base's wheel track (ground truth)."""
-    length_axis = 0 if size[0] >= size[1] else 1
-    length, width = max(size[0], size[1]), min(size[0], size[1])
-    axis = np.asarray(pose[:2, length_axis], dtype=float)
-    axis /= max(float(np.hypot(*axis)), 1e-9)
-    centre = np.asarray(pose[:2, 3], dtype=float)
-    if abs(float(pose[2, 2])) < 0.95:  # not lying flat
-        return False
-    half = 0.5 * min(width, PR2_BASE.wheel_track)
-    for polygon in [h.polygon for h in scenario.unknown.holes] + [s.polygon for s in scenario.unknown.spills]:
-        s_min, s_max = lane_extent(np.asarray(polygon, dtype=float), centre, axis, half)
-        if s_min <= s_max and s_min >= -0.5 * length and s_max <= 0.5 * length:
-            return True
-    return False
-
 
 def run_episode(
     scenario: Scenario, options: RunOptions | None = None, stdout: TextIO | None = None, stderr: TextIO | None = None
@@ -390,7 +286,7 @@ def run_episode(
         deterministic=options.deterministic,
         recorder=episode.recorder,
         timings=episode.services.timings.summary(),
-        ground_truth=episode.ground_truth(),
+        ground_truth=ground_truth(episode.world, scenario, episode.recorder),
         pictures=pictures,
     )
     report_path = None

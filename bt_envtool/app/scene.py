@@ -7,7 +7,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from bt_envtool.pictures import colorize_depth, save_depth_mm, save_rgb
+from bt_envtool.app.scene_pictures import colorize_depth, save_depth_mm, save_rgb
 from bt_envtool.scenario import Scenario
 from bt_envtool.skills.map.static_map import build_occupancy, save_map_server
 

@@ -20,6 +20,7 @@ from py_trees.behaviour import Behaviour
 from py_trees.common import Status
 from py_trees.visitors import SnapshotVisitor
 
+from bt_envtool.app.tree_loading import build_tree
 from bt_envtool.errors import UserInputError
 from bt_envtool.geometry import Pose2D
 
@@ -137,8 +138,6 @@ def draw_tree(spec: str, fmt: TreeFormat, out: Path | None) -> str | None:
     """Draw the tree built by ``spec`` (``MODULE:FUNCTION``) without a simulator. Text
     formats come back as a string unless ``out`` is given; png/svg need Graphviz's ``dot``
     program and are written to ``out``. Returns None when a file was written."""
-    from bt_envtool.app.run import build_tree
-
     root = build_tree(spec)
     if fmt in ("ascii", "unicode"):
         text = render_tree(root, fmt)

@@ -14,7 +14,8 @@ from py_trees.common import Status
 from py_trees.composites import Composite
 from py_trees.decorators import Decorator
 
-from bt_envtool.app.run import behaviour_in_traceback, build_tree
+from bt_envtool.app.run import behaviour_in_traceback
+from bt_envtool.app.tree_loading import build_tree
 from bt_envtool.app.views import TreeSnapshots, progress_line, render_tree
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import RobotBehaviour

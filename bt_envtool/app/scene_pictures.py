@@ -1,4 +1,5 @@
-"""Image output helpers: depth visualisation and PNG writing (pure numpy / Pillow / OpenCV)."""
+"""Pictures of the ``scene`` job: PNG writing and depth visualisation (pure numpy / Pillow /
+OpenCV). A run's pictures are :mod:`bt_envtool.app.run_pictures`."""
 
 from __future__ import annotations
 
