@@ -20,7 +20,7 @@ from bt_envtool.behaviours.base import Job, RobotBehaviour, result_or_error, sto
 from bt_envtool.errors import SkillError
 from bt_envtool.geometry import Pose2D, wrap_angle
 from bt_envtool.robot import ARMS, GRIPPERS, JointGroup
-from bt_envtool.robot_model import ARM_TUCKED_LEFT, ARM_TUCKED_RIGHT
+from bt_envtool.robot_model import ARM_TUCKED_LEFT, ARM_TUCKED_RIGHT, PR2_HEAD
 from bt_envtool.skills.manipulation.grasp_geometry import (
     BoxEstimate,
     ready_poses,
@@ -36,7 +36,7 @@ from bt_envtool.skills.manipulation.motion_scripts import (
     Script,
     follow_trajectories,
 )
-from bt_envtool.skills.navigation.head_scan import PR2_HEAD, head_angles_to_look_at
+from bt_envtool.skills.navigation.head_scan import head_angles_to_look_at
 from bt_envtool.skills.perception.types import Candidate, OrientedBox
 
 _log = logging.getLogger(__name__)

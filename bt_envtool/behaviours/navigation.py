@@ -36,8 +36,8 @@ from bt_envtool.behaviours.path_checks import distance_to_path, plan_path, remai
 from bt_envtool.errors import ErrorCode
 from bt_envtool.geometry import Pose2D, wrap_angle
 from bt_envtool.robot import JointGroup
-from bt_envtool.robot_model import PR2_BASE
-from bt_envtool.skills.navigation.head_scan import PR2_HEAD, head_angles_to_look_at
+from bt_envtool.robot_model import PR2_BASE, PR2_HEAD
+from bt_envtool.skills.navigation.head_scan import head_angles_to_look_at
 from bt_envtool.skills.navigation.path_following import FollowCommand, FollowerConfig, PathFollower, free_distance_ahead
 from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig
 from bt_envtool.skills.navigation.relaxed_planner import RelaxedPlan as Plan

@@ -16,46 +16,16 @@ Units: metres, radians.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from bt_envtool.geometry import Pose2D
+from bt_envtool.robot_model import PR2_HEAD, HeadGeometry
 
 ScanKind = Literal["rotate", "wall", "frontier", "look_ahead"]
 
-
-@dataclass(frozen=True)
-class HeadGeometry:
-    """PR2 head kinematics and joint limits [m, rad].
-
-    Attributes:
-        pan_axis_x: x of the pan axis in the base frame (y = 0).
-        tilt_offset: distance of the tilt axis in front of the pan axis.
-        tilt_height_at_zero_torso: height of the tilt axis above the floor, torso down.
-        camera_forward: camera position along the tilt link's x.
-        camera_up: camera position along the tilt link's z (above the optical axis
-            through the tilt axis).
-        pan_limits: usable pan range (inside the URDF's soft limits).
-        tilt_limits: usable tilt range.
-    """
-
-    pan_axis_x: float = -0.05 - 0.01707
-    tilt_offset: float = 0.068
-    tilt_height_at_zero_torso: float = 0.051 + 0.739675 + 0.38145
-    camera_forward: float = 0.0232
-    camera_up: float = 0.0645 + 0.05
-    pan_limits: tuple[float, float] = (-2.8, 2.8)
-    tilt_limits: tuple[float, float] = (-0.4, 1.3)
-
-    def tilt_axis_height(self, torso: float = 0.0) -> float:
-        """Height [m] of the tilt axis above the floor for a torso lift [m]."""
-        return self.tilt_height_at_zero_torso + torso
-
-
-PR2_HEAD = HeadGeometry()
 
 # Look-around for a 'rotate' waypoint: pans at two tilts (near floor, then far floor),
 # swept back and forth so the head never jumps across the whole range.

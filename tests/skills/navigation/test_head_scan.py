@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from bt_envtool.geometry import Pose2D
-from bt_envtool.robot_model import HEAD_CAMERA_FOVX
-from bt_envtool.skills.navigation.head_scan import PR2_HEAD, head_angles_to_look_at, scan_sequence
+from bt_envtool.robot_model import HEAD_CAMERA_FOVX, PR2_HEAD
+from bt_envtool.skills.navigation.head_scan import head_angles_to_look_at, scan_sequence
 
 HEAD_HEIGHT = PR2_HEAD.tilt_axis_height(0.1)  # torso lifted 0.1 m
 
