@@ -9,7 +9,6 @@ section, which the runner fills from the simulator to score the run.
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -264,7 +263,3 @@ def summary_text(report: dict[str, Any], report_path: Path | None) -> str:
     if report_path is not None:
         lines.append(f"  report: {report_path}")
     return "\n".join(lines) + "\n"
-
-
-def finite_or_none(value: float) -> float | None:
-    return None if not math.isfinite(value) else value

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import logging
 import math
-import time
 from dataclasses import replace
 
 import numpy as np
@@ -40,10 +39,9 @@ def _plan_waypoints(
     visited: list[tuple[float, float]],
     timings: TimingRecorder,
 ) -> tuple[list[ExplorationWaypoint], float]:
-    t0 = time.perf_counter()
-    waypoints = plan_exploration(costmap, pose, config, visited)
-    seen = coverage(costmap, (pose.x, pose.y), config.body_radius, config.support_radius, visited)
-    timings.record("exploration_planning", time.perf_counter() - t0)
+    with timings.measure("exploration_planning"):
+        waypoints = plan_exploration(costmap, pose, config, visited)
+        seen = coverage(costmap, (pose.x, pose.y), config.body_radius, config.support_radius, visited)
     return waypoints, seen
 
 

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import logging
 import math
-import time
 from collections.abc import Callable
 
 import numpy as np
@@ -213,7 +212,6 @@ class GraspObject(ScriptBehaviour):
         self.writes(keys.HELD, keys.HELD_OBJECT_BOX, keys.GRASP_ATTEMPTS, keys.SLIPS)
         self._hands: HandPoses | None = None
         self._target: Candidate | None = None
-        self._planned_at = 0.0
 
     def plan(self) -> tuple[Callable[..., object], tuple[object, ...]] | None:
         self._target = current_target(self)
@@ -231,7 +229,6 @@ class GraspObject(ScriptBehaviour):
         current = {a: self.robot.joint_positions(a) for a in ARMS}
         torso = float(self.robot.joint_positions(JointGroup.TORSO)[0])
         self.increment(keys.GRASP_ATTEMPTS)
-        self._planned_at = time.perf_counter()
         return _plan_grasp_job, (self.robot.kinematics, self._hands, current, torso, object_box)
 
     def initialise(self) -> None:

@@ -202,9 +202,11 @@ def _plan_posture(
 class MoveArmsTo(ScriptBehaviour):
     """Move both arms, collision-free (RRT-Connect), to a posture: ``ready`` (hands high and
     out, pads forward: docking can bring an object between them) or ``tucked`` (inside the
-    base footprint, out of the camera's view: for driving).
+    base footprint, out of the camera's view: for driving). Planned by
+    :func:`~bt_envtool.skills.manipulation.grasp_planning.plan_posture_motion` against the
+    robot's own body only (no world obstacles), executed one arm at a time in ``ARMS`` order.
 
-    Inputs: /manipulation/held_object_box (held objects make a posture change refuse).
+    Inputs: none from the blackboard (the arms' and torso's joint state from the robot).
     Failure codes: ``ik_failed``, ``arm_planning_failed``.
     """
 

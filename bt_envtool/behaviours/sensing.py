@@ -82,9 +82,8 @@ class CaptureHeadFrame(RobotBehaviour):
             wait = self.every_n_ticks - (self._ticks - 1) % self.every_n_ticks - 1
             self.feedback_message = f"frame {self.read(keys.FRAME_SEQ, 0)}; next in {wait} tick(s)"
             return Status.SUCCESS
-        t0 = time.perf_counter()
-        frame = self.robot.capture_head()
-        self.services.timings.record("frame_capture", time.perf_counter() - t0)
+        with self.services.timings.measure("frame_capture"):
+            frame = self.robot.capture_head()
         carried: OrientedBox | None = self.read(keys.HELD_OBJECT_BOX)
         self.write(keys.FRAME, frame)
         r = self.robot
@@ -155,9 +154,8 @@ class TrackObstructions(_FrameConsumer):
         if frame is None:
             self.feedback_message = f"{len(tracker.reported())} reported (no new frame)"
             return Status.SUCCESS
-        t0 = time.perf_counter()
-        observations = detect_obstructions(frame, self.detection, exclude=self.self_filter())
-        self.services.timings.record("obstruction_detection", time.perf_counter() - t0)
+        with self.services.timings.measure("obstruction_detection"):
+            observations = detect_obstructions(frame, self.detection, exclude=self.self_filter())
         before = tracker.version
         tracker.update(observations, frame.base_pose.xy, frame.stamp)
         reported = tracker.reported()
@@ -225,9 +223,8 @@ class UpdateScannedSpace(_FrameConsumer):
         if frame is None:
             self.feedback_message = f"{int(costmap.scanned.sum())} cells scanned (no new frame)"
             return Status.SUCCESS
-        t0 = time.perf_counter()
-        change = update_scanned_space(costmap, frame, self.scan, exclude=self.self_filter())
-        self.services.timings.record("scanned_space", time.perf_counter() - t0)
+        with self.services.timings.measure("scanned_space"):
+            change = update_scanned_space(costmap, frame, self.scan, exclude=self.self_filter())
         if change.obstacles_added or change.obstacles_cleared:
             self.increment(keys.MAP_VERSION)
         if change.newly_scanned:
