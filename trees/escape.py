@@ -1,64 +1,18 @@
 """The paper's Figure 2 as a behaviour tree: escape to the goal, using an object as a tool
 when an obstruction leaves no other way.
 
-::
+Draw it with ``bt-envtool tree`` (``--format unicode``: ``[-]`` sequence, ``[o]`` selector,
+braces with memory, ``-^-`` decorator, ``-->`` behaviour); that drawing is kept in
+``tests/trees/golden/escape_tree.txt``, which a test checks against this module. In words:
 
-    Escape [Sequence]                         ticked until SUCCESS (at the goal) or FAILURE
-    ├── Sense [Sequence]                      once per tick: the same data for every decision
-    │   ├── ReadOdometry
-    │   ├── CaptureHeadFrame                  every 4th tick (5 Hz at 20 Hz control)
-    │   ├── TrackObstructions                 holes / spills, reported when stable or close
-    │   ├── UpdateScannedSpace                scanned floor, seen obstacles
-    │   └── UpdateCandidates                  clusters -> persistent candidate objects
-    └── Solve [Selector]
-        ├── AtGoal?
-        ├── Navigate [Sequence]
-        │   ├── RelaxedPlan                   the constraint-relaxed plan, kept current
-        │   ├── PathIsSound?
-        │   └── PathStillValid? [EternalGuard]
-        │       └── FollowPath                stops short of unscanned floor, looks there
-        ├── ToolUseLoop [SuccessIsRunning]    an attempt that ends makes the tree choose again
-        │   └── AttemptOrRecover [Selector, memory]
-        │       ├── UseObjectAsTool [Sequence, memory]
-        │       │   ├── ObstructionToResolve?     bounded attempts
-        │       │   ├── InverseAffordance         the object an obstruction needs
-        │       │   ├── FindCandidate [Selector]
-        │       │   │   ├── SuitableCandidateKnown?
-        │       │   │   └── Explore [Repeat]
-        │       │   │       └── ExplorationStep [Sequence, memory]
-        │       │   │           ├── NextExplorationWaypoint
-        │       │   │           └── VisitWaypoint [Selector]
-        │       │   │               ├── DriveAndLook [Sequence, memory]
-        │       │   │               │   ├── PlanPathToWaypoint
-        │       │   │               │   ├── WaypointPathStillValid? [EternalGuard]
-        │       │   │               │   │   └── FollowWaypointPath
-        │       │   │               │   └── LookAround
-        │       │   │               └── SkipWaypoint
-        │       │   ├── UseObject [Sequence, memory]      paper IV-D (tool_use_subtree)
-        │       │   │   ├── GraspWithRecovery [Retry]
-        │       │   │   │   └── GraspOrRecover [Selector, memory]
-        │       │   │   │       ├── GraspAttempt [Sequence, memory]
-        │       │   │   │       │   ├── SuitableCandidateKnown?   the best one not given up on
-        │       │   │   │       │   ├── PlanGraspApproach         stance facing the crossing, path
-        │       │   │   │       │   ├── ApproachPathStillValid? [EternalGuard] └── FollowApproachPath
-        │       │   │   │       │   ├── ArmsReady                 RRT-Connect, hands high and out
-        │       │   │   │       │   ├── Dock                      straight, slowly, looking at it
-        │       │   │   │       │   ├── GraspObject               IK + RRT-Connect; move in, close, lift
-        │       │   │   │       │   └── VerifyGrasp               the camera: it rose with the hands
-        │       │   │   │       └── RecoverFromFailedGrasp [Sequence, memory]
-        │       │   │   │           ├── ReleaseObject, BackOffAfterFailure, ArmsTuckedAfterFailure
-        │       │   │   │           └── CountGraspFailure         a candidate is given up after 2
-        │       │   │   ├── PlanCarry                 the load's footprint: fixed-heading legs, one turn
-        │       │   │   ├── CarryToCrossing           slip monitor: fingers every tick, camera every frame
-        │       │   │   ├── DropObject                the grasp reversed, base nudged toward the hole
-        │       │   │   ├── BackOffToLook, ArmsTucked
-        │       │   │   └── VerifyPlacement           the camera: it bridges with the bearing margin
-        │       │   └── MarkTraversableAndReplan
-        │       └── RecoverFailedAttempt [Sequence, memory]
-        │           ├── RecoverableFailure?       a failed attempt loops too, unless nothing can help
-        │           ├── PutDownIfHolding          the hands put down what they hold, the base backs off
-        │           └── ArmsTuckedAfterAttempt
-        └── DeclareInfeasible                 the failure that got here becomes the outcome
+* ``Sense`` (:func:`sense_subtree`) runs first on every tick, so every decision of a tick
+  sees the same odometry, frame, obstructions, scanned floor and candidates.
+* ``Solve`` chooses, in order: ``AtGoal?``; ``Navigate`` (:func:`navigate_subtree`: keep a
+  constraint-relaxed plan, follow it while it is sound and still valid); ``ToolUseLoop``
+  (:func:`use_object_subtree`: find an object the obstruction needs, exploring if none is
+  known, then grasp, carry, drop and verify it with :func:`tool_use_subtree`, and mark it
+  drivable; a failed attempt is closed and retried unless its code is final);
+  ``DeclareInfeasible``, which turns the failure that got there into the run's outcome.
 
 The paper's loop is the tree being ticked again: after a drop, success or not, the next
 tick senses, replans on the changed world and chooses again. Every retry is bounded
