@@ -28,27 +28,23 @@ from py_trees.composites import Selector, Sequence
 from py_trees.decorators import EternalGuard, Inverter, Repeat, Retry, SuccessIsRunning
 
 from bt_envtool.behaviours import keys
+from bt_envtool.behaviours.carry import CarryToCrossing, PlanCarry
+from bt_envtool.behaviours.drop import BackOff, DropObject, IsHolding, VerifyPlacement
 from bt_envtool.behaviours.exploration import (
     LookAround,
     NextExplorationWaypoint,
     PlanPathToWaypoint,
     SkipWaypoint,
 )
-from bt_envtool.behaviours.manipulation import (
-    BackOff,
-    CarryToCrossing,
+from bt_envtool.behaviours.grasp import (
     CountGraspFailure,
     Dock,
-    DropObject,
     GraspObject,
-    IsHolding,
-    MoveArmsTo,
-    PlanCarry,
     PlanGraspApproach,
     ReleaseObject,
     VerifyGrasp,
-    VerifyPlacement,
 )
+from bt_envtool.behaviours.motion import MoveArmsTo
 from bt_envtool.behaviours.navigation import (
     DEFAULT_PLANNER,
     AtGoal,

@@ -12,7 +12,7 @@ from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, result_or_error, stop_base
-from bt_envtool.behaviours.motion import HeldObject, box_estimate, look_at, to_world_box
+from bt_envtool.behaviours.motion import GraspedObject, box_estimate, look_at, to_world_box
 from bt_envtool.errors import ErrorCode, ObjectSlipped
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import GRIPPERS
@@ -55,7 +55,7 @@ class PlanCarry(RobotBehaviour):
     at a fixed heading, one turn in place where the swept disc is free, never across an
     obstruction.
 
-    Inputs: /manipulation/held (HeldObject), /manipulation/crossing_pose (Pose2D),
+    Inputs: /manipulation/held (GraspedObject), /manipulation/crossing_pose (Pose2D),
         /map/costmap, /perception/base_pose.
     Outputs: /manipulation/carry_route (CarryRoute), /manipulation/drop_pose (Pose2D).
     Failure codes: ``no_path_found``, ``start_occupied``, ``no_held_object``.
@@ -76,7 +76,7 @@ class PlanCarry(RobotBehaviour):
         self._goal: Pose2D | None = None
 
     def initialise(self) -> None:
-        held: HeldObject | None = self.read(keys.HELD)
+        held: GraspedObject | None = self.read(keys.HELD)
         crossing: Pose2D | None = self.read(keys.CROSSING_POSE)
         if held is None or crossing is None:
             return
@@ -143,7 +143,7 @@ class CarryToCrossing(RobotBehaviour):
         self._seq = 0
 
     def initialise(self) -> None:
-        held: HeldObject = self.read(keys.HELD)
+        held: GraspedObject = self.read(keys.HELD)
         self._monitor = HeldObjectMonitor(held.box_base, held.hold_angles)
         self._leg = -1
         self._index = 0
@@ -159,7 +159,7 @@ class CarryToCrossing(RobotBehaviour):
 
     def update(self) -> Status:
         route: CarryRoute = self.read(keys.CARRY_ROUTE)
-        held: HeldObject = self.read(keys.HELD)
+        held: GraspedObject = self.read(keys.HELD)
         pose: Pose2D = self.read(keys.BASE_POSE)
         assert self._monitor is not None
         self.write(keys.HELD_OBJECT_BOX, to_world_box(pose, held.box_base))
@@ -223,7 +223,7 @@ class CarryToCrossing(RobotBehaviour):
             self._blocked_since = now
         return self._blocked_since is not None and now - self._blocked_since > self.blocked_timeout_s
 
-    def _watch(self, held: HeldObject) -> None:
+    def _watch(self, held: GraspedObject) -> None:
         assert self._monitor is not None
         r = self.robot
         self._monitor.check_grip(

@@ -13,7 +13,7 @@ from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import RobotBehaviour, stop_base
-from bt_envtool.behaviours.motion import HeldObject, ScriptBehaviour, look_at
+from bt_envtool.behaviours.motion import GraspedObject, ScriptBehaviour, look_at
 from bt_envtool.errors import DropMisplaced, ManipulationTimeout
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import ARMS, JointGroup
@@ -205,6 +205,6 @@ class IsHolding(RobotBehaviour):
         self.reads(keys.HELD)
 
     def update(self) -> Status:
-        held: HeldObject | None = self.read(keys.HELD)
+        held: GraspedObject | None = self.read(keys.HELD)
         self.feedback_message = "holding an object" if held is not None else "the hands are empty"
         return Status.SUCCESS if held is not None else Status.FAILURE

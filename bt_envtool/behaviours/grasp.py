@@ -15,7 +15,7 @@ from py_trees.common import Status
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, result_or_error, stop_base
 from bt_envtool.behaviours.motion import (
-    HeldObject,
+    GraspedObject,
     ScriptBehaviour,
     box_estimate,
     current_target,
@@ -196,7 +196,7 @@ class GraspObject(ScriptBehaviour):
     move in until the fingers touch, close, check the hold, lift (paper IV-D).
 
     Inputs: /manipulation/target_candidate_id, /perception/candidates, /perception/base_pose.
-    Outputs: /manipulation/held (HeldObject), /manipulation/held_object_box (OrientedBox,
+    Outputs: /manipulation/held (GraspedObject), /manipulation/held_object_box (OrientedBox,
         world), /task/grasp_attempts (+1), /task/slips (+1 when it slipped). Records
         ``grasp_planning`` timings.
     Failure codes: ``invalid_candidate``, ``ik_failed``, ``arm_planning_failed``,
@@ -259,7 +259,7 @@ class GraspObject(ScriptBehaviour):
         assert self._hands is not None and self._target is not None
         angles = dict(getattr(outcome, "finger_angles", {}))
         base: Pose2D = self.robot.base_pose()
-        held = HeldObject(self._target, self._hands.held_box, angles, float(self._hands.held_box.center[0]))
+        held = GraspedObject(self._target, self._hands.held_box, angles, float(self._hands.held_box.center[0]))
         self.write(keys.HELD, held)
         self.write(keys.HELD_OBJECT_BOX, to_world_box(base, held.box_base))
         # It is no longer where it was seen: perception will find it again if it falls.
@@ -272,7 +272,7 @@ class VerifyGrasp(RobotBehaviour):
     above where the object lay (half the lift: the board pitches a few degrees in the grip).
     Waits for fresh frames with the head on it.
 
-    Inputs: /manipulation/held (HeldObject), /perception/frame, /perception/frame_seq.
+    Inputs: /manipulation/held (GraspedObject), /perception/frame, /perception/frame_seq.
     Failure codes: ``grasp_failed`` (not seen in the hands), ``object_slipped`` (seen, but it
         did not come up with them), ``no_held_object``.
     """
@@ -288,7 +288,7 @@ class VerifyGrasp(RobotBehaviour):
         self._start_seq = int(self.read(keys.FRAME_SEQ, 0))
 
     def update(self) -> Status:
-        held: HeldObject | None = self.read(keys.HELD)
+        held: GraspedObject | None = self.read(keys.HELD)
         if held is None:
             return self.fail(ErrorCode.NO_HELD_OBJECT, "nothing was grasped")
         pose: Pose2D = self.read(keys.BASE_POSE)

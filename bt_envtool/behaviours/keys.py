@@ -112,9 +112,9 @@ EXCLUDED_CANDIDATES = "/manipulation/excluded_candidates"
 HELD_OBJECT_BOX = "/manipulation/held_object_box"
 TRAVERSABLE_POLYGON = "/manipulation/traversable_polygon"
 OBJECT_USED = "/manipulation/object_used"
-# Manipulation internals (bt_envtool.behaviours.manipulation): stance (GraspStance: where
+# Manipulation internals (behaviours.grasp, .carry, .drop): stance (GraspStance: where
 # the base stands to pinch the target), approach_path / approach_path_version (the base
-# path to the stance's approach pose), held (HeldObject | None: what the hands hold, its
+# path to the stance's approach pose), held (GraspedObject | None: what the hands hold, its
 # box in the base frame and the finger angles it settled at), grasp_failures (dict[int,
 # int]: failed grasps per candidate), carry_route (CarryRoute), drop_pose (Pose2D),
 # placed (PlacedObject | None: the dropped object as the camera saw it).

@@ -43,9 +43,11 @@ _log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
-class HeldObject:
-    """What the robot holds: the candidate, its expected box in the base frame, and the
-    finger angles it settled at (the slip monitor's reference)."""
+class GraspedObject:
+    """The object in the hands, as the grasp left it: the candidate it was, its expected box
+    in the base frame, the finger angles it settled at (the slip monitor's reference:
+    :class:`~bt_envtool.skills.perception.slip_monitor.HeldObjectMonitor`) and how far
+    ahead of the base centre its centre is held [m]."""
 
     candidate: Candidate
     box_base: OrientedBox
