@@ -36,6 +36,7 @@ from bt_envtool.behaviours.exploration import (
     PlanPathToWaypoint,
     SkipWaypoint,
 )
+from bt_envtool.behaviours.following import FollowPath, PathStillValid
 from bt_envtool.behaviours.grasp import (
     CountGraspFailure,
     Dock,
@@ -45,14 +46,7 @@ from bt_envtool.behaviours.grasp import (
     VerifyGrasp,
 )
 from bt_envtool.behaviours.motion import MoveArmsTo
-from bt_envtool.behaviours.navigation import (
-    DEFAULT_PLANNER,
-    AtGoal,
-    FollowPath,
-    PathIsSound,
-    PathStillValid,
-    RelaxedPlan,
-)
+from bt_envtool.behaviours.navigation import DEFAULT_PLANNER, AtGoal, PathIsSound, RelaxedPlan
 from bt_envtool.behaviours.sensing import (
     CaptureHeadFrame,
     ReadOdometry,

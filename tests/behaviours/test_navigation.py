@@ -10,7 +10,8 @@ from py_trees.behaviour import Behaviour
 from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
-from bt_envtool.behaviours.navigation import AtGoal, FollowPath, PathIsSound, PathStillValid, RelaxedPlan
+from bt_envtool.behaviours.following import FollowPath, PathStillValid
+from bt_envtool.behaviours.navigation import AtGoal, PathIsSound, RelaxedPlan
 from bt_envtool.errors import ErrorCode
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import JointGroup
