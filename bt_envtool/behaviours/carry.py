@@ -121,12 +121,14 @@ class PlanCarry(RobotBehaviour):
 
 class CarryToCrossing(RobotBehaviour):
     """Drive the carry route (fixed-heading translations and turns in place) while watching
-    the object: the fingers every tick, the camera every frame (paper V-B's slips).
+    the object: the fingers every tick, the camera every frame (paper V-B's slips). Like
+    FollowPath it stops short of unscanned floor ahead and looks there.
 
     Inputs: /manipulation/carry_route, /manipulation/held, /perception/base_pose,
-        /perception/base_velocity, /perception/frame, /perception/frame_seq.
+        /perception/base_velocity, /perception/frame, /perception/frame_seq, /map/costmap.
     Outputs: /manipulation/held_object_box (OrientedBox, world, every tick), /task/slips.
-    Failure codes: ``object_slipped`` (with the last seen pose).
+    Failure codes: ``object_slipped`` (with the last seen pose); ``path_blocked`` when it
+        stood still in front of unscanned floor for ``blocked_timeout_s`` [s].
     """
 
     def __init__(self, name: str = "CarryToCrossing", speed: float = 0.3, blocked_timeout_s: float = 20.0) -> None:

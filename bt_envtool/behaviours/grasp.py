@@ -272,7 +272,9 @@ class VerifyGrasp(RobotBehaviour):
     above where the object lay (half the lift: the board pitches a few degrees in the grip).
     Waits for fresh frames with the head on it.
 
-    Inputs: /manipulation/held (GraspedObject), /perception/frame, /perception/frame_seq.
+    Inputs: /manipulation/held (GraspedObject), /perception/frame, /perception/frame_seq,
+        /perception/base_pose.
+    Outputs: /task/slips (+1 when it slid or pitched).
     Failure codes: ``grasp_failed`` (not seen in the hands), ``object_slipped`` (seen, but it
         did not come up with them), ``no_held_object``.
     """
