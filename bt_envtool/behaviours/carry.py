@@ -12,8 +12,8 @@ from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, result_or_error, stop_base
-from bt_envtool.behaviours.motion import HeldObject, box_estimate, look_at, to_world_box
-from bt_envtool.errors import ObjectSlipped
+from bt_envtool.behaviours.motion import GraspedObject, box_estimate, look_at, to_world_box
+from bt_envtool.errors import ErrorCode, ObjectSlipped
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import GRIPPERS
 from bt_envtool.robot_model import PR2_BASE, base_footprint_world
@@ -55,7 +55,7 @@ class PlanCarry(RobotBehaviour):
     at a fixed heading, one turn in place where the swept disc is free, never across an
     obstruction.
 
-    Inputs: /manipulation/held (HeldObject), /manipulation/crossing_pose (Pose2D),
+    Inputs: /manipulation/held (GraspedObject), /manipulation/crossing_pose (Pose2D),
         /map/costmap, /perception/base_pose.
     Outputs: /manipulation/carry_route (CarryRoute), /manipulation/drop_pose (Pose2D).
     Failure codes: ``no_path_found``, ``start_occupied``, ``no_held_object``.
@@ -76,7 +76,7 @@ class PlanCarry(RobotBehaviour):
         self._goal: Pose2D | None = None
 
     def initialise(self) -> None:
-        held: HeldObject | None = self.read(keys.HELD)
+        held: GraspedObject | None = self.read(keys.HELD)
         crossing: Pose2D | None = self.read(keys.CROSSING_POSE)
         if held is None or crossing is None:
             return
@@ -100,7 +100,7 @@ class PlanCarry(RobotBehaviour):
 
     def update(self) -> Status:
         if self._goal is None:
-            return self.fail("no_held_object", "nothing held, or no crossing to carry it to")
+            return self.fail(ErrorCode.NO_HELD_OBJECT, "nothing held, or no crossing to carry it to")
         done = self._job.poll()
         if done is None:
             self.feedback_message = "planning the carry with the load's footprint"
@@ -121,12 +121,14 @@ class PlanCarry(RobotBehaviour):
 
 class CarryToCrossing(RobotBehaviour):
     """Drive the carry route (fixed-heading translations and turns in place) while watching
-    the object: the fingers every tick, the camera every frame (paper V-B's slips).
+    the object: the fingers every tick, the camera every frame (paper V-B's slips). Like
+    FollowPath it stops short of unscanned floor ahead and looks there.
 
     Inputs: /manipulation/carry_route, /manipulation/held, /perception/base_pose,
-        /perception/base_velocity, /perception/frame, /perception/frame_seq.
+        /perception/base_velocity, /perception/frame, /perception/frame_seq, /map/costmap.
     Outputs: /manipulation/held_object_box (OrientedBox, world, every tick), /task/slips.
-    Failure codes: ``object_slipped`` (with the last seen pose).
+    Failure codes: ``object_slipped`` (with the last seen pose); ``path_blocked`` when it
+        stood still in front of unscanned floor for ``blocked_timeout_s`` [s].
     """
 
     def __init__(self, name: str = "CarryToCrossing", speed: float = 0.3, blocked_timeout_s: float = 20.0) -> None:
@@ -143,7 +145,7 @@ class CarryToCrossing(RobotBehaviour):
         self._seq = 0
 
     def initialise(self) -> None:
-        held: HeldObject = self.read(keys.HELD)
+        held: GraspedObject = self.read(keys.HELD)
         self._monitor = HeldObjectMonitor(held.box_base, held.hold_angles)
         self._leg = -1
         self._index = 0
@@ -159,7 +161,7 @@ class CarryToCrossing(RobotBehaviour):
 
     def update(self) -> Status:
         route: CarryRoute = self.read(keys.CARRY_ROUTE)
-        held: HeldObject = self.read(keys.HELD)
+        held: GraspedObject = self.read(keys.HELD)
         pose: Pose2D = self.read(keys.BASE_POSE)
         assert self._monitor is not None
         self.write(keys.HELD_OBJECT_BOX, to_world_box(pose, held.box_base))
@@ -196,7 +198,7 @@ class CarryToCrossing(RobotBehaviour):
             if self._blocked(math.hypot(cmd.vx, cmd.vy) < 1e-3):
                 stop_base(self.robot)
                 return self.fail(
-                    "path_blocked",
+                    ErrorCode.PATH_BLOCKED,
                     f"unscanned floor at ({first[0]:.2f}, {first[1]:.2f}) stayed "
                     f"unseen for {self.blocked_timeout_s:.0f} s while carrying",
                 )
@@ -223,7 +225,7 @@ class CarryToCrossing(RobotBehaviour):
             self._blocked_since = now
         return self._blocked_since is not None and now - self._blocked_since > self.blocked_timeout_s
 
-    def _watch(self, held: HeldObject) -> None:
+    def _watch(self, held: GraspedObject) -> None:
         assert self._monitor is not None
         r = self.robot
         self._monitor.check_grip(

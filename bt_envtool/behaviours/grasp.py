@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import logging
 import math
-import time
 from collections.abc import Callable
 
 import numpy as np
@@ -16,7 +15,7 @@ from py_trees.common import Status
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, result_or_error, stop_base
 from bt_envtool.behaviours.motion import (
-    HeldObject,
+    GraspedObject,
     ScriptBehaviour,
     box_estimate,
     current_target,
@@ -24,7 +23,7 @@ from bt_envtool.behaviours.motion import (
     to_world_box,
 )
 from bt_envtool.behaviours.navigation import DEFAULT_PLANNER
-from bt_envtool.errors import GraspFailed, InvalidCandidate, ManipulationTimeout, ObjectSlipped, SkillError
+from bt_envtool.errors import ErrorCode, GraspFailed, InvalidCandidate, ManipulationTimeout, ObjectSlipped, SkillError
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import ARMS, JointGroup
 from bt_envtool.robot_model import PR2_BASE
@@ -113,7 +112,7 @@ class PlanGraspApproach(RobotBehaviour):
 
     def update(self) -> Status:
         if not self._job.running and current_target(self) is None:
-            return self.fail("no_target", "no target candidate to grasp")
+            return self.fail(ErrorCode.NO_TARGET, "no target candidate to grasp")
         done = self._job.poll()
         if done is None:
             self.feedback_message = "choosing a stance and planning the approach"
@@ -193,7 +192,7 @@ class GraspObject(ScriptBehaviour):
     move in until the fingers touch, close, check the hold, lift (paper IV-D).
 
     Inputs: /manipulation/target_candidate_id, /perception/candidates, /perception/base_pose.
-    Outputs: /manipulation/held (HeldObject), /manipulation/held_object_box (OrientedBox,
+    Outputs: /manipulation/held (GraspedObject), /manipulation/held_object_box (OrientedBox,
         world), /task/grasp_attempts (+1), /task/slips (+1 when it slipped). Records
         ``grasp_planning`` timings.
     Failure codes: ``invalid_candidate``, ``ik_failed``, ``arm_planning_failed``,
@@ -209,7 +208,6 @@ class GraspObject(ScriptBehaviour):
         self.writes(keys.HELD, keys.HELD_OBJECT_BOX, keys.GRASP_ATTEMPTS, keys.SLIPS)
         self._hands: HandPoses | None = None
         self._target: Candidate | None = None
-        self._planned_at = 0.0
 
     def plan(self) -> tuple[Callable[..., object], tuple[object, ...]] | None:
         self._target = current_target(self)
@@ -227,7 +225,6 @@ class GraspObject(ScriptBehaviour):
         current = {a: self.robot.joint_positions(a) for a in ARMS}
         torso = float(self.robot.joint_positions(JointGroup.TORSO)[0])
         self.increment(keys.GRASP_ATTEMPTS)
-        self._planned_at = time.perf_counter()
         return _plan_grasp_job, (self.robot.kinematics, self._hands, current, torso, object_box)
 
     def initialise(self) -> None:
@@ -241,7 +238,7 @@ class GraspObject(ScriptBehaviour):
         if self._failure is not None:
             return self.fail_from(self._failure)
         if self._target is None:
-            return self.fail("no_target", "no target candidate to grasp")
+            return self.fail(ErrorCode.NO_TARGET, "no target candidate to grasp")
         return super().update()
 
     def failed(self, error: SkillError) -> Status:
@@ -258,7 +255,7 @@ class GraspObject(ScriptBehaviour):
         assert self._hands is not None and self._target is not None
         angles = dict(getattr(outcome, "finger_angles", {}))
         base: Pose2D = self.robot.base_pose()
-        held = HeldObject(self._target, self._hands.held_box, angles, float(self._hands.held_box.center[0]))
+        held = GraspedObject(self._target, self._hands.held_box, angles, float(self._hands.held_box.center[0]))
         self.write(keys.HELD, held)
         self.write(keys.HELD_OBJECT_BOX, to_world_box(base, held.box_base))
         # It is no longer where it was seen: perception will find it again if it falls.
@@ -271,7 +268,9 @@ class VerifyGrasp(RobotBehaviour):
     above where the object lay (half the lift: the board pitches a few degrees in the grip).
     Waits for fresh frames with the head on it.
 
-    Inputs: /manipulation/held (HeldObject), /perception/frame, /perception/frame_seq.
+    Inputs: /manipulation/held (GraspedObject), /perception/frame, /perception/frame_seq,
+        /perception/base_pose.
+    Outputs: /task/slips (+1 when it slid or pitched).
     Failure codes: ``grasp_failed`` (not seen in the hands), ``object_slipped`` (seen, but it
         did not come up with them), ``no_held_object``.
     """
@@ -287,9 +286,9 @@ class VerifyGrasp(RobotBehaviour):
         self._start_seq = int(self.read(keys.FRAME_SEQ, 0))
 
     def update(self) -> Status:
-        held: HeldObject | None = self.read(keys.HELD)
+        held: GraspedObject | None = self.read(keys.HELD)
         if held is None:
-            return self.fail("no_held_object", "nothing was grasped")
+            return self.fail(ErrorCode.NO_HELD_OBJECT, "nothing was grasped")
         pose: Pose2D = self.read(keys.BASE_POSE)
         far = pose.to_world((held.box_base.center[0] + held.box_base.size[0] / 2 - 0.2, 0.0))
         look_at(self, pose, (float(far[0]), float(far[1]), held.box_base.center[2]))
@@ -361,8 +360,8 @@ class CountGraspFailure(RobotBehaviour):
         failures[target] = failures.get(target, 0) + 1
         self.write(keys.GRASP_FAILURES, failures)
         error: keys.TaskError | None = self.read(keys.ERROR)
-        code = error.code if error is not None else "grasp_failed"
-        unusable = code in ("invalid_candidate",)
+        code = error.code if error is not None else ErrorCode.GRASP_FAILED
+        unusable = code == ErrorCode.INVALID_CANDIDATE
         if failures[target] >= self.max_per_candidate or unusable:
             excluded = frozenset(self.read(keys.EXCLUDED_CANDIDATES, frozenset())) | {target}
             self.write(keys.EXCLUDED_CANDIDATES, excluded)

@@ -49,6 +49,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from bt_envtool.errors import ErrorCode
+
 # --- /task ---------------------------------------------------------------------------
 GOAL = "/task/goal"
 GOAL_TOLERANCE = "/task/goal_tolerance"
@@ -110,9 +112,9 @@ EXCLUDED_CANDIDATES = "/manipulation/excluded_candidates"
 HELD_OBJECT_BOX = "/manipulation/held_object_box"
 TRAVERSABLE_POLYGON = "/manipulation/traversable_polygon"
 OBJECT_USED = "/manipulation/object_used"
-# Manipulation internals (bt_envtool.behaviours.manipulation): stance (GraspStance: where
+# Manipulation internals (behaviours.grasp, .carry, .drop): stance (GraspStance: where
 # the base stands to pinch the target), approach_path / approach_path_version (the base
-# path to the stance's approach pose), held (HeldObject | None: what the hands hold, its
+# path to the stance's approach pose), held (GraspedObject | None: what the hands hold, its
 # box in the base frame and the finger angles it settled at), grasp_failures (dict[int,
 # int]: failed grasps per candidate), carry_route (CarryRoute), drop_pose (Pose2D),
 # placed (PlacedObject | None: the dropped object as the camera saw it).
@@ -142,14 +144,15 @@ class TaskError:
     """A behaviour's failure, for recovery branches and the run's outcome.
 
     Attributes:
-        code: machine-readable cause (``SkillError.code``, e.g. ``exploration_exhausted``).
+        code: machine-readable cause (:class:`~bt_envtool.errors.ErrorCode`: a
+            ``SkillError.code`` or a behaviour's own, e.g. ``exploration_exhausted``).
         message: one sentence for a person.
         source: the behaviour's name.
         tick: the tick it happened on (:data:`TICK`), so a later reader can tell a fresh
             failure from an old one.
     """
 
-    code: str
+    code: ErrorCode
     message: str
     source: str
     tick: int
@@ -160,6 +163,6 @@ INFEASIBLE_NO_OBJECT = "infeasible_no_object"
 OUTCOME_ERROR = "error"
 
 # Error codes that mean "no object can resolve the obstruction": the task is infeasible.
-INFEASIBLE_CODES = frozenset(
-    {"exploration_exhausted", "no_candidate_found", "query_unsatisfiable", "tool_use_attempts_exhausted"}
+INFEASIBLE_CODES: frozenset[ErrorCode] = frozenset(
+    {ErrorCode.EXPLORATION_EXHAUSTED, ErrorCode.QUERY_UNSATISFIABLE, ErrorCode.TOOL_USE_ATTEMPTS_EXHAUSTED}
 )

@@ -20,7 +20,7 @@ from bt_envtool.behaviours.base import Job, RobotBehaviour, result_or_error, sto
 from bt_envtool.errors import SkillError
 from bt_envtool.geometry import Pose2D, wrap_angle
 from bt_envtool.robot import ARMS, GRIPPERS, JointGroup
-from bt_envtool.robot_model import ARM_TUCKED_LEFT, ARM_TUCKED_RIGHT
+from bt_envtool.robot_model import ARM_TUCKED_LEFT, ARM_TUCKED_RIGHT, PR2_HEAD
 from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate, ready_poses
 from bt_envtool.skills.manipulation.grasp_planning import (
     plan_posture,
@@ -33,7 +33,7 @@ from bt_envtool.skills.manipulation.motion_scripts import (
     Script,
     follow_trajectories,
 )
-from bt_envtool.skills.navigation.head_scan import PR2_HEAD, head_angles_to_look_at
+from bt_envtool.skills.navigation.head_scan import head_angles_to_look_at
 from bt_envtool.skills.perception.boxes import OrientedBox
 from bt_envtool.skills.perception.observations import Candidate
 
@@ -41,9 +41,11 @@ _log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
-class HeldObject:
-    """What the robot holds: the candidate, its expected box in the base frame, and the
-    finger angles it settled at (the slip monitor's reference)."""
+class GraspedObject:
+    """The object in the hands, as the grasp left it: the candidate it was, its expected box
+    in the base frame, the finger angles it settled at (the slip monitor's reference:
+    :class:`~bt_envtool.skills.perception.slip_monitor.HeldObjectMonitor`) and how far
+    ahead of the base centre its centre is held [m]."""
 
     candidate: Candidate
     box_base: OrientedBox
@@ -200,9 +202,11 @@ def _plan_posture(
 class MoveArmsTo(ScriptBehaviour):
     """Move both arms, collision-free (RRT-Connect), to a posture: ``ready`` (hands high and
     out, pads forward: docking can bring an object between them) or ``tucked`` (inside the
-    base footprint, out of the camera's view: for driving).
+    base footprint, out of the camera's view: for driving). Planned by
+    :func:`~bt_envtool.skills.manipulation.grasp_planning.plan_posture_motion` against the
+    robot's own body only (no world obstacles), executed one arm at a time in ``ARMS`` order.
 
-    Inputs: /manipulation/held_object_box (held objects make a posture change refuse).
+    Inputs: none from the blackboard (the arms' and torso's joint state from the robot).
     Failure codes: ``ik_failed``, ``arm_planning_failed``.
     """
 

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from bt_envtool.errors import IKFailed
+from bt_envtool.errors import ErrorCode, IKFailed
 from bt_envtool.robot import ArmKinematics
 from bt_envtool.skills.manipulation.ik import cartesian_path, nearest_branch, solve_ik
 from tests.skills.manipulation.planar_arms import LEFT, planar_pose
@@ -64,7 +64,7 @@ def test_solve_ik_respects_the_validity_function(kin):
 def test_solve_ik_raises_for_an_unreachable_target_with_its_coordinates(kin):
     with pytest.raises(IKFailed, match=r"\(2\.000, 0\.300, 0\.500\) m") as err:
         solve_ik(kin, LEFT, planar_pose(2.0, 0.3, 0.0), 0.0, seed=np.zeros(3), rng=np.random.default_rng(0), restarts=5)
-    assert err.value.code == "ik_failed"
+    assert err.value.code == ErrorCode.IK_FAILED
     assert err.value.details["target"] == pytest.approx([2.0, 0.3, 0.5])
     assert kin.inverse_calls == 6  # the seed and five restarts
 
