@@ -87,6 +87,19 @@ def _build_parser() -> argparse.ArgumentParser:
         default=None,
         help="write to this file (default: stdout for text formats, tree.<format> for png/svg)",
     )
+
+    generate = sub.add_parser("generate", help="write N generated scenarios and their manifest.jsonl")
+    generate.add_argument("--seed", type=int, required=True, help="suite seed (an integer >= 0)")
+    generate.add_argument("--count", type=int, required=True, metavar="N", help="how many scenarios (> 0)")
+    generate.add_argument("--out", type=Path, required=True, metavar="DIR", help="directory for the files")
+    generate.add_argument(
+        "--family",
+        action="extend",
+        nargs="+",
+        metavar="NAME",
+        default=None,
+        help="only these families, dealt round-robin (default: all)",
+    )
     return parser
 
 
@@ -161,7 +174,31 @@ def _cmd_tree(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-_COMMANDS = {"scene": _cmd_scene, "scenarios": _cmd_scenarios, "run": _cmd_run, "tree": _cmd_tree}
+def _cmd_generate(args: argparse.Namespace) -> int:
+    from bt_envtool.generation import FAMILIES, GenerationError, generate, write_suite
+
+    unknown = [f for f in args.family or () if f not in FAMILIES]
+    if unknown:
+        raise UserInputError(f"unknown --family {', '.join(unknown)} (families: {', '.join(FAMILIES)})")
+    if args.count <= 0 or args.seed < 0:
+        raise UserInputError(f"--count must be > 0 and --seed >= 0, got --count {args.count} --seed {args.seed}")
+    try:
+        scenarios = generate(args.seed, args.count, args.family)
+    except GenerationError as exc:
+        sys.stderr.write(f"bt-envtool: {exc}\n")
+        return EXIT_FAILED
+    manifest = write_suite(args.out, scenarios)
+    sys.stdout.write(f"wrote {len(scenarios)} scenario files and {manifest.name} to {args.out}\n")
+    return EXIT_OK
+
+
+_COMMANDS = {
+    "scene": _cmd_scene,
+    "scenarios": _cmd_scenarios,
+    "run": _cmd_run,
+    "tree": _cmd_tree,
+    "generate": _cmd_generate,
+}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
