@@ -88,11 +88,11 @@ def test_the_same_seed_gives_the_same_bytes_and_another_seed_others(tmp_path: Pa
     assert all(x.yaml_text != y.yaml_text for x, y in zip(first, other, strict=True))
 
 
-def test_families_are_dealt_round_robin_and_named_by_seed_number_family() -> None:
+def test_families_are_dealt_round_robin_and_named_by_seed_and_number_only() -> None:
     scenarios = generate(3, 9, ["spill", "bridge"])
     assert [s.family for s in scenarios] == ["spill", "bridge"] * 4 + ["spill"]
     assert all(isinstance(s, GeneratedScenario) for s in scenarios)
-    assert scenarios[4].name == "gen_s3_0004_spill"
+    assert scenarios[4].name == "gen_s3_0004"  # the family is in the manifest, not the name
     assert all(re.fullmatch(r"[a-z0-9_]+", s.name) for s in scenarios)
 
 
@@ -223,9 +223,9 @@ def test_the_cli_writes_n_files_and_a_manifest(tmp_path: Path, capsys: pytest.Ca
     out = tmp_path / "suite"
     assert main(["generate", "--seed", "2", "--count", "3", "--out", str(out), "--family", "detour"]) == 0
     assert sorted(p.name for p in out.iterdir()) == [
-        "gen_s2_0000_detour.yaml",
-        "gen_s2_0001_detour.yaml",
-        "gen_s2_0002_detour.yaml",
+        "gen_s2_0000.yaml",
+        "gen_s2_0001.yaml",
+        "gen_s2_0002.yaml",
         MANIFEST,
     ]
     assert len((out / MANIFEST).read_text().splitlines()) == 3
