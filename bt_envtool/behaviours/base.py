@@ -13,13 +13,17 @@ from collections.abc import Callable, Iterable
 from concurrent.futures import Future
 from typing import Any, Generic, TypeVar
 
+import numpy as np
 import py_trees
 from py_trees.common import Access, Status
 
 from bt_envtool.behaviours import keys
 from bt_envtool.errors import ErrorCode, SkillError
-from bt_envtool.robot import Robot
+from bt_envtool.geometry import Pose2D
+from bt_envtool.robot import JointGroup, Robot
+from bt_envtool.robot_model import PR2_HEAD
 from bt_envtool.services import Services
+from bt_envtool.skills.navigation.head_scan import head_angles_to_look_at
 
 T = TypeVar("T")
 _log = logging.getLogger(__name__)
@@ -146,6 +150,13 @@ def result_or_error(future: Future[T]) -> tuple[T, None] | tuple[None, SkillErro
         return future.result(), None
     except SkillError as exc:
         return None, exc
+
+
+def look_at(behaviour: RobotBehaviour, pose: Pose2D, xyz: tuple[float, float, float]) -> None:
+    """Point the head at the world point ``xyz`` [m] for the base at ``pose``."""
+    torso = float(behaviour.robot.joint_positions(JointGroup.TORSO)[0])
+    pan, tilt = head_angles_to_look_at(pose, xyz, PR2_HEAD.tilt_axis_height(torso))
+    behaviour.robot.set_joint_targets(JointGroup.HEAD, np.array([pan, tilt]))
 
 
 def stop_base(robot: Robot) -> None:

@@ -11,17 +11,17 @@ import numpy as np
 from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
-from bt_envtool.behaviours.base import Job, RobotBehaviour, result_or_error, stop_base
-from bt_envtool.behaviours.motion import GraspedObject, box_estimate, look_at, to_world_box
+from bt_envtool.behaviours.base import Job, RobotBehaviour, look_at, result_or_error, stop_base
+from bt_envtool.behaviours.motion import GraspedObject, box_estimate, to_world_box
 from bt_envtool.errors import ErrorCode, ObjectSlipped
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import GRIPPERS
-from bt_envtool.robot_model import PR2_BASE, base_footprint_world
+from bt_envtool.robot_model import base_footprint_world
 from bt_envtool.skills.manipulation.grasp_stance import object_cells
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.navigation.carry_planning import CarryFootprint, CarryRoute, load_polygon, plan_carry_route
-from bt_envtool.skills.navigation.path_clearance import free_distance_ahead
-from bt_envtool.skills.navigation.path_following import FollowerConfig, PathFollower
+from bt_envtool.skills.navigation.guarded_following import GuardConfig, GuardedFollower
+from bt_envtool.skills.navigation.path_following import FollowerConfig
 from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig
 from bt_envtool.skills.perception.slip_monitor import HeldObjectMonitor
 
@@ -120,12 +120,14 @@ class PlanCarry(RobotBehaviour):
 
 
 class CarryToCrossing(RobotBehaviour):
-    """Drive the carry route (fixed-heading translations and turns in place) while watching
-    the object: the fingers every tick, the camera every frame (paper V-B's slips). Like
-    FollowPath it stops short of unscanned floor ahead and looks there.
+    """Drive the carry route (fixed-heading translations and turns in place) with the guarded
+    follower while watching the object: the fingers every tick, the camera every frame
+    (paper V-B's slips). The head looks past the load's far end, or at unscanned floor
+    that stops the base (over the board: the floor ~2.5 m ahead shows above its far edge).
 
-    Inputs: /manipulation/carry_route, /manipulation/held, /perception/base_pose,
-        /perception/base_velocity, /perception/frame, /perception/frame_seq, /map/costmap.
+    Inputs: /manipulation/carry_route, /manipulation/held, /map/costmap,
+        /perception/base_pose, /perception/base_velocity, /perception/frame,
+        /perception/frame_seq.
     Outputs: /manipulation/held_object_box (OrientedBox, world, every tick), /task/slips.
     Failure codes: ``object_slipped`` (with the last seen pose); ``path_blocked`` when it
         stood still in front of unscanned floor for ``blocked_timeout_s`` [s].
@@ -134,13 +136,13 @@ class CarryToCrossing(RobotBehaviour):
     def __init__(self, name: str = "CarryToCrossing", speed: float = 0.3, blocked_timeout_s: float = 20.0) -> None:
         super().__init__(name)
         self.config = FollowerConfig(max_speed=speed, face_travel=False)
-        self.blocked_timeout_s = blocked_timeout_s
+        self.guard = GuardConfig(blocked_timeout_s=blocked_timeout_s, look_ahead=None, turn_to_look=None)
         self.reads(
             keys.CARRY_ROUTE, keys.HELD, keys.BASE_POSE, keys.BASE_VELOCITY, keys.FRAME, keys.FRAME_SEQ, keys.COSTMAP
         )
         self.writes(keys.HELD_OBJECT_BOX, keys.SLIPS)
         self._leg = 0
-        self._follower = PathFollower(self.config)
+        self._follower = GuardedFollower(self.config, self.guard)
         self._monitor: HeldObjectMonitor | None = None
         self._seq = 0
 
@@ -148,13 +150,10 @@ class CarryToCrossing(RobotBehaviour):
         held: GraspedObject = self.read(keys.HELD)
         self._monitor = HeldObjectMonitor(held.box_base, held.hold_angles)
         self._leg = -1
-        self._index = 0
-        self._blocked_since: float | None = None
         self._seq = int(self.read(keys.FRAME_SEQ, 0))
 
     def _start_leg(self, route: CarryRoute) -> None:
         self._leg += 1
-        self._index = 0
         if self._leg < len(route.legs):
             leg = route.legs[self._leg]
             self._follower.start(list(leg.poses), final_yaw=leg.yaw)
@@ -174,36 +173,25 @@ class CarryToCrossing(RobotBehaviour):
         if self._leg < 0:
             self._start_leg(route)
         leg = route.legs[min(self._leg, len(route.legs) - 1)]
-        # The base enters only floor it has seen: stop short of unscanned floor and look
-        # there (over the board: the floor ~2.5 m ahead shows above its far edge).
-        free, first = free_distance_ahead(
+        cmd = self._follower.step(
             self.read(keys.COSTMAP),
-            leg.poses,
-            self._index,
-            self._follower.check_distance + 0.3,
-            PR2_BASE.body_radius,
-            (pose.x, pose.y),
-        )
-        cmd = self._follower.command(
             pose,
             self.read(keys.BASE_VELOCITY, np.zeros(3)),
             self.services.control_dt,
-            clear_ahead=first is None,
-            clear_distance=None if first is None else free,
+            self.robot.time,
         )
-        self._index = cmd.path_index
         self.robot.set_base_velocity(cmd.vx, cmd.vy, cmd.wz)
-        if first is not None:
-            look_at(self, pose, (first[0], first[1], 0.0))
-            if self._blocked(math.hypot(cmd.vx, cmd.vy) < 1e-3):
+        if cmd.blocking_xy is not None:
+            look_at(self, pose, (cmd.blocking_xy[0], cmd.blocking_xy[1], 0.0))
+            if cmd.timed_out:
                 stop_base(self.robot)
+                x, y = cmd.blocking_xy
                 return self.fail(
                     ErrorCode.PATH_BLOCKED,
-                    f"unscanned floor at ({first[0]:.2f}, {first[1]:.2f}) stayed "
-                    f"unseen for {self.blocked_timeout_s:.0f} s while carrying",
+                    f"unscanned floor at ({x:.2f}, {y:.2f}) stayed "
+                    f"unseen for {self.guard.blocked_timeout_s:.0f} s while carrying",
                 )
         else:
-            self._blocked_since = None
             far = pose.to_world((held.box_base.center[0] + held.box_base.size[0] / 2 + 1.0, 0.0))
             look_at(self, pose, (float(far[0]), float(far[1]), 0.0))
         if cmd.done:
@@ -213,17 +201,9 @@ class CarryToCrossing(RobotBehaviour):
                 self.feedback_message = "at the drop pose"
                 return Status.SUCCESS
         self.feedback_message = f"carrying: leg {self._leg + 1}/{len(route.legs)} ({leg.kind})" + (
-            "" if first is None else ", looking at unscanned floor ahead"
+            "" if cmd.blocking_xy is None else ", looking at unscanned floor ahead"
         )
         return Status.RUNNING
-
-    def _blocked(self, stopped: bool) -> bool:
-        now = self.robot.time
-        if not stopped:
-            self._blocked_since = None
-        elif self._blocked_since is None:
-            self._blocked_since = now
-        return self._blocked_since is not None and now - self._blocked_since > self.blocked_timeout_s
 
     def _watch(self, held: GraspedObject) -> None:
         assert self._monitor is not None

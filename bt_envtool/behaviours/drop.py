@@ -12,8 +12,8 @@ import numpy as np
 from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
-from bt_envtool.behaviours.base import RobotBehaviour, stop_base
-from bt_envtool.behaviours.motion import GraspedObject, ScriptBehaviour, look_at
+from bt_envtool.behaviours.base import RobotBehaviour, look_at, stop_base
+from bt_envtool.behaviours.motion import GraspedObject, ScriptBehaviour
 from bt_envtool.errors import DropMisplaced, ManipulationTimeout
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import ARMS, JointGroup

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Sequence
 from dataclasses import replace
 
 import numpy as np
@@ -15,38 +14,26 @@ from py_trees.blackboard import Client
 from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
-from bt_envtool.behaviours.base import RobotBehaviour, stop_base
+from bt_envtool.behaviours.base import RobotBehaviour, look_at, stop_base
 from bt_envtool.behaviours.navigation import DEFAULT_PLANNER
 from bt_envtool.errors import ErrorCode
-from bt_envtool.geometry import Pose2D, wrap_angle
-from bt_envtool.robot import JointGroup
-from bt_envtool.robot_model import PR2_BASE, PR2_HEAD
-from bt_envtool.skills.navigation.head_scan import head_angles_to_look_at
-from bt_envtool.skills.navigation.path_clearance import free_distance_ahead
-from bt_envtool.skills.navigation.path_following import FollowCommand, FollowerConfig, PathFollower
+from bt_envtool.geometry import Pose2D
+from bt_envtool.robot_model import PR2_BASE
+from bt_envtool.skills.navigation.guarded_following import GuardConfig, GuardedFollower
+from bt_envtool.skills.navigation.path_following import FollowerConfig
 from bt_envtool.skills.navigation.replanning import remaining_path_problem
 
 _log = logging.getLogger(__name__)
 
 
-def point_along(path: Sequence[Pose2D], s: float) -> tuple[float, float]:
-    """The point [m] at arc length ``s`` [m] along the path (clamped to its ends)."""
-    xy = np.array([(p.x, p.y) for p in path], dtype=float)
-    if len(xy) == 1:
-        return float(xy[0, 0]), float(xy[0, 1])
-    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
-    s = min(max(s, 0.0), float(arc[-1]))
-    return float(np.interp(s, arc, xy[:, 0])), float(np.interp(s, arc, xy[:, 1]))
-
-
 class FollowPath(RobotBehaviour):
-    """Drive along the path at ``path_key`` with the holonomic follower. Where the floor
-    ahead is unscanned the base stops short of it and the head looks there (the robot never
-    enters space it has not seen free); otherwise the head looks ahead along the path.
-    A new path version restarts the follower on it. The camera cannot see the floor right
-    beside the base past the tucked arms, so when the unscanned floor that stops it lies
-    more than ``turn_to_look`` [rad] off the base's heading the base turns in place towards
-    it (the camera then looks over the base's front, where it sees from ~0.4 m).
+    """Drive along the path at ``path_key`` with the guarded follower
+    (:mod:`~bt_envtool.skills.navigation.guarded_following`): where the floor ahead is
+    unscanned the base stops short of it and the head looks there (the robot never enters
+    space it has not seen free); otherwise the head looks ``look_ahead`` [m] ahead along
+    the path. A standing base turns towards unscanned floor more than ``turn_to_look``
+    [rad] off its heading (the camera sees the floor over the base's front from ~0.4 m,
+    not beside it past the tucked arms). A new path version restarts the follower on it.
 
     Inputs:
         ``path_key`` (tuple[Pose2D, ...]), ``version_key`` (int), /map/costmap,
@@ -72,15 +59,16 @@ class FollowPath(RobotBehaviour):
         super().__init__(name)
         self.path_key, self.version_key = path_key, version_key
         self.follower_config = follower or FollowerConfig()
-        self.check_radius = check_radius
-        self.look_ahead = look_ahead
-        self.extra_check = extra_check
-        self.blocked_timeout_s = blocked_timeout_s
-        self.turn_to_look, self.turn_rate = turn_to_look, turn_rate
-        self._follower = PathFollower(self.follower_config)
+        self.guard = GuardConfig(
+            check_radius=check_radius,
+            extra_check=extra_check,
+            blocked_timeout_s=blocked_timeout_s,
+            look_ahead=look_ahead,
+            turn_to_look=turn_to_look,
+            turn_rate=turn_rate,
+        )
+        self._follower = GuardedFollower(self.follower_config, self.guard)
         self._following: object = None
-        self._index = 0
-        self._blocked_since: float | None = None
         self.reads(path_key, version_key, keys.COSTMAP, keys.BASE_POSE, keys.BASE_VELOCITY)
 
     def initialise(self) -> None:
@@ -93,73 +81,34 @@ class FollowPath(RobotBehaviour):
         version = self.read(self.version_key)
         if version != self._following or self._following is None:
             self._follower.start(path)
-            self._following, self._index, self._blocked_since = version, 0, None
+            self._following = version
         pose: Pose2D = self.read(keys.BASE_POSE)
-        velocity = self.read(keys.BASE_VELOCITY, np.zeros(3))
-        free, first = free_distance_ahead(
+        cmd = self._follower.step(
             self.read(keys.COSTMAP),
-            path,
-            self._index,
-            self._follower.check_distance + self.extra_check,
-            self.check_radius,
-            (pose.x, pose.y),
-        )
-        cmd = self._follower.command(
             pose,
-            velocity,
+            self.read(keys.BASE_VELOCITY, np.zeros(3)),
             self.services.control_dt,
-            clear_ahead=first is None,
-            clear_distance=None if first is None else free,
+            self.robot.time,
         )
-        self._index = cmd.path_index
-        turn = self._turn_to_look(pose, cmd, first)
-        self.robot.set_base_velocity(cmd.vx, cmd.vy, cmd.wz if turn is None else turn)
-        self._point_head(pose, path, cmd, first)
+        self.robot.set_base_velocity(cmd.vx, cmd.vy, cmd.wz)
+        if cmd.look_xy is not None and math.hypot(cmd.look_xy[0] - pose.x, cmd.look_xy[1] - pose.y) >= 0.3:
+            look_at(self, pose, (cmd.look_xy[0], cmd.look_xy[1], 0.0))  # (nearer: the path's end; keep the head)
         if cmd.done:
             stop_base(self.robot)
             self.feedback_message = "arrived"
             return Status.SUCCESS
-        return self._running(cmd, first)
-
-    def _turn_to_look(self, pose: Pose2D, cmd: FollowCommand, first: tuple[float, float] | None) -> float | None:
-        """A yaw rate [rad/s] that turns the standing base towards unscanned floor far off
-        its heading, or None (let the follower steer)."""
-        if first is None or math.hypot(cmd.vx, cmd.vy) > 1e-3:
-            return None
-        bearing = wrap_angle(math.atan2(first[1] - pose.y, first[0] - pose.x) - pose.yaw)
-        if abs(bearing) <= self.turn_to_look:
-            return None
-        return float(np.clip(1.5 * bearing, -self.turn_rate, self.turn_rate))
-
-    def _running(self, cmd: FollowCommand, first: tuple[float, float] | None) -> Status:
-        now = self.robot.time
-        if first is None:
-            self._blocked_since = None
-            self.feedback_message = f"{cmd.distance_remaining:.1f} m to go"
+        if cmd.blocking_xy is None:
+            self.feedback_message = f"{cmd.follow.distance_remaining:.1f} m to go"
             return Status.RUNNING
-        stopped = math.hypot(cmd.vx, cmd.vy) < 1e-3
-        if not stopped:
-            self._blocked_since = None
-        elif self._blocked_since is None:
-            self._blocked_since = now
-        elif now - self._blocked_since > self.blocked_timeout_s:
+        x, y = cmd.blocking_xy
+        if cmd.timed_out:
             stop_base(self.robot)
             return self.fail(
                 ErrorCode.PATH_BLOCKED,
-                f"unscanned floor at ({first[0]:.2f}, {first[1]:.2f}) stayed unseen for {self.blocked_timeout_s:.0f} s",
+                f"unscanned floor at ({x:.2f}, {y:.2f}) stayed unseen for {self.guard.blocked_timeout_s:.0f} s",
             )
-        self.feedback_message = f"looking at unscanned floor at ({first[0]:.2f}, {first[1]:.2f})"
+        self.feedback_message = f"looking at unscanned floor at ({x:.2f}, {y:.2f})"
         return Status.RUNNING
-
-    def _point_head(
-        self, pose: Pose2D, path: Sequence[Pose2D], cmd: FollowCommand, first: tuple[float, float] | None
-    ) -> None:
-        target = first if first is not None else point_along(path, cmd.path_s + self.look_ahead)
-        if math.hypot(target[0] - pose.x, target[1] - pose.y) < 0.3:
-            return  # too close to point at (the end of the path): keep the head where it is
-        torso = float(self.robot.joint_positions(JointGroup.TORSO)[0])
-        pan, tilt = head_angles_to_look_at(pose, (target[0], target[1], 0.0), PR2_HEAD.tilt_axis_height(torso))
-        self.robot.set_joint_targets(JointGroup.HEAD, np.array([pan, tilt]))
 
     def terminate(self, new_status: Status) -> None:
         if self.status == Status.RUNNING and self._robot is not None:

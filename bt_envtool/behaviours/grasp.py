@@ -13,13 +13,12 @@ import numpy as np
 from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
-from bt_envtool.behaviours.base import Job, RobotBehaviour, result_or_error, stop_base
+from bt_envtool.behaviours.base import Job, RobotBehaviour, look_at, result_or_error, stop_base
 from bt_envtool.behaviours.motion import (
     GraspedObject,
     ScriptBehaviour,
     box_estimate,
     current_target,
-    look_at,
     to_world_box,
 )
 from bt_envtool.behaviours.navigation import DEFAULT_PLANNER

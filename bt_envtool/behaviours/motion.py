@@ -20,7 +20,7 @@ from bt_envtool.behaviours.base import Job, RobotBehaviour, result_or_error, sto
 from bt_envtool.errors import SkillError
 from bt_envtool.geometry import Pose2D, wrap_angle
 from bt_envtool.robot import ARMS, GRIPPERS, JointGroup
-from bt_envtool.robot_model import ARM_TUCKED_LEFT, ARM_TUCKED_RIGHT, PR2_HEAD
+from bt_envtool.robot_model import ARM_TUCKED_LEFT, ARM_TUCKED_RIGHT
 from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate, ready_poses
 from bt_envtool.skills.manipulation.grasp_planning import (
     plan_posture,
@@ -33,7 +33,6 @@ from bt_envtool.skills.manipulation.motion_scripts import (
     Script,
     follow_trajectories,
 )
-from bt_envtool.skills.navigation.head_scan import head_angles_to_look_at
 from bt_envtool.skills.perception.boxes import OrientedBox
 from bt_envtool.skills.perception.observations import Candidate
 
@@ -72,12 +71,6 @@ def current_target(behaviour: RobotBehaviour) -> Candidate | None:
             return c
     target: Candidate | None = behaviour.read(keys.TARGET)
     return target if target is not None and target.candidate_id == wanted else None
-
-
-def look_at(behaviour: RobotBehaviour, pose: Pose2D, xyz: tuple[float, float, float]) -> None:
-    torso = float(behaviour.robot.joint_positions(JointGroup.TORSO)[0])
-    pan, tilt = head_angles_to_look_at(pose, xyz, PR2_HEAD.tilt_axis_height(torso))
-    behaviour.robot.set_joint_targets(JointGroup.HEAD, np.array([pan, tilt]))
 
 
 # --- running a script ------------------------------------------------------------------------

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
@@ -25,48 +25,7 @@ from bt_envtool.skills.navigation.path_following import (
     FollowerConfig,
     PathFollower,
 )
-
-DT = 0.05  # control tick [s]
-LAG = 0.08  # base velocity time constant [s]
-SUBSTEPS = 10
-
-
-def _grid_path(corners: list[tuple[float, float]], step: float = 0.05) -> list[Pose2D]:
-    """Poses every ``step`` [m] along the polyline, yaw along it (like a planner's output)."""
-    pts: list[tuple[float, float]] = []
-    for a, b in itertools.pairwise(corners):
-        n = max(1, math.ceil(math.dist(a, b) / step))
-        pts += [(a[0] + (b[0] - a[0]) * k / n, a[1] + (b[1] - a[1]) * k / n) for k in range(n)]
-    pts.append(corners[-1])
-    yaws = [math.atan2(q[1] - p[1], q[0] - p[0]) for p, q in itertools.pairwise(pts)]
-    yaws.append(yaws[-1] if yaws else 0.0)
-    return [Pose2D(x, y, yaw) for (x, y), yaw in zip(pts, yaws, strict=True)]
-
-
-@dataclass
-class SimBase:
-    """A holonomic base: base-frame twist held over a tick, first-order lag."""
-
-    pose: Pose2D
-    velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))  # base frame
-    trace: list[Pose2D] = field(default_factory=list)
-
-    def step(self, cmd: FollowCommand) -> np.ndarray:
-        """Advance one tick; returns the tick's mean world velocity (vx, vy, wz)."""
-        u = np.array([cmd.vx, cmd.vy, cmd.wz])
-        x, y, th = self.pose.x, self.pose.y, self.pose.yaw
-        h = DT / SUBSTEPS
-        for _ in range(SUBSTEPS):
-            self.velocity += (u - self.velocity) * (h / LAG)
-            c, s = math.cos(th), math.sin(th)
-            vb = self.velocity
-            x += (c * vb[0] - s * vb[1]) * h
-            y += (s * vb[0] + c * vb[1]) * h
-            th += vb[2] * h
-            self.trace.append(Pose2D(x, y, th))
-        mean = np.array([x - self.pose.x, y - self.pose.y, th - self.pose.yaw]) / DT
-        self.pose = Pose2D(x, y, wrap_angle(th))
-        return mean
+from tests.skills.navigation.kinematic_base import DT, SUBSTEPS, SimBase, grid_path
 
 
 @dataclass
@@ -116,7 +75,7 @@ PATHS = {
 @pytest.mark.parametrize("name", list(PATHS))
 def test_reaches_the_end_within_2cm_and_2deg(name: str) -> None:
     corners, yaw0, final_yaw = PATHS[name]
-    path = _grid_path(corners)
+    path = grid_path(corners)
     run = _follow(path, Pose2D(*corners[0], yaw0), final_yaw)
     last = run.commands[-1]
     assert last.done, f"not done after {len(run.commands) * DT:.1f} s"
@@ -133,7 +92,7 @@ def test_reaches_the_end_within_2cm_and_2deg(name: str) -> None:
 def test_keeps_to_speed_and_acceleration_bounds(name: str) -> None:
     corners, yaw0, final_yaw = PATHS[name]
     config = FollowerConfig()
-    run = _follow(_grid_path(corners), Pose2D(*corners[0], yaw0), final_yaw, config)
+    run = _follow(grid_path(corners), Pose2D(*corners[0], yaw0), final_yaw, config)
     for cmd in run.commands:
         assert math.hypot(cmd.vx, cmd.vy) <= config.max_speed + 1e-9
         assert abs(cmd.wz) <= config.max_yaw_rate + 1e-9
@@ -146,7 +105,7 @@ def test_keeps_to_speed_and_acceleration_bounds(name: str) -> None:
 
 
 def test_progress_is_monotonic_and_remaining_distance_shrinks() -> None:
-    path = _grid_path([(0.0, 0.0), (2.0, 0.0), (2.0, 1.0), (0.0, 1.0)])
+    path = grid_path([(0.0, 0.0), (2.0, 0.0), (2.0, 1.0), (0.0, 1.0)])
     run = _follow(path, Pose2D(0.0, 0.0, 0.0), -math.pi / 2)
     progress = [c.progress for c in run.commands]
     assert all(b >= a - 1e-9 for a, b in itertools.pairwise(progress))
@@ -159,7 +118,7 @@ def test_progress_is_monotonic_and_remaining_distance_shrinks() -> None:
 
 
 def test_explicit_final_yaw_overrides_the_path_and_a_single_pose_turns_on_the_spot() -> None:
-    run = _follow(_grid_path([(0.0, 0.0), (1.0, 0.0)]), Pose2D(0.0, 0.0, 0.0), final_yaw=2.5)
+    run = _follow(grid_path([(0.0, 0.0), (1.0, 0.0)]), Pose2D(0.0, 0.0, 0.0), final_yaw=2.5)
     assert run.commands[-1].done
     assert abs(wrap_angle(run.base.pose.yaw - 2.5)) <= math.radians(2.0)
     run = _follow([Pose2D(1.0, 1.0, -2.0)], Pose2D(1.0, 1.0, 1.0))
@@ -169,7 +128,7 @@ def test_explicit_final_yaw_overrides_the_path_and_a_single_pose_turns_on_the_sp
 
 
 def test_is_deterministic() -> None:
-    path = _grid_path([(0.0, 0.0), (2.0, 0.0), (2.0, 2.0)])
+    path = grid_path([(0.0, 0.0), (2.0, 0.0), (2.0, 2.0)])
     a = _follow(path, Pose2D(0.0, 0.0, 0.3), math.pi / 2)
     b = _follow(path, Pose2D(0.0, 0.0, 0.3), math.pi / 2)
     assert a.commands == b.commands
@@ -198,7 +157,7 @@ def _disc_touches_unscanned(costmap: LayeredCostmap, pose: Pose2D, radius: float
 def test_stops_before_unscanned_space_and_resumes_once_it_is_scanned(smooth: bool) -> None:
     costmap = _half_scanned()
     radius = PR2_BASE.body_radius
-    path = _grid_path([(0.8, 1.0), (5.2, 1.0)])
+    path = grid_path([(0.8, 1.0), (5.2, 1.0)])
     follower = PathFollower()
     follower.start(path)
     base = SimBase(Pose2D(0.8, 1.0, 0.0))

@@ -1,0 +1,186 @@
+"""Following a path only through floor the robot has seen free: the one guarded follower
+that every base move along a path uses (the global path, an exploration or approach path,
+each leg of a carry).
+
+Each control tick :meth:`GuardedFollower.step`:
+
+1. measures how far the body can move along the path before it would touch a lethal cell
+   (map, seen obstacle, unscanned floor or outside the map:
+   :func:`~bt_envtool.skills.navigation.path_clearance.free_distance_ahead`), over the
+   follower's braking distance plus ``extra_check``;
+2. asks the :class:`~bt_envtool.skills.navigation.path_following.PathFollower` for the twist,
+   braking to stop short of the first lethal cell when there is one;
+3. says where the head should look: at that cell (the robot must see it before it may go
+   on), else ``look_ahead`` [m] further along the path (None when not configured: the
+   caller chooses, e.g. past a carried load);
+4. turns the standing base towards a blocking cell far off its heading (the head camera
+   cannot see the floor beside the base past the tucked arms), when ``turn_to_look`` is set;
+5. times how long the base has stood still in front of unscanned floor; past
+   ``blocked_timeout_s`` [s] of simulated time the step reports ``timed_out``.
+
+Pure and deterministic: the caller passes the costmap, odometry, ``dt`` and the clock.
+Units: metres, radians, seconds; world frame except the twist (base frame).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from bt_envtool.geometry import Pose2D, wrap_angle
+from bt_envtool.robot_model import PR2_BASE
+from bt_envtool.skills.map.costmap import LayeredCostmap
+from bt_envtool.skills.navigation.path_clearance import free_distance_ahead
+from bt_envtool.skills.navigation.path_following import FollowCommand, FollowerConfig, PathFollower
+
+_STOPPED_SPEED = 1e-3  # [m/s] a commanded speed below this counts as standing still
+
+
+@dataclass(frozen=True)
+class GuardConfig:
+    """Parameters of :class:`GuardedFollower`.
+
+    Attributes:
+        check_radius: radius [m] of the body disc checked along the path.
+        extra_check: checked this much [m] beyond the follower's braking distance.
+        blocked_timeout_s: simulated time [s] the base may stand at unscanned floor.
+        look_ahead: the head looks this far [m] along the path when the way is clear;
+            None: the step gives no look target then.
+        turn_to_look: a blocking cell more than this [rad] off the heading of the standing
+            base turns it towards the cell; None: never turn.
+        turn_rate: yaw rate bound [rad/s] of that turn.
+    """
+
+    check_radius: float = PR2_BASE.body_radius
+    extra_check: float = 0.3
+    blocked_timeout_s: float = 20.0
+    look_ahead: float | None = 1.8
+    turn_to_look: float | None = 0.6
+    turn_rate: float = 0.6
+
+    def __post_init__(self) -> None:
+        for name in ("check_radius", "extra_check", "blocked_timeout_s", "turn_rate"):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value < 0.0:
+                raise ValueError(f"GuardConfig.{name} must be a finite value >= 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class GuardedCommand:
+    """One tick's output of :meth:`GuardedFollower.step`.
+
+    Attributes:
+        vx, vy, wz: the twist to command [m/s, m/s, rad/s], base frame.
+        done: the path's end is reached and the base has stopped.
+        blocking_xy: the first lethal cell ahead [m] (None: the way is clear).
+        look_xy: where the head should look on the floor [m], or None.
+        standing_s: how long [s] the base has stood still at ``blocking_xy``.
+        timed_out: ``standing_s`` passed ``blocked_timeout_s``.
+        follow: the follower's own output for this tick.
+    """
+
+    vx: float
+    vy: float
+    wz: float
+    done: bool
+    blocking_xy: tuple[float, float] | None
+    look_xy: tuple[float, float] | None
+    standing_s: float
+    timed_out: bool
+    follow: FollowCommand
+
+
+def point_along(path: Sequence[Pose2D], s: float) -> tuple[float, float]:
+    """The point [m] at arc length ``s`` [m] along the path (clamped to its ends)."""
+    xy = np.array([(p.x, p.y) for p in path], dtype=float)
+    if len(xy) == 1:
+        return float(xy[0, 0]), float(xy[0, 1])
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    s = min(max(s, 0.0), float(arc[-1]))
+    return float(np.interp(s, arc, xy[:, 0])), float(np.interp(s, arc, xy[:, 1]))
+
+
+class GuardedFollower:
+    """Follows one path at a time through seen-free floor; see the module docstring."""
+
+    def __init__(self, follower: FollowerConfig | None = None, guard: GuardConfig | None = None) -> None:
+        self.guard = guard or GuardConfig()
+        self._follower = PathFollower(follower)
+        self._path: tuple[Pose2D, ...] = ()
+        self._index = 0
+        self._standing_since: float | None = None
+
+    @property
+    def path(self) -> tuple[Pose2D, ...]:
+        return self._path
+
+    def start(self, path: Sequence[Pose2D], final_yaw: float | None = None) -> None:
+        """Follow ``path`` (world frame, at least one pose) to ``final_yaw`` [rad] (the last
+        pose's yaw when None)."""
+        self._follower.start(path, final_yaw=final_yaw)
+        self._path = tuple(path)
+        self._index = 0
+        self._standing_since = None
+
+    def step(self, costmap: LayeredCostmap, pose: Pose2D, velocity: ArrayLike, dt: float, now: float) -> GuardedCommand:
+        """The command for the next ``dt`` [s] at simulated time ``now`` [s]."""
+        if not self._path:
+            raise RuntimeError("GuardedFollower.step called before start()")
+        g = self.guard
+        free, blocking = free_distance_ahead(
+            costmap,
+            self._path,
+            self._index,
+            self._follower.check_distance + g.extra_check,
+            g.check_radius,
+            (pose.x, pose.y),
+        )
+        cmd = self._follower.command(
+            pose, velocity, dt, clear_ahead=blocking is None, clear_distance=None if blocking is None else free
+        )
+        self._index = cmd.path_index
+        turn = self._turn_to_look(pose, cmd, blocking)
+        standing_s = self._standing(cmd, blocking, now)
+        return GuardedCommand(
+            vx=cmd.vx,
+            vy=cmd.vy,
+            wz=cmd.wz if turn is None else turn,
+            done=cmd.done,
+            blocking_xy=blocking,
+            look_xy=self._look_target(cmd, blocking),
+            standing_s=standing_s,
+            timed_out=standing_s > g.blocked_timeout_s,
+            follow=cmd,
+        )
+
+    def _look_target(self, cmd: FollowCommand, blocking: tuple[float, float] | None) -> tuple[float, float] | None:
+        if blocking is not None:
+            return blocking
+        if self.guard.look_ahead is None:
+            return None
+        return point_along(self._path, cmd.path_s + self.guard.look_ahead)
+
+    def _turn_to_look(self, pose: Pose2D, cmd: FollowCommand, blocking: tuple[float, float] | None) -> float | None:
+        """A yaw rate [rad/s] that turns the standing base towards a blocking cell far off
+        its heading, or None (the follower steers)."""
+        limit = self.guard.turn_to_look
+        if limit is None or blocking is None or math.hypot(cmd.vx, cmd.vy) > _STOPPED_SPEED:
+            return None
+        bearing = wrap_angle(math.atan2(blocking[1] - pose.y, blocking[0] - pose.x) - pose.yaw)
+        if abs(bearing) <= limit:
+            return None
+        rate = self.guard.turn_rate
+        return float(np.clip(1.5 * bearing, -rate, rate))
+
+    def _standing(self, cmd: FollowCommand, blocking: tuple[float, float] | None, now: float) -> float:
+        """How long [s] the base has stood still in front of a blocking cell."""
+        if blocking is None or math.hypot(cmd.vx, cmd.vy) >= _STOPPED_SPEED:
+            self._standing_since = None
+            return 0.0
+        if self._standing_since is None:
+            self._standing_since = now
+        return now - self._standing_since

@@ -1,0 +1,118 @@
+"""The guarded follower on a simulated base: it never lets the body enter unscanned floor,
+looks at the floor that stops it, gives up after its timeout of standing there, turns a
+standing base towards unscanned floor far off its heading, and arrives once it is seen."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from bt_envtool.geometry import Pose2D
+from bt_envtool.robot_model import PR2_BASE
+from bt_envtool.skills.map.costmap import LayeredCostmap
+from bt_envtool.skills.map.grid import GridSpec
+from bt_envtool.skills.navigation.guarded_following import GuardConfig, GuardedCommand, GuardedFollower, point_along
+from tests.skills.navigation.kinematic_base import DT, SUBSTEPS, SimBase, grid_path
+
+SCANNED_UP_TO = 3.0  # [m] floor with x below this is scanned
+
+
+def _half_scanned() -> LayeredCostmap:
+    grid = GridSpec.covering(6.0, 3.0, 0.05)
+    costmap = LayeredCostmap(grid, np.zeros(grid.shape, dtype=bool))
+    gx, _ = grid.cell_centers()
+    costmap.scanned[gx < SCANNED_UP_TO] = True
+    return costmap
+
+
+def _body_touches_unscanned(costmap: LayeredCostmap, pose: Pose2D, radius: float) -> bool:
+    gx, gy = costmap.grid.cell_centers()
+    half = 0.5 * costmap.grid.resolution
+    d = np.hypot(np.maximum(np.abs(gx - pose.x) - half, 0.0), np.maximum(np.abs(gy - pose.y) - half, 0.0))
+    return bool((~costmap.scanned & (d < radius)).any())
+
+
+def _drive(
+    follower: GuardedFollower, costmap: LayeredCostmap, base: SimBase, seconds: float, t0: float = 0.0
+) -> list[GuardedCommand]:
+    out = []
+    for k in range(int(seconds / DT)):
+        cmd = follower.step(costmap, base.pose, base.velocity.copy(), DT, t0 + k * DT)
+        out.append(cmd)
+        if cmd.done or cmd.timed_out:
+            break
+        base.step(cmd)
+        assert not any(
+            _body_touches_unscanned(costmap, p, follower.guard.check_radius) for p in base.trace[-SUBSTEPS:]
+        ), f"the body entered unscanned floor at {base.pose}"
+    return out
+
+
+def test_stops_short_of_unscanned_floor_looks_there_and_arrives_once_it_is_seen() -> None:
+    costmap = _half_scanned()
+    follower = GuardedFollower(guard=GuardConfig(blocked_timeout_s=20.0))
+    follower.start(grid_path([(0.8, 1.5), (5.2, 1.5)]))
+    base = SimBase(Pose2D(0.8, 1.5, 0.0))
+    cmds = _drive(follower, costmap, base, 15.0)
+    last = cmds[-1]
+    assert not last.done and not last.timed_out
+    assert last.blocking_xy is not None and last.blocking_xy[0] > SCANNED_UP_TO
+    assert last.look_xy == last.blocking_xy, "the head must look at the floor that stops the base"
+    assert np.hypot(*base.velocity[:2]) < 1e-3 and last.standing_s > 5.0
+    assert base.pose.x + PR2_BASE.body_radius < SCANNED_UP_TO
+    costmap.scanned[:] = True  # the camera saw it
+    cmds = _drive(follower, costmap, base, 30.0, t0=15.0)
+    assert cmds[-1].done
+    assert math.dist((base.pose.x, base.pose.y), (5.2, 1.5)) <= 0.02
+
+
+def test_gives_up_after_standing_at_unseen_floor_for_its_timeout() -> None:
+    costmap = _half_scanned()
+    follower = GuardedFollower(guard=GuardConfig(blocked_timeout_s=3.0))
+    follower.start(grid_path([(0.8, 1.5), (5.2, 1.5)]))
+    base = SimBase(Pose2D(0.8, 1.5, 0.0))
+    cmds = _drive(follower, costmap, base, 60.0)
+    assert cmds[-1].timed_out and not cmds[-1].done
+    standing = [c.standing_s for c in cmds if c.standing_s > 0.0]
+    assert standing and 3.0 < standing[-1] <= 3.0 + 2 * DT
+
+
+def test_a_standing_base_turns_towards_unscanned_floor_far_off_its_heading_only_when_asked() -> None:
+    costmap = _half_scanned()
+    path = grid_path([(2.5, 1.5), (4.0, 1.5)])  # ahead is +x, unscanned 3 cm past the body; it faces +y
+    for turn, expect_turn in ((0.6, True), (None, False)):
+        follower = GuardedFollower(guard=GuardConfig(turn_to_look=turn))
+        follower.start(path, final_yaw=math.pi / 2)
+        base = SimBase(Pose2D(2.5, 1.5, math.pi / 2))
+        cmd = follower.step(costmap, base.pose, np.zeros(3), DT, 0.0)
+        assert cmd.blocking_xy is not None
+        assert (cmd.wz < -0.1) == expect_turn, f"turn_to_look={turn}: wz {cmd.wz:.2f}"
+
+
+@pytest.mark.parametrize("look_ahead", [1.0, None])
+def test_when_clear_the_head_looks_along_the_path_or_is_left_to_the_caller(look_ahead: float | None) -> None:
+    grid = GridSpec.covering(6.0, 3.0, 0.05)
+    costmap = LayeredCostmap(grid, np.zeros(grid.shape, dtype=bool))
+    costmap.scanned[:] = True
+    path = grid_path([(0.8, 1.5), (5.0, 1.5)])
+    follower = GuardedFollower(guard=GuardConfig(look_ahead=look_ahead))
+    follower.start(path)
+    cmd = follower.step(costmap, Pose2D(0.8, 1.5, 0.0), np.zeros(3), DT, 0.0)
+    assert cmd.blocking_xy is None
+    assert cmd.look_xy == (None if look_ahead is None else pytest.approx((1.8, 1.5), abs=1e-6))
+
+
+def test_point_along_clamps_to_the_ends() -> None:
+    path = [Pose2D(0.0, 0.0), Pose2D(1.0, 0.0), Pose2D(1.0, 1.0)]
+    assert point_along(path, -1.0) == (0.0, 0.0)
+    assert point_along(path, 1.5) == pytest.approx((1.0, 0.5))
+    assert point_along(path, 9.0) == (1.0, 1.0)
+
+
+def test_misuse_raises() -> None:
+    with pytest.raises(RuntimeError, match="before start"):
+        GuardedFollower().step(_half_scanned(), Pose2D(0.0, 0.0), np.zeros(3), DT, 0.0)
+    with pytest.raises(ValueError, match="blocked_timeout_s"):
+        GuardConfig(blocked_timeout_s=-1.0)
