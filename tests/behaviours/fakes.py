@@ -9,7 +9,10 @@ from collections.abc import Callable
 
 import numpy as np
 import py_trees
+from py_trees.behaviour import Behaviour
+from py_trees.common import Status
 
+from bt_envtool.behaviours import keys
 from bt_envtool.geometry import FloatArray, Pose2D, wrap_angle
 from bt_envtool.robot import ArmKinematics, CameraFrame, JointGroup
 from bt_envtool.scenario import StaticMap, Wall
@@ -147,3 +150,36 @@ def setup(behaviour: py_trees.behaviour.Behaviour, robot: FakeRobot, services: S
 def scan_everything(services: Services) -> None:
     """Mark every floor cell scanned (as if the robot had seen the whole room)."""
     services.costmap.scanned[:] = ~services.costmap.static
+
+
+def odometry(robot: FakeRobot) -> None:
+    """Write what ReadOdometry would: the pose, the velocity and the tick count."""
+    client = writer(keys.BASE_POSE, keys.BASE_VELOCITY, keys.TICK)
+    client.set(keys.BASE_POSE, robot.base_pose())
+    client.set(keys.BASE_VELOCITY, robot.base_velocity())
+    client.set(keys.TICK, round(robot.time / 0.05))
+
+
+def task(services: Services, goal: tuple[float, float] = (5.0, 2.0)) -> None:
+    """Write what the runner would: the goal, its tolerance and the costmap keys."""
+    client = writer(keys.GOAL, keys.GOAL_TOLERANCE, keys.COSTMAP, keys.MAP_VERSION, keys.TRAVERSABLE_VERSION)
+    client.set(keys.GOAL, goal)
+    client.set(keys.GOAL_TOLERANCE, 0.3)
+    client.set(keys.COSTMAP, services.costmap)
+    client.set(keys.MAP_VERSION, 0)
+    client.set(keys.TRAVERSABLE_VERSION, 0)
+
+
+def tick(behaviour: Behaviour, robot: FakeRobot, services: Services) -> Status:
+    """One runner tick: odometry, tick, wait for background compute, step 0.05 s."""
+    odometry(robot)
+    behaviour.tick_once()
+    services.executor.wait_pending(timeout=30.0)
+    robot.step(services.control_dt)
+    return behaviour.status
+
+
+def bump(key: str) -> None:
+    """Increment an integer key (a version) by one."""
+    client = writer(key)
+    client.set(key, int(client.get(key)) + 1)
