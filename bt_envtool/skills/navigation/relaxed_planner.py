@@ -1,6 +1,13 @@
 """Constraint-relaxed grid planning for the holonomic base (paper IV-B): the API.
 
-:func:`plan_relaxed` finds the least-cost path of the base centre over the configuration
+Two planners share it (:class:`PlannerConfig`, :class:`RelaxedPath`, :class:`Violation`
+live in :mod:`~bt_envtool.skills.navigation.planner_types`). With ``config.footprint``
+set, :func:`plan_relaxed` is the footprint planner
+(:mod:`~bt_envtool.skills.navigation.footprint_planner`: the base's real polygon, and a
+carried load, over (cell, heading); the behaviours use it). Without, it is the disc
+planner described here (the benchmarks' reference and baseline).
+
+The disc planner finds the least-cost path of the base centre over the configuration
 space (:mod:`bt_envtool.skills.navigation.configuration_space`: one configuration per
 costmap cell, 8-connected; hard where the body disc overlaps a lethal cell, *in
 obstruction k* where the support overlaps active obstruction ``k``). Its objective is
@@ -27,7 +34,8 @@ Search (:mod:`bt_envtool.skills.navigation.relaxed_search`), sound first:
 
 Speed (``benchmarks/planner.py``): a 200x200 building plans in about 6 ms open and 8 ms
 blocked (layers included), against 1.7 s and 14.6 s in the paper; the search is pure
-Python ``heapq`` at about 3 us per expansion, the layers about 1.5 ms.
+Python ``heapq`` at about 3 us per expansion, the layers about 1.5 ms. The footprint
+planner takes about 35-40 ms of CPU on the same maps.
 """
 
 from __future__ import annotations
@@ -36,18 +44,18 @@ import itertools
 import logging
 import math
 import time
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
 from bt_envtool.errors import GoalOccupied, NoPathFound, StartOccupied
-from bt_envtool.geometry import Pose2D
-from bt_envtool.robot_model import PR2_BASE
+from bt_envtool.geometry import BoolGrid, Pose2D
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.grid import GridSpec
 from bt_envtool.skills.navigation.configuration_space import ConfigSpace, build_config_space
+from bt_envtool.skills.navigation.footprint_planner import plan_footprint
+from bt_envtool.skills.navigation.planner_types import PlannerConfig, RelaxedPath, Violation, violations_along
 from bt_envtool.skills.navigation.relaxed_search import (
     astar,
     check_deadline,
@@ -58,99 +66,7 @@ from bt_envtool.skills.navigation.relaxed_search import (
 
 logger = logging.getLogger(__name__)
 
-
-@dataclass(frozen=True)
-class PlannerConfig:
-    """Parameters of :func:`plan_relaxed`.
-
-    Attributes:
-        penalty: cost [m-equivalent] charged for each obstruction entry.
-        body_radius: radius [m] of the disc the body sweeps (larger while carrying).
-        support_radius: radius [m] of the disc holding the wheel contacts.
-        support_half_extents: when given, near a traversable override (a placed board) the
-            support is instead the rectangle (half length, half width [m], base frame)
-            holding the wheels, and a configuration there is in an obstruction only when
-            that rectangle overlaps it at every one of ``support_headings`` headings. On a
-            board the path runs along it and the base faces along the path, which is the
-            heading that clears; elsewhere the base may turn any way, so the
-            rotation-invariant disc stays (a 0.8 m board holds the 0.71 m disc with only
-            4.6 cm to spare on each side, less once its edges are rasterised).
-        support_headings: headings sampled over a quarter turn (the rectangle's symmetry).
-        unscanned_is_lethal: treat unobserved cells as lethal (outside the map always is).
-        time_budget_s: wall-clock budget [s] for the whole call, layers included.
-        goal_tolerance: any configuration within this distance [m] of the goal is a goal.
-    """
-
-    penalty: float = 1e4
-    body_radius: float = PR2_BASE.body_radius
-    support_radius: float = PR2_BASE.support_radius
-    support_half_extents: tuple[float, float] | None = None
-    support_headings: int = 6
-    unscanned_is_lethal: bool = True
-    time_budget_s: float = 2.0
-    goal_tolerance: float = 0.0
-
-    def __post_init__(self) -> None:
-        for name in ("penalty", "body_radius", "support_radius", "time_budget_s", "goal_tolerance"):
-            value = getattr(self, name)
-            if not math.isfinite(value) or value < 0.0:
-                raise ValueError(f"PlannerConfig.{name} must be a finite value >= 0, got {value!r}")
-        if self.support_half_extents is not None and (
-            len(self.support_half_extents) != 2
-            or not all(math.isfinite(v) and v >= 0 for v in self.support_half_extents)
-        ):
-            raise ValueError(
-                f"PlannerConfig.support_half_extents must be two values >= 0, got {self.support_half_extents!r}"
-            )
-        if self.support_headings < 1:
-            raise ValueError(f"PlannerConfig.support_headings must be >= 1, got {self.support_headings}")
-
-
-@dataclass(frozen=True)
-class Violation:
-    """One stretch of the path whose support disc overlaps an obstruction.
-
-    Attributes:
-        obstruction_id: the obstruction's id in the costmap.
-        entry_index: index into ``RelaxedPath.poses`` of the first configuration inside.
-        exit_index: index of the last configuration inside before the path leaves it.
-        entry_xy: world position [m] of ``poses[entry_index]``.
-        exit_xy: world position [m] of ``poses[exit_index]``.
-    """
-
-    obstruction_id: int
-    entry_index: int
-    exit_index: int
-    entry_xy: tuple[float, float]
-    exit_xy: tuple[float, float]
-
-
-@dataclass(frozen=True)
-class RelaxedPath:
-    """The result of :func:`plan_relaxed`.
-
-    Attributes:
-        poses: start (exact), cell centres, goal (exact when ``goal_tolerance`` is 0 or the
-            goal cell was reached); yaw [rad] = direction of the next segment, the last
-            pose keeps the previous yaw.
-        cost: the search objective: cell-centre path length [m] + penalty x entries.
-        length_m: length [m] of the polyline through ``poses`` (what the base drives).
-        obstruction_ids: obstructions crossed, in the order of first crossing.
-        violations: every stretch inside an obstruction, in path order.
-        elapsed_s: wall-clock time [s] of the call.
-    """
-
-    poses: tuple[Pose2D, ...]
-    cost: float
-    length_m: float
-    obstruction_ids: tuple[int, ...]
-    violations: tuple[Violation, ...]
-    elapsed_s: float
-
-    @property
-    def is_sound(self) -> bool:
-        """True when the path crosses no obstruction (it is executable as it is)."""
-        return not self.violations
+__all__ = ["PlannerConfig", "RelaxedPath", "Violation", "plan_relaxed"]
 
 
 def plan_relaxed(
@@ -158,20 +74,27 @@ def plan_relaxed(
     start: Pose2D,
     goal_xy: tuple[float, float],
     config: PlannerConfig,
+    goal_yaw: float | None = None,
+    load_exempt: BoolGrid | None = None,
     blocked: NDArray[np.bool_] | None = None,
 ) -> RelaxedPath:
     """The least-cost base path from ``start`` to ``goal_xy`` [m], obstructions soft.
 
-    ``blocked`` replaces the body-disc hard layer with a precomputed one (e.g. the exact
-    footprint of the base carrying an object at a fixed heading); the soft layer still
-    uses ``config.support_radius``.
+    With ``config.footprint`` set this is the footprint planner
+    (:func:`~bt_envtool.skills.navigation.footprint_planner.plan_footprint`: ``goal_yaw``
+    [rad] is the heading to end at, None any; ``load_exempt`` the cells a carried load may
+    pass above); otherwise the disc planner of the module docstring (both ignored), where
+    ``blocked`` replaces the body-disc hard layer with a precomputed one.
 
     Raises:
         StartOccupied: the start is outside the map or its configuration is blocked.
         GoalOccupied: likewise for the goal (no unblocked goal configuration).
         NoPathFound: the goal is unreachable even across obstructions.
-        PlanningTimeout: ``config.time_budget_s`` ran out.
+        PlanningTimeout: ``config.time_budget_s`` (or the footprint planner's
+            ``max_expansions``) ran out.
     """
+    if config.footprint is not None:
+        return plan_footprint(costmap, start, goal_xy, config, goal_yaw, load_exempt)
     t0 = time.perf_counter()
     deadline = t0 + config.time_budget_s
     grid = costmap.grid
@@ -369,17 +292,7 @@ def _make_path(
         if i + 1 < len(xy):
             yaw = math.atan2(xy[i + 1][1] - y, xy[i + 1][0] - x)
         poses.append(Pose2D(x, y, yaw))
-    violations = []
-    i = 0
-    while i < len(ids):
-        if ids[i] == 0:
-            i += 1
-            continue
-        j = i
-        while j + 1 < len(ids) and ids[j + 1] == ids[i]:
-            j += 1
-        violations.append(Violation(int(ids[i]), i, j, xy[i], xy[j]))
-        i = j + 1
+    violations = violations_along(ids, xy)
     crossed = tuple(dict.fromkeys(v.obstruction_id for v in violations))
     length = sum(math.dist(a, b) for a, b in itertools.pairwise(xy))
     cost = res * path_cost_cells(cells, w, obstruction, penalty / res)
@@ -388,6 +301,6 @@ def _make_path(
         cost=cost,
         length_m=length,
         obstruction_ids=crossed,
-        violations=tuple(violations),
+        violations=violations,
         elapsed_s=time.perf_counter() - t0,
     )
