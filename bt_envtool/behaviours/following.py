@@ -1,6 +1,9 @@
 """Following a path: :class:`FollowPath` drives the base along a path with the head
 looking where it goes (or at unscanned floor that stops it), and :class:`PathStillValid`
 is the eternal-guard condition that stops it once the path ahead became invalid.
+
+Both the look-ahead check and the validity check use the base's real square at the
+path's headings.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ from bt_envtool.behaviours.base import RobotBehaviour, look_at, stop_base
 from bt_envtool.behaviours.navigation import DEFAULT_PLANNER
 from bt_envtool.errors import ErrorCode
 from bt_envtool.geometry import Pose2D
-from bt_envtool.robot_model import PR2_BASE
+from bt_envtool.skills.map.footprint import Footprint, bare_base
 from bt_envtool.skills.navigation.guarded_following import GuardConfig, GuardedFollower
 from bt_envtool.skills.navigation.path_following import FollowerConfig
 from bt_envtool.skills.navigation.replanning import remaining_path_problem
@@ -28,7 +31,8 @@ _log = logging.getLogger(__name__)
 
 class FollowPath(RobotBehaviour):
     """Drive along the path at ``path_key`` with the guarded follower
-    (:mod:`~bt_envtool.skills.navigation.guarded_following`): where the floor ahead is
+    (:mod:`~bt_envtool.skills.navigation.guarded_following`), checking ``footprint`` (the
+    bare base) ahead: where the floor ahead is
     unscanned the base stops short of it and the head looks there (the robot never enters
     space it has not seen free); otherwise the head looks ``look_ahead`` [m] ahead along
     the path. A standing base turns towards unscanned floor more than ``turn_to_look``
@@ -49,7 +53,7 @@ class FollowPath(RobotBehaviour):
         path_key: str = keys.PLAN_PATH,
         version_key: str = keys.PLAN_VERSION,
         follower: FollowerConfig | None = None,
-        check_radius: float = PR2_BASE.body_radius,
+        footprint: Footprint | None = None,
         look_ahead: float = 1.8,
         extra_check: float = 0.3,
         blocked_timeout_s: float = 20.0,
@@ -60,7 +64,7 @@ class FollowPath(RobotBehaviour):
         self.path_key, self.version_key = path_key, version_key
         self.follower_config = follower or FollowerConfig()
         self.guard = GuardConfig(
-            check_radius=check_radius,
+            footprint=footprint or bare_base(),
             extra_check=extra_check,
             blocked_timeout_s=blocked_timeout_s,
             look_ahead=look_ahead,
@@ -119,18 +123,19 @@ class FollowPath(RobotBehaviour):
 
 class PathStillValid:
     """The eternal-guard condition of a FollowPath: the path ahead of the robot has no new
-    lethal cells (for the bare body radius) and runs into no obstruction it did not mean
-    to cross. Re-evaluated only when the map or the path changed.
+    lethal cells (for ``footprint``, the bare base, at each pose's heading) and runs into
+    no obstruction it did not mean to cross. Re-evaluated only when the map or the path
+    changed.
 
     Reads: ``path_key``, ``version_key``, /map/costmap, /map/version, /perception/base_pose,
     ``allowed_key`` (tuple[int, ...]: obstructions the path may cross) when given.
     """
 
     def __init__(
-        self, path_key: str, version_key: str, allowed_key: str | None = None, body_radius: float = PR2_BASE.body_radius
+        self, path_key: str, version_key: str, allowed_key: str | None = None, footprint: Footprint | None = None
     ) -> None:
         self.path_key, self.version_key, self.allowed_key = path_key, version_key, allowed_key
-        self.config = replace(DEFAULT_PLANNER, body_radius=body_radius)
+        self.config = replace(DEFAULT_PLANNER, footprint=footprint or bare_base(), clearance_weight=0.0)
         self._cache: tuple[object, object, bool] | None = None
 
     @property

@@ -57,7 +57,7 @@ def test_follow_path_stops_short_of_unscanned_floor_looks_there_then_gives_up() 
             break
     assert follow.status == Status.FAILURE
     assert writer(keys.ERROR).get(keys.ERROR).code == ErrorCode.PATH_BLOCKED
-    assert robot.base_pose().x + 0.472 < 3.0  # the body never entered unseen floor
+    assert robot.base_pose().x + 0.334 < 3.0  # the base's square never entered unseen floor
     assert robot.base_pose().x > 2.0  # but it got close
     pan, tilt = robot.joint_positions(JointGroup.HEAD)
     assert abs(pan) < 0.1 and tilt > 0.8  # looking down ahead, at the unseen floor

@@ -1,10 +1,14 @@
 """Moving the base.
 
-* ``configuration_space``: the planner's configuration space (hard and soft layers, moves).
-* ``relaxed_search``: A* with the least-entries bound over that space, path cost.
-* ``relaxed_planner``: the constraint-relaxed planner's API (``plan_relaxed``, ``RelaxedPath``).
-* ``path_following``: the path follower (base twists along a path).
-* ``path_clearance``: how far the body can go along the path (the look-ahead footprint check).
+* ``relaxed_planner``: the constraint-relaxed planner's API (``plan_relaxed``); its types
+  in ``planner_types`` (``PlannerConfig``, ``RelaxedPath``, ``Violation``).
+* ``configuration_space``, ``relaxed_search``: the disc planner's space and A*.
+* ``footprint_planner``: the footprint planner over (cell, heading), on
+  ``footprint_space`` (per-heading layers), ``lattice_heuristic`` (2-D relaxation bounds),
+  ``lattice_search`` (A*) and ``heading_smoothing`` (poses, turns spread along the way).
+* ``path_following``: the path follower (base twists along a path; ``follower_types``
+  holds its config, ``path_profile`` the path and its planned headings).
+* ``path_clearance``: how far the footprint can go along the path (the look-ahead check).
 * ``replanning``: whether the rest of a planned path still holds, and the shared planning call.
 * ``floor_coverage``: where the base can get, the floor it could search, and its coverage.
 * ``exploration``: exploration waypoints that cover the searchable floor.

@@ -4,8 +4,9 @@ each leg of a carry).
 
 Each control tick :meth:`GuardedFollower.step`:
 
-1. measures how far the body can move along the path before it would touch a lethal cell
-   (map, seen obstacle, unscanned floor or outside the map:
+1. measures how far the footprint (the base, with a carried load when there is one) can
+   move along the path at the path's headings before it would touch a lethal cell (map,
+   seen obstacle, unscanned floor or outside the map:
    :func:`~bt_envtool.skills.navigation.path_clearance.free_distance_ahead`), over the
    follower's braking distance plus ``extra_check``;
 2. asks the :class:`~bt_envtool.skills.navigation.path_following.PathFollower` for the twist,
@@ -31,10 +32,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from bt_envtool.geometry import Pose2D, wrap_angle
-from bt_envtool.robot_model import PR2_BASE
+from bt_envtool.geometry import BoolGrid, Pose2D, wrap_angle
 from bt_envtool.skills.map.costmap import LayeredCostmap
-from bt_envtool.skills.navigation.path_clearance import free_distance_ahead
+from bt_envtool.skills.map.footprint import Footprint
+from bt_envtool.skills.navigation.path_clearance import BARE_BASE, free_distance_ahead
 from bt_envtool.skills.navigation.path_following import FollowCommand, FollowerConfig, PathFollower
 
 _STOPPED_SPEED = 1e-3  # [m/s] a commanded speed below this counts as standing still
@@ -45,7 +46,7 @@ class GuardConfig:
     """Parameters of :class:`GuardedFollower`.
 
     Attributes:
-        check_radius: radius [m] of the body disc checked along the path.
+        footprint: the footprint checked along the path (the bare base by default).
         extra_check: checked this much [m] beyond the follower's braking distance.
         blocked_timeout_s: simulated time [s] the base may stand at unscanned floor.
         look_ahead: the head looks this far [m] along the path when the way is clear;
@@ -55,7 +56,7 @@ class GuardConfig:
         turn_rate: yaw rate bound [rad/s] of that turn.
     """
 
-    check_radius: float = PR2_BASE.body_radius
+    footprint: Footprint = BARE_BASE
     extra_check: float = 0.3
     blocked_timeout_s: float = 20.0
     look_ahead: float | None = 1.8
@@ -63,7 +64,7 @@ class GuardConfig:
     turn_rate: float = 0.6
 
     def __post_init__(self) -> None:
-        for name in ("check_radius", "extra_check", "blocked_timeout_s", "turn_rate"):
+        for name in ("extra_check", "blocked_timeout_s", "turn_rate"):
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0.0:
                 raise ValueError(f"GuardConfig.{name} must be a finite value >= 0, got {value!r}")
@@ -113,15 +114,19 @@ class GuardedFollower:
         self._path: tuple[Pose2D, ...] = ()
         self._index = 0
         self._standing_since: float | None = None
+        self._load_exempt: BoolGrid | None = None
 
     @property
     def path(self) -> tuple[Pose2D, ...]:
         return self._path
 
-    def start(self, path: Sequence[Pose2D], final_yaw: float | None = None) -> None:
+    def start(
+        self, path: Sequence[Pose2D], final_yaw: float | None = None, load_exempt: BoolGrid | None = None
+    ) -> None:
         """Follow ``path`` (world frame, at least one pose) to ``final_yaw`` [rad] (the last
-        pose's yaw when None)."""
+        pose's yaw when None); a carried load may pass above the ``load_exempt`` cells."""
         self._follower.start(path, final_yaw=final_yaw)
+        self._load_exempt = load_exempt
         self._path = tuple(path)
         self._index = 0
         self._standing_since = None
@@ -136,8 +141,9 @@ class GuardedFollower:
             self._path,
             self._index,
             self._follower.check_distance + g.extra_check,
-            g.check_radius,
-            (pose.x, pose.y),
+            g.footprint,
+            pose,
+            load_exempt=self._load_exempt,
         )
         cmd = self._follower.command(
             pose, velocity, dt, clear_ahead=blocking is None, clear_distance=None if blocking is None else free

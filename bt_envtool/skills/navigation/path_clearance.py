@@ -1,19 +1,25 @@
-"""How far the base can go along its path before its body would touch something: the
-look-ahead footprint check that gives the path follower
+"""How far the base can go along its path before its footprint would touch something: the
+look-ahead check that gives the path follower
 (:class:`~bt_envtool.skills.navigation.path_following.PathFollower`) its ``clear_ahead``
 and ``clear_distance``.
 
-The body is the disc of ``body_radius`` [m]; a disc overlaps a cell when the distance from
-its centre to the cell's square is below the radius. Along the path the disc is sampled
-every half cell. Lethal is what the robot may not drive into now: map, seen obstacles,
-unscanned space and space outside the map; given where the robot stands, the unscanned
-cells under its body count as free and the hard ones block only motion towards them.
+The footprint (:class:`~bt_envtool.skills.map.footprint.Footprint`: the base's rectangle,
+and a carried load) is placed along the path at the path's heading: every half cell of
+arc length, the yaw interpolated between poses, and every few degrees through a turn in
+place. A part overlaps a cell when they share area (a separating-axis test of the convex
+part against the cell's square). The body may not overlap what the robot may not drive
+into now: map, seen obstacles, unscanned space and space outside the map; a load (held
+above the floor, hiding the floor under it from the camera) only map, seen obstacles and
+the outside, and not the ``load_exempt`` cells (the support it came from). Given where the
+robot stands, the unscanned cells under its body count as free, and the hard cells its
+footprint already overlaps (a docked edge) block only samples that overlap them deeper
+(backing out of a dock moves away from them).
 
 :func:`free_distance_ahead` is what the driving behaviours call: the free distance [m] and
 the first offending cell (where to point the head). :func:`lookahead_footprint_clear` is
 its yes/no form.
 
-Units: metres. Frame: world.
+Units: metres, radians. Frame: world.
 """
 
 from __future__ import annotations
@@ -23,48 +29,99 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from bt_envtool.geometry import FloatArray, Pose2D
-from bt_envtool.robot_model import PR2_BASE
+from bt_envtool.geometry import BoolGrid, FloatArray, Pose2D
 from bt_envtool.skills.map.costmap import LayeredCostmap
+from bt_envtool.skills.map.footprint import Footprint, bare_base
+
+BARE_BASE = bare_base()
+_TURN_STEP = math.radians(5.0)  # samples through a turn in place
 
 
-def _path_samples(
+def path_samples(
     path: Sequence[Pose2D],
     progress_index: int,
     distance_ahead: float,
     step: float,
     robot_xy: tuple[float, float] | None,
 ) -> tuple[FloatArray, FloatArray]:
-    """Points every ``step`` [m] along the path from ``path[progress_index]`` (or the
-    projection of ``robot_xy`` onto that segment) for ``distance_ahead`` [m], and their
-    distances [m] from the first."""
-    xy = np.array([(p.x, p.y) for p in path], dtype=float)
-    i = min(max(progress_index, 0), len(xy) - 1)
-    start = xy[i]
-    if robot_xy is not None and i + 1 < len(xy):
-        ab = xy[i + 1] - xy[i]
+    """Poses (S, 3: x, y, yaw) every ``step`` [m] along the path from ``path[progress_index]``
+    (or the projection of ``robot_xy`` onto that segment) for ``distance_ahead`` [m], yaw
+    interpolated (turns in place sampled every 5 degrees), and their distances [m] along."""
+    i = min(max(progress_index, 0), len(path) - 1)
+    xy = np.array([(p.x, p.y) for p in path[i:]], dtype=float)
+    yaw = np.unwrap(np.array([p.yaw for p in path[i:]], dtype=float))
+    if robot_xy is not None and len(xy) > 1:
+        ab = xy[1] - xy[0]
         length2 = float(ab @ ab)
         if length2 > 0.0:
-            t = min(max(float((np.asarray(robot_xy) - xy[i]) @ ab) / length2, 0.0), 1.0)
-            start = xy[i] + t * ab
-    pts = np.vstack([start, xy[i + 1 :]])
-    seg = np.hypot(*np.diff(pts, axis=0).T) if len(pts) > 1 else np.zeros(0)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    stations = np.arange(0.0, min(distance_ahead, float(s[-1])) + 1e-9, step)
-    if stations[-1] < min(distance_ahead, float(s[-1])) - 1e-9:
-        stations = np.append(stations, min(distance_ahead, float(s[-1])))
-    samples = np.stack([np.interp(stations, s, pts[:, 0]), np.interp(stations, s, pts[:, 1])], axis=1)
-    return samples, stations
+            t = min(max(float((np.asarray(robot_xy) - xy[0]) @ ab) / length2, 0.0), 1.0)
+            xy[0] = xy[0] + t * ab
+            yaw[0] = yaw[0] + t * (yaw[1] - yaw[0])
+    out: list[tuple[float, float, float]] = []
+    stations: list[float] = []
+    s = 0.0
+    for j in range(len(xy) - 1):
+        length = float(np.hypot(*(xy[j + 1] - xy[j])))
+        if length > 0.0:
+            n = max(math.ceil(length / step), 1)
+            ts = np.arange(n) / n
+        else:
+            n = max(math.ceil(abs(yaw[j + 1] - yaw[j]) / _TURN_STEP), 1)
+            ts = np.arange(n) / n
+        for t in ts.tolist():
+            if s + t * length > distance_ahead + 1e-9:
+                break
+            p = xy[j] + t * (xy[j + 1] - xy[j])
+            out.append((float(p[0]), float(p[1]), float(yaw[j] + t * (yaw[j + 1] - yaw[j]))))
+            stations.append(s + t * length)
+        s += length
+        if s > distance_ahead + 1e-9:
+            break
+    if s <= distance_ahead + 1e-9:
+        out.append((float(xy[-1, 0]), float(xy[-1, 1]), float(yaw[-1])))
+        stations.append(s)
+    return np.array(out), np.array(stations)
 
 
-def _cell_distance(
-    cx: FloatArray, cy: FloatArray, x: FloatArray | float, y: FloatArray | float, res: float
-) -> FloatArray:
-    """Distance [m] from ``(x, y)`` (broadcast) to each square cell (centres ``cx, cy``,
-    side ``res``); 0 inside it."""
-    dx = np.maximum(np.abs(cx - x) - 0.5 * res, 0.0)
-    dy = np.maximum(np.abs(cy - y) - 0.5 * res, 0.0)
-    return np.asarray(np.hypot(dx, dy))
+def _part_overlap_depth(part: FloatArray, poses: FloatArray, cells: FloatArray, half: float) -> FloatArray:
+    """(S, L): how deep [m] (separating-axis overlap) the convex base-frame ``part`` at each
+    pose overlaps each cell square (centres ``cells``, half side ``half``); <= 0: apart."""
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    wx = poses[:, 0, None] + c[:, None] * part[None, :, 0] - s[:, None] * part[None, :, 1]  # (S, M)
+    wy = poses[:, 1, None] + s[:, None] * part[None, :, 0] + c[:, None] * part[None, :, 1]
+    qx, qy = cells[None, :, 0], cells[None, :, 1]
+    depth = np.minimum(wx.max(1)[:, None] - (qx - half), (qx + half) - wx.min(1)[:, None])
+    depth = np.minimum(depth, np.minimum(wy.max(1)[:, None] - (qy - half), (qy + half) - wy.min(1)[:, None]))
+    edges = np.roll(part, -1, axis=0) - part
+    normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1) / np.hypot(edges[:, 0], edges[:, 1])[:, None]
+    for nx_l, ny_l in normals:
+        nx = c * nx_l - s * ny_l
+        ny = s * nx_l + c * ny_l
+        proj = wx * nx[:, None] + wy * ny[:, None]  # (S, M)
+        cq = qx * nx[:, None] + qy * ny[:, None]
+        r = half * (np.abs(nx) + np.abs(ny))[:, None]
+        depth = np.minimum(depth, np.minimum(proj.max(1)[:, None] - (cq - r), (cq + r) - proj.min(1)[:, None]))
+    return np.asarray(depth)
+
+
+def _cells_near(
+    costmap: LayeredCostmap, poses: FloatArray, reach: float
+) -> tuple[FloatArray, BoolGrid, BoolGrid, BoolGrid, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Cell centres within ``reach`` [m] of the poses' bounding box, with per cell: lethal
+    (unscanned included), hard (map or obstacle), outside the map; and (rows, cols, inside)."""
+    grid = costmap.grid
+    res = grid.resolution
+    lo, hi = poses[:, :2].min(axis=0) - reach, poses[:, :2].max(axis=0) + reach
+    c0, c1 = math.floor((lo[0] - grid.origin_x) / res), math.floor((hi[0] - grid.origin_x) / res)
+    r0, r1 = math.floor((lo[1] - grid.origin_y) / res), math.floor((hi[1] - grid.origin_y) / res)
+    col_grid, row_grid = np.meshgrid(np.arange(c0, c1 + 1), np.arange(r0, r1 + 1))
+    rows, cols = row_grid.ravel(), col_grid.ravel()
+    inside = (rows >= 0) & (rows < grid.height) & (cols >= 0) & (cols < grid.width)
+    rc, cc = np.clip(rows, 0, grid.height - 1), np.clip(cols, 0, grid.width - 1)
+    hard = np.where(inside, (costmap.static | costmap.obstacles)[rc, cc], True)
+    lethal = np.where(inside, costmap.lethal(True)[rc, cc], True)
+    centres = np.column_stack([grid.origin_x + (cols + 0.5) * res, grid.origin_y + (rows + 0.5) * res])
+    return centres, lethal, hard, ~inside, (rc, cc, inside)
 
 
 def free_distance_ahead(
@@ -72,58 +129,57 @@ def free_distance_ahead(
     path: Sequence[Pose2D],
     progress_index: int,
     distance_ahead: float,
-    body_radius: float = PR2_BASE.body_radius,
-    robot_xy: tuple[float, float] | None = None,
+    footprint: Footprint = BARE_BASE,
+    robot_pose: Pose2D | None = None,
     approach_tolerance: float = 0.02,
+    load_exempt: BoolGrid | None = None,
 ) -> tuple[float, tuple[float, float] | None]:
-    """How far [m] (up to ``distance_ahead``) the body disc can move along the path before
-    it would overlap a lethal cell (map, obstacle, unscanned, or outside the map), and the
-    first such cell's centre (the one nearest the first failing disc centre), or None.
+    """How far [m] (up to ``distance_ahead``) the footprint can move along the path before
+    it would overlap a cell it may not (module docstring), and that cell's centre (the one
+    nearest the first failing sample's centre), or None.
 
-    Sampling starts at ``path[progress_index]``, or at ``robot_xy``'s projection onto the
-    segment ``progress_index`` when given; the cells under the body disc at ``robot_xy``
-    count as free when unscanned (the robot stands on them), and when map or obstacle
-    they block only samples that come more than ``approach_tolerance`` [m] closer to them
-    (backing out of a dock moves away from the edge the disc overlaps).
+    Sampling starts at ``path[progress_index]``, or at ``robot_pose``'s projection onto the
+    segment ``progress_index`` when given; cells under the footprint at ``robot_pose`` are
+    treated as the module docstring says (``approach_tolerance`` [m]: how much deeper a
+    sample may overlap an already overlapped hard cell).
     """
     if not path:
         raise ValueError("free_distance_ahead needs a non-empty path")
-    if not (math.isfinite(distance_ahead) and distance_ahead >= 0.0 and body_radius > 0.0):
-        raise ValueError(f"distance_ahead must be >= 0 and body_radius > 0, got {distance_ahead}, {body_radius}")
-    grid = costmap.grid
-    res = grid.resolution
-    samples, stations = _path_samples(path, progress_index, distance_ahead, 0.5 * res, robot_xy)
-    lethal = costmap.lethal(unscanned_is_lethal=True)
-    reach = math.ceil(body_radius / res) + 1
-    offsets = np.arange(-reach, reach + 1)
-    base_r = np.floor((samples[:, 1] - grid.origin_y) / res).astype(np.intp)
-    base_c = np.floor((samples[:, 0] - grid.origin_x) / res).astype(np.intp)
-    rows = base_r[:, None, None] + offsets[None, :, None]
-    cols = base_c[:, None, None] + offsets[None, None, :]
-    cx, cy = np.broadcast_arrays(grid.origin_x + (cols + 0.5) * res, grid.origin_y + (rows + 0.5) * res)
-    d_sample = _cell_distance(cx, cy, samples[:, 0, None, None], samples[:, 1, None, None], res)
-    in_disc = d_sample < body_radius
-    inside = (rows >= 0) & (rows < grid.height) & (cols >= 0) & (cols < grid.width)
-    bad = np.where(inside, lethal[np.clip(rows, 0, grid.height - 1), np.clip(cols, 0, grid.width - 1)], True)
-    if robot_xy is not None:
-        hard = costmap.static | costmap.obstacles
-        d_robot = _cell_distance(cx, cy, robot_xy[0], robot_xy[1], res)
-        under_robot = (d_robot < body_radius) & inside
-        is_hard = np.where(inside, hard[np.clip(rows, 0, grid.height - 1), np.clip(cols, 0, grid.width - 1)], True)
-        # The disc is conservative (the base is a square inside it): a hard cell it already
-        # overlaps where the robot stands (a docked edge) blocks only motion toward it.
-        approaching = d_sample < d_robot - approach_tolerance
-        bad &= ~under_robot | (is_hard & approaching)
-    hit = bad & in_disc
-    failing = np.nonzero(hit.any(axis=(1, 2)))[0]
+    if not (math.isfinite(distance_ahead) and distance_ahead >= 0.0):
+        raise ValueError(f"distance_ahead must be a finite value >= 0, got {distance_ahead}")
+    res = costmap.grid.resolution
+    robot_xy = None if robot_pose is None else (robot_pose.x, robot_pose.y)
+    samples, stations = path_samples(path, progress_index, distance_ahead, 0.5 * res, robot_xy)
+    parts = footprint.parts()
+    centres, lethal, hard, outside, (rc, cc, inside) = _cells_near(costmap, samples, footprint.circumradius + res)
+    bad_for = [lethal]
+    if len(parts) > 1:
+        exempt = np.zeros_like(hard) if load_exempt is None else np.where(inside, load_exempt[rc, cc], False)
+        bad_for.append((hard & ~exempt) | outside)
+    hit = np.zeros((len(samples), len(centres)), dtype=bool)
+    for part, bad in zip(parts, bad_for, strict=False):
+        sel = np.flatnonzero(bad)
+        if sel.size == 0:
+            continue
+        depth = _part_overlap_depth(part, samples, centres[sel], 0.5 * res)
+        blocked = depth > 1e-9
+        if robot_pose is not None:
+            here = _part_overlap_depth(
+                part, np.array([[robot_pose.x, robot_pose.y, robot_pose.yaw]]), centres[sel], 0.5 * res
+            )[0]
+            under = here > 1e-9
+            deeper = depth > here[None] + approach_tolerance
+            blocked &= ~under[None] | (hard[sel][None] & deeper)
+        hit[:, sel] |= blocked
+    failing = np.flatnonzero(hit.any(axis=1))
     if failing.size == 0:
         return float(distance_ahead), None  # clear, or the path ends first (the base stops there)
     k = int(failing[0])
-    d2 = np.where(hit[k], (cx[k] - samples[k, 0]) ** 2 + (cy[k] - samples[k, 1]) ** 2, np.inf)
-    j = np.unravel_index(int(np.argmin(d2)), d2.shape)
-    first = (float(cx[k][j]), float(cy[k][j]))
+    cand = np.flatnonzero(hit[k])
+    d2 = (centres[cand, 0] - samples[k, 0]) ** 2 + (centres[cand, 1] - samples[k, 1]) ** 2
+    j = int(cand[int(np.argmin(d2))])
     free = float(stations[k - 1]) if k > 0 else 0.0
-    return free, first
+    return free, (float(centres[j, 0]), float(centres[j, 1]))
 
 
 def lookahead_footprint_clear(
@@ -131,11 +187,11 @@ def lookahead_footprint_clear(
     path: Sequence[Pose2D],
     progress_index: int,
     distance_ahead: float,
-    body_radius: float = PR2_BASE.body_radius,
-    robot_xy: tuple[float, float] | None = None,
+    footprint: Footprint = BARE_BASE,
+    robot_pose: Pose2D | None = None,
 ) -> tuple[bool, tuple[float, float] | None]:
-    """Whether the body disc stays in known, non-lethal space along the next
+    """Whether the footprint stays in known, non-lethal space along the next
     ``distance_ahead`` [m] of the path (see :func:`free_distance_ahead`), and the first
     offending cell's centre [m] when not (where to point the head)."""
-    _, first = free_distance_ahead(costmap, path, progress_index, distance_ahead, body_radius, robot_xy)
+    _, first = free_distance_ahead(costmap, path, progress_index, distance_ahead, footprint, robot_pose)
     return first is None, first

@@ -14,6 +14,15 @@ base twists ``(vx, vy)`` [m/s] in the base frame and ``wz`` [rad/s], one per con
   tangent at the carrot; translation slows while the heading error is large, so the head
   camera looks where the base goes); within ``final_turn_distance`` it turns to the final
   yaw. A P controller with the same ``sqrt(2 alpha e)`` deceleration bound.
+* ``track_heading``: the base holds the path's planned heading instead
+  (:class:`~bt_envtool.skills.navigation.path_profile.PathProfile`: a footprint path's yaw
+  is what fits there, near walls and through doors not the travel direction). Along a yaw
+  ramp the yaw rate is fed forward and the speed bounded so that the ramp's rate stays
+  within ``max_yaw_rate`` and its change from segment to segment within ``max_yaw_accel``
+  (the base slows where a ramp starts or ends abruptly); translation slows from ``heading_track_full`` and stops at
+  ``heading_track_stop`` of heading error. At a turn in place the base decelerates to a
+  stop on the turn point, turns there within ``yaw_tolerance`` (holding its position), and
+  goes on; the end's turn is made on the end point.
 * Rate limits: the commanded world-frame velocity changes by at most ``max_accel * dt`` and
   the yaw rate by ``max_yaw_accel * dt`` per tick, from the previous command (the first
   tick starts from the measured velocity).
@@ -33,143 +42,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from bt_envtool.geometry import FloatArray, Pose2D, wrap_angle
+from bt_envtool.skills.navigation.follower_types import FollowCommand, FollowerConfig
+from bt_envtool.skills.navigation.path_profile import PathProfile
 
-
-@dataclass(frozen=True)
-class FollowerConfig:
-    """Parameters of :class:`PathFollower`.
-
-    Attributes:
-        max_speed: translational speed bound [m/s].
-        max_accel: translational acceleration bound [m/s^2] (world frame).
-        max_yaw_rate: yaw rate bound [rad/s].
-        max_yaw_accel: yaw acceleration bound [rad/s^2].
-        brake_fraction: planned decelerations use this fraction of the bounds (margin for
-            the base's lag), in (0, 1].
-        lookahead: longest carrot distance [m]; ``min_lookahead`` the shortest.
-        lookahead_time: carrot distance grows as speed x this [s].
-        position_tolerance: the end is reached within this distance [m].
-        yaw_tolerance: and within this yaw error [rad].
-        settle_fraction: the controllers stop correcting (deadband) inside this fraction
-            of the tolerances, in (0, 1].
-        kp_position: final-approach gain [1/s].
-        kp_yaw: yaw gain [1/s].
-        final_turn_distance: within this remaining distance [m] the yaw targets the final yaw.
-        face_travel: face the direction of travel while moving (else hold the final yaw).
-        heading_lookahead: the direction of travel is the one from the robot to the path
-            point this far [m] ahead of its projection (smooth around corners).
-        heading_full_speed: heading error [rad] up to which translation runs at full speed;
-            ``heading_stop`` the error at which it stops (linear in between).
-        corner_min_speed_fraction: speed fraction kept at a turn of 90 deg or more; a turn
-            of angle ``a`` below that keeps ``cos(a)^2`` (so pure pursuit cuts corners by
-            about 1.5 cm at 90 deg and 2.5 cm at 45 deg).
-        stop_speed: measured speed [m/s] below which the base counts as stopped.
-        stop_yaw_rate: measured yaw rate [rad/s] below which it counts as stopped.
-    """
-
-    max_speed: float = 0.45
-    max_accel: float = 0.5
-    max_yaw_rate: float = 0.8
-    max_yaw_accel: float = 1.0
-    brake_fraction: float = 0.8
-    lookahead: float = 0.35
-    min_lookahead: float = 0.05
-    lookahead_time: float = 0.5
-    position_tolerance: float = 0.02
-    yaw_tolerance: float = math.radians(2.0)
-    settle_fraction: float = 0.5
-    kp_position: float = 1.5
-    kp_yaw: float = 2.0
-    final_turn_distance: float = 0.4
-    face_travel: bool = True
-    heading_lookahead: float = 0.5
-    heading_full_speed: float = math.radians(45.0)
-    heading_stop: float = math.radians(120.0)
-    corner_min_speed_fraction: float = 0.1
-    stop_speed: float = 0.01
-    stop_yaw_rate: float = 0.02
-
-    def __post_init__(self) -> None:
-        positive = (
-            "max_speed",
-            "max_accel",
-            "max_yaw_rate",
-            "max_yaw_accel",
-            "lookahead",
-            "min_lookahead",
-            "position_tolerance",
-            "yaw_tolerance",
-            "kp_position",
-            "kp_yaw",
-            "stop_speed",
-            "stop_yaw_rate",
-        )
-        non_negative = (
-            "lookahead_time",
-            "final_turn_distance",
-            "heading_lookahead",
-            "heading_full_speed",
-            "heading_stop",
-            "corner_min_speed_fraction",
-        )
-        for name in positive + non_negative:
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ValueError(f"FollowerConfig.{name} must be a finite number, got {value!r}")
-            if value < 0.0 or (name in positive and value == 0.0):
-                raise ValueError(
-                    f"FollowerConfig.{name} must be {'> 0' if name in positive else '>= 0'}, got {value!r}"
-                )
-        for name in ("brake_fraction", "settle_fraction"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and 0.0 < value <= 1.0):
-                raise ValueError(f"FollowerConfig.{name} must lie in (0, 1], got {value!r}")
-        if self.min_lookahead > self.lookahead:
-            raise ValueError(
-                f"FollowerConfig.min_lookahead ({self.min_lookahead}) exceeds lookahead ({self.lookahead})"
-            )
-        if not self.heading_full_speed < self.heading_stop <= math.pi:
-            raise ValueError(
-                "FollowerConfig needs heading_full_speed < heading_stop <= pi, got "
-                f"{self.heading_full_speed} and {self.heading_stop}"
-            )
-        if self.corner_min_speed_fraction > 1.0:
-            raise ValueError(
-                f"FollowerConfig.corner_min_speed_fraction must be <= 1, got {self.corner_min_speed_fraction}"
-            )
-
-
-@dataclass(frozen=True)
-class FollowCommand:
-    """One tick's output.
-
-    Attributes:
-        vx, vy: translational velocity [m/s] in the base frame.
-        wz: yaw rate [rad/s].
-        done: the end pose is reached (within tolerance) and the base has stopped; latched.
-        progress: arc length travelled along the path over its length, in [0, 1].
-        distance_remaining: distance [m] still to go (along the path, at least the
-            straight-line distance to the end).
-        blocked: ``clear_ahead`` was False: the base is braking or standing still.
-        path_index: index of the path segment the robot is on (``path[i] -> path[i+1]``).
-        path_s: arc length [m] of the robot's projection onto the path.
-    """
-
-    vx: float
-    vy: float
-    wz: float
-    done: bool
-    progress: float
-    distance_remaining: float
-    blocked: bool
-    path_index: int
-    path_s: float
+__all__ = ["FollowCommand", "FollowerConfig", "PathFollower"]
 
 
 class PathFollower:
@@ -177,13 +58,12 @@ class PathFollower:
 
     def __init__(self, config: FollowerConfig | None = None) -> None:
         self.config = config or FollowerConfig()
-        self._xy: FloatArray = np.zeros((1, 2))
-        self._s: FloatArray = np.zeros(1)
-        self._final_yaw = 0.0
+        self._profile = PathProfile([Pose2D(0.0, 0.0, 0.0)])
         self._index = 0
         self._prev: FloatArray | None = None  # world-frame (vx, vy, wz) of the last command
         self._done = False
         self._started = False
+        self._turn_done = -1  # track mode: turn points up to this index are done
 
     @property
     def check_distance(self) -> float:
@@ -195,28 +75,18 @@ class PathFollower:
     @property
     def path_length(self) -> float:
         """Length [m] of the current path."""
-        return float(self._s[-1])
+        return self._profile.length
 
     def start(self, path: Sequence[Pose2D], final_yaw: float | None = None) -> None:
         """Follow ``path`` (world frame, at least one pose); end at ``final_yaw`` [rad], or
-        at the last pose's yaw when None. Consecutive duplicate points are dropped."""
-        if len(path) == 0:
-            raise ValueError("PathFollower.start needs a path with at least one pose")
-        xy = np.array([(p.x, p.y) for p in path], dtype=float)
-        if not np.all(np.isfinite(xy)):
-            raise ValueError("PathFollower.start: path positions must be finite")
-        keep = np.ones(len(xy), dtype=bool)
-        keep[1:] = np.hypot(*np.diff(xy, axis=0).T) > 1e-9
-        self._xy = xy[keep]
-        self._s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(self._xy, axis=0).T))])
-        yaw = path[-1].yaw if final_yaw is None else final_yaw
-        if not math.isfinite(yaw):
-            raise ValueError(f"PathFollower.start: final yaw must be finite, got {yaw!r}")
-        self._final_yaw = wrap_angle(yaw)
+        at the last pose's yaw when None. Consecutive duplicate points are one point (in
+        track mode, one that carries a turn)."""
+        self._profile = PathProfile(path, final_yaw)
         self._index = 0
         self._prev = None
         self._done = False
         self._started = True
+        self._turn_done = -1
 
     def command(
         self,
@@ -241,53 +111,19 @@ class PathFollower:
             self._prev = np.array([cy * vel[0] - sy * vel[1], sy * vel[0] + cy * vel[1], vel[2]])
         p = np.array([pose.x, pose.y])
         s_now = self._project(p)
-        remaining = max(self.path_length - s_now, float(np.hypot(*(self._xy[-1] - p))))
+        remaining = max(self.path_length - s_now, float(np.hypot(*(self._profile.xy[-1] - p))))
         progress = 1.0 if self.path_length == 0.0 else min(max(s_now / self.path_length, 0.0), 1.0)
         blocked = not clear_ahead
         if self._done:
             return self._output(np.zeros(3), pose.yaw, dt, True, 1.0, remaining, blocked, s_now)
-
-        yaw_error_final = wrap_angle(self._final_yaw - pose.yaw)
+        final_yaw = self._profile.final_yaw
+        yaw_error_final = wrap_angle(final_yaw - pose.yaw)
         settled_xy = remaining <= c.settle_fraction * c.position_tolerance
         settled_yaw = abs(yaw_error_final) <= c.settle_fraction * c.yaw_tolerance
-        prev_speed = float(np.hypot(self._prev[0], self._prev[1]))
-
-        # Translation: towards the carrot, speed bounded by the profiles.
-        lookahead = min(max(c.lookahead_time * prev_speed, c.min_lookahead), c.lookahead)
-        carrot = self._point_at(s_now + lookahead) if remaining > lookahead else self._xy[-1]
-        to_carrot = carrot - p
-        travel_yaw = self._travel_yaw(p, s_now)
-        turning_final = remaining <= c.final_turn_distance or not c.face_travel
-        yaw_target = self._final_yaw if turning_final else travel_yaw
-        v_world = np.zeros(2)
-        if not settled_xy and np.hypot(*to_carrot) > 1e-9:
-            speed = min(
-                c.max_speed,
-                math.sqrt(2.0 * c.brake_fraction * c.max_accel * remaining),
-                c.kp_position * remaining,
-                self._corner_speed_limit(s_now),
-            )
-            if not turning_final:
-                err = abs(wrap_angle(travel_yaw - pose.yaw))
-                scale = (c.heading_stop - err) / (c.heading_stop - c.heading_full_speed)
-                speed *= min(max(scale, 0.0), 1.0)
-            if blocked:
-                free = 0.0 if clear_distance is None else max(clear_distance - c.min_lookahead, 0.0)
-                speed = min(speed, math.sqrt(2.0 * c.brake_fraction * c.max_accel * free))
-            v_world = speed * to_carrot / np.hypot(*to_carrot)
-
-        # Rotation: P control with a deceleration bound.
-        yaw_error = wrap_angle(yaw_target - pose.yaw)
-        wz = 0.0
-        if not (turning_final and settled_yaw):
-            mag = min(
-                c.max_yaw_rate,
-                c.kp_yaw * abs(yaw_error),
-                math.sqrt(2.0 * c.brake_fraction * c.max_yaw_accel * abs(yaw_error)),
-            )
-            wz = math.copysign(mag, yaw_error)
-
-        target = np.array([v_world[0], v_world[1], wz])
+        if c.track_heading:
+            target = self._track(pose, p, s_now, remaining, blocked, clear_distance, settled_xy, settled_yaw)
+        else:
+            target = self._face(pose, p, s_now, remaining, blocked, clear_distance, settled_xy, settled_yaw)
         cmd = self._rate_limit(target, dt)
         stopped = math.hypot(vel[0], vel[1]) <= c.stop_speed and abs(vel[2]) <= c.stop_yaw_rate and not np.any(cmd)
         if settled_xy and settled_yaw and stopped:
@@ -295,7 +131,139 @@ class PathFollower:
             return self._output(np.zeros(3), pose.yaw, dt, True, 1.0, remaining, blocked, s_now)
         return self._output(cmd, pose.yaw, dt, False, progress, remaining, blocked, s_now)
 
-    # --- internals --------------------------------------------------------------------------------------
+    # --- the two heading modes -------------------------------------------------------------------------
+    def _face(
+        self,
+        pose: Pose2D,
+        p: FloatArray,
+        s_now: float,
+        remaining: float,
+        blocked: bool,
+        clear_distance: float | None,
+        settled_xy: bool,
+        settled_yaw: bool,
+    ) -> FloatArray:
+        """Target world twist: face the travel direction (or hold the final yaw)."""
+        c = self.config
+        carrot = self._carrot(p, s_now, remaining, self.path_length)
+        travel_yaw = self._travel_yaw(p, s_now)
+        turning_final = remaining <= c.final_turn_distance or not c.face_travel
+        yaw_target = self._profile.final_yaw if turning_final else travel_yaw
+        speed = self._speed(s_now, remaining, blocked, clear_distance)
+        if not turning_final:
+            speed *= self._heading_scale(abs(wrap_angle(travel_yaw - pose.yaw)), c.heading_full_speed, c.heading_stop)
+        v_world = self._towards(p, carrot, speed, settled_xy)
+        wz = self._yaw_rate(wrap_angle(yaw_target - pose.yaw), 0.0, turning_final and settled_yaw)
+        return np.array([v_world[0], v_world[1], wz])
+
+    def _track(
+        self,
+        pose: Pose2D,
+        p: FloatArray,
+        s_now: float,
+        remaining: float,
+        blocked: bool,
+        clear_distance: float | None,
+        settled_xy: bool,
+        settled_yaw: bool,
+    ) -> FloatArray:
+        """Target world twist: hold the path's planned heading, turning in place on turn points."""
+        c = self.config
+        prof = self._profile
+        turn = prof.next_turn(self._turn_done, c.turn_in_place_min)
+        if turn is not None and prof.s[turn] - s_now <= c.turn_reach:
+            error = wrap_angle(prof.yaw_out[turn] - pose.yaw)
+            if abs(error) > c.yaw_tolerance:  # turn standing on the point
+                v_world = self._towards(
+                    p, prof.xy[turn], min(c.kp_position * float(np.hypot(*(prof.xy[turn] - p))), 0.1), False
+                )
+                return np.array([v_world[0], v_world[1], self._yaw_rate(error, 0.0, False)])
+            self._turn_done = turn
+            turn = prof.next_turn(self._turn_done, c.turn_in_place_min)
+        stop_s = self.path_length if turn is None else float(prof.s[turn])
+        if remaining <= c.turn_reach:  # the end's own turn, on the end point
+            v_world = self._towards(
+                p,
+                self._carrot(p, s_now, remaining, stop_s),
+                self._speed(s_now, remaining, blocked, clear_distance),
+                settled_xy,
+            )
+            return np.array(
+                [v_world[0], v_world[1], self._yaw_rate(wrap_angle(prof.final_yaw - pose.yaw), 0.0, settled_yaw)]
+            )
+        to_stop = max(stop_s - s_now, 0.0)
+        speed = self._speed(s_now, max(to_stop, 0.0) if turn is not None else remaining, blocked, clear_distance)
+        decel = c.brake_fraction * c.max_accel
+        speed = min(
+            speed,
+            prof.yaw_rate_speed_limit(
+                s_now,
+                c.brake_fraction * c.max_yaw_rate,
+                0.5 * c.brake_fraction * c.max_yaw_accel,  # the other half corrects errors
+                decel,
+                c.max_speed**2 / (2 * decel),
+            ),
+        )
+        assert self._prev is not None
+        v_now = float(np.hypot(self._prev[0], self._prev[1]))
+        error = wrap_angle(prof.yaw_at(s_now) - pose.yaw)
+        speed *= self._heading_scale(abs(error), c.heading_track_full, c.heading_track_stop)
+        v_world = self._towards(p, self._carrot(p, s_now, to_stop, stop_s), speed, settled_xy and turn is None)
+        return np.array([v_world[0], v_world[1], self._yaw_rate(error, prof.yaw_slope(s_now) * v_now, False)])
+
+    # --- pieces -----------------------------------------------------------------------------------------
+    def _carrot(self, p: FloatArray, s_now: float, to_go: float, limit_s: float) -> FloatArray:
+        """The pure-pursuit carrot, not beyond arc length ``limit_s``."""
+        c = self.config
+        assert self._prev is not None
+        lookahead = min(
+            max(c.lookahead_time * float(np.hypot(self._prev[0], self._prev[1])), c.min_lookahead), c.lookahead
+        )
+        return (
+            self._profile.point_at(min(s_now + lookahead, limit_s))
+            if to_go > lookahead
+            else self._profile.point_at(limit_s)
+        )
+
+    def _speed(self, s_now: float, to_go: float, blocked: bool, clear_distance: float | None) -> float:
+        """The translation speed bound [m/s]: stop in ``to_go`` [m], slow for corners, brake
+        before ``clear_distance`` when blocked."""
+        c = self.config
+        speed = min(
+            c.max_speed,
+            math.sqrt(2.0 * c.brake_fraction * c.max_accel * to_go),
+            c.kp_position * to_go,
+            self._profile.corner_speed_limit(
+                s_now, c.max_speed, c.brake_fraction * c.max_accel, c.lookahead, c.corner_min_speed_fraction
+            ),
+        )
+        if blocked:
+            free = 0.0 if clear_distance is None else max(clear_distance - c.min_lookahead, 0.0)
+            speed = min(speed, math.sqrt(2.0 * c.brake_fraction * c.max_accel * free))
+        return speed
+
+    @staticmethod
+    def _heading_scale(error: float, full: float, stop: float) -> float:
+        return min(max((stop - error) / (stop - full), 0.0), 1.0)
+
+    @staticmethod
+    def _towards(p: FloatArray, carrot: FloatArray, speed: float, settled: bool) -> FloatArray:
+        to_carrot = carrot - p
+        norm = float(np.hypot(*to_carrot))
+        if settled or norm <= 1e-9:
+            return np.zeros(2)
+        return np.asarray(speed * to_carrot / norm)
+
+    def _yaw_rate(self, error: float, feed: float, settled: bool) -> float:
+        """P control on ``error`` [rad] with the deceleration bound, plus ``feed`` [rad/s]."""
+        c = self.config
+        if settled:
+            return 0.0
+        mag = min(
+            c.max_yaw_rate, c.kp_yaw * abs(error), math.sqrt(2.0 * c.brake_fraction * c.max_yaw_accel * abs(error))
+        )
+        return float(min(max(math.copysign(mag, error) + feed, -c.max_yaw_rate), c.max_yaw_rate))
+
     def _output(
         self,
         cmd_world: FloatArray,
@@ -335,14 +303,15 @@ class PathFollower:
     def _project(self, p: FloatArray) -> float:
         """Arc length of the closest point to ``p`` on the segments from the current index
         up to a window ahead (monotonic: the robot never jumps back along a U-turn)."""
-        n = len(self._xy)
+        xy, s_arr = self._profile.xy, self._profile.s
+        n = len(xy)
         if n == 1:
             self._index = 0
             return 0.0
-        window_end = int(np.searchsorted(self._s, self._s[self._index] + 1.0 + self.config.lookahead, side="right"))
+        window_end = int(np.searchsorted(s_arr, s_arr[self._index] + 1.0 + self.config.lookahead, side="right"))
         hi = min(max(window_end, self._index + 2), n)
-        a = self._xy[self._index : hi - 1]
-        b = self._xy[self._index + 1 : hi]
+        a = xy[self._index : hi - 1]
+        b = xy[self._index + 1 : hi]
         ab = b - a
         length2 = np.einsum("ij,ij->i", ab, ab)
         t = np.clip(np.einsum("ij,ij->i", p - a, ab) / length2, 0.0, 1.0)
@@ -350,44 +319,14 @@ class PathFollower:
         d = np.hypot(*(closest - p).T)
         k = int(np.argmin(d))
         self._index += k
-        return float(self._s[self._index] + t[k] * math.sqrt(length2[k]))
-
-    def _point_at(self, s: float) -> FloatArray:
-        s = min(max(s, 0.0), self.path_length)
-        return np.array([np.interp(s, self._s, self._xy[:, 0]), np.interp(s, self._s, self._xy[:, 1])])
+        return float(s_arr[self._index] + t[k] * math.sqrt(length2[k]))
 
     def _travel_yaw(self, p: FloatArray, s_now: float) -> float:
         """Direction [rad] from ``p`` to the path point ``heading_lookahead`` ahead (the
         last segment's direction when that point is too close)."""
         if self.path_length == 0.0:
-            return self._final_yaw
-        d = self._point_at(s_now + self.config.heading_lookahead) - p
+            return self._profile.final_yaw
+        d = self._profile.point_at(s_now + self.config.heading_lookahead) - p
         if np.hypot(*d) < 0.25 * self.config.heading_lookahead:
-            d = self._xy[-1] - self._xy[-2]
+            d = self._profile.xy[-1] - self._profile.xy[-2]
         return math.atan2(d[1], d[0])
-
-    def _corner_speed_limit(self, s_now: float) -> float:
-        """The speed [m/s] from which the base can slow down for the turns ahead. A turn's
-        angle is measured between chords one ``lookahead`` long on either side, so the
-        staircase of a grid path does not count as a turn."""
-        c = self.config
-        a = c.brake_fraction * c.max_accel
-        horizon = c.max_speed**2 / (2.0 * a)
-        if self.path_length == 0.0:
-            return c.max_speed
-        s = s_now + np.arange(0.0, horizon + 1e-9, 0.05)
-        s = s[s < self.path_length]
-        if s.size == 0:
-            return c.max_speed
-        w = c.lookahead
-        before = self._points(s) - self._points(s - w)
-        after = self._points(s + w) - self._points(s)
-        cross = before[:, 0] * after[:, 1] - before[:, 1] * after[:, 0]
-        dot = np.einsum("ij,ij->i", before, after)
-        angle = np.abs(np.arctan2(cross, dot))
-        allowed = c.max_speed * np.maximum(np.cos(np.minimum(angle, 0.5 * math.pi)) ** 2, c.corner_min_speed_fraction)
-        return float(np.min(np.sqrt(allowed**2 + 2.0 * a * (s - s_now))))
-
-    def _points(self, s: FloatArray) -> FloatArray:
-        s = np.clip(s, 0.0, self.path_length)
-        return np.stack([np.interp(s, self._s, self._xy[:, 0]), np.interp(s, self._s, self._xy[:, 1])], axis=1)

@@ -12,6 +12,8 @@ from typing import Protocol
 import numpy as np
 
 from bt_envtool.geometry import Pose2D, wrap_angle
+from bt_envtool.skills.map.footprint import Footprint, bare_base, footprint_cells
+from bt_envtool.skills.map.grid import GridSpec
 
 
 class Twist(Protocol):
@@ -61,3 +63,14 @@ class SimBase:
         mean = np.array([x - self.pose.x, y - self.pose.y, th - self.pose.yaw]) / DT
         self.pose = Pose2D(x, y, wrap_angle(th))
         return mean
+
+
+def footprint_touches(mask: np.ndarray, grid: GridSpec, pose: Pose2D, footprint: Footprint | None = None) -> bool:
+    """Whether the footprint (the bare base square by default) at ``pose`` overlaps a True
+    cell of ``mask`` (or reaches outside the grid)."""
+    for part in (footprint or bare_base()).parts():
+        rows, cols = footprint_cells(grid, part, pose)
+        ok = (rows >= 0) & (rows < grid.height) & (cols >= 0) & (cols < grid.width)
+        if not ok.all() or mask[rows, cols].any():
+            return True
+    return False

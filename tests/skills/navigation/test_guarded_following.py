@@ -14,7 +14,7 @@ from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.grid import GridSpec
 from bt_envtool.skills.navigation.guarded_following import GuardConfig, GuardedCommand, GuardedFollower, point_along
-from tests.skills.navigation.kinematic_base import DT, SUBSTEPS, SimBase, grid_path
+from tests.skills.navigation.kinematic_base import DT, SUBSTEPS, SimBase, footprint_touches, grid_path
 
 SCANNED_UP_TO = 3.0  # [m] floor with x below this is scanned
 
@@ -25,13 +25,6 @@ def _half_scanned() -> LayeredCostmap:
     gx, _ = grid.cell_centers()
     costmap.scanned[gx < SCANNED_UP_TO] = True
     return costmap
-
-
-def _body_touches_unscanned(costmap: LayeredCostmap, pose: Pose2D, radius: float) -> bool:
-    gx, gy = costmap.grid.cell_centers()
-    half = 0.5 * costmap.grid.resolution
-    d = np.hypot(np.maximum(np.abs(gx - pose.x) - half, 0.0), np.maximum(np.abs(gy - pose.y) - half, 0.0))
-    return bool((~costmap.scanned & (d < radius)).any())
 
 
 def _drive(
@@ -45,7 +38,8 @@ def _drive(
             break
         base.step(cmd)
         assert not any(
-            _body_touches_unscanned(costmap, p, follower.guard.check_radius) for p in base.trace[-SUBSTEPS:]
+            footprint_touches(~costmap.scanned, costmap.grid, p, follower.guard.footprint)
+            for p in base.trace[-SUBSTEPS:]
         ), f"the body entered unscanned floor at {base.pose}"
     return out
 
@@ -61,7 +55,7 @@ def test_stops_short_of_unscanned_floor_looks_there_and_arrives_once_it_is_seen(
     assert last.blocking_xy is not None and last.blocking_xy[0] > SCANNED_UP_TO
     assert last.look_xy == last.blocking_xy, "the head must look at the floor that stops the base"
     assert np.hypot(*base.velocity[:2]) < 1e-3 and last.standing_s > 5.0
-    assert base.pose.x + PR2_BASE.body_radius < SCANNED_UP_TO
+    assert base.pose.x + PR2_BASE.body_length / 2 < SCANNED_UP_TO
     costmap.scanned[:] = True  # the camera saw it
     cmds = _drive(follower, costmap, base, 30.0, t0=15.0)
     assert cmds[-1].done
@@ -81,11 +75,11 @@ def test_gives_up_after_standing_at_unseen_floor_for_its_timeout() -> None:
 
 def test_a_standing_base_turns_towards_unscanned_floor_far_off_its_heading_only_when_asked() -> None:
     costmap = _half_scanned()
-    path = grid_path([(2.5, 1.5), (4.0, 1.5)])  # ahead is +x, unscanned 3 cm past the body; it faces +y
+    path = grid_path([(2.6, 1.5), (4.0, 1.5)])  # ahead is +x, unscanned 6 cm past the body; it faces +y
     for turn, expect_turn in ((0.6, True), (None, False)):
         follower = GuardedFollower(guard=GuardConfig(turn_to_look=turn))
         follower.start(path, final_yaw=math.pi / 2)
-        base = SimBase(Pose2D(2.5, 1.5, math.pi / 2))
+        base = SimBase(Pose2D(2.6, 1.5, math.pi / 2))
         cmd = follower.step(costmap, base.pose, np.zeros(3), DT, 0.0)
         assert cmd.blocking_xy is not None
         assert (cmd.wz < -0.1) == expect_turn, f"turn_to_look={turn}: wz {cmd.wz:.2f}"

@@ -25,7 +25,7 @@ from bt_envtool.skills.navigation.path_following import (
     FollowerConfig,
     PathFollower,
 )
-from tests.skills.navigation.kinematic_base import DT, SUBSTEPS, SimBase, grid_path
+from tests.skills.navigation.kinematic_base import DT, SUBSTEPS, SimBase, footprint_touches, grid_path
 
 
 @dataclass
@@ -146,25 +146,17 @@ def _half_scanned() -> LayeredCostmap:
     return costmap
 
 
-def _disc_touches_unscanned(costmap: LayeredCostmap, pose: Pose2D, radius: float) -> bool:
-    gx, gy = costmap.grid.cell_centers()
-    half = 0.5 * costmap.grid.resolution
-    d = np.hypot(np.maximum(np.abs(gx - pose.x) - half, 0.0), np.maximum(np.abs(gy - pose.y) - half, 0.0))
-    return bool((~costmap.scanned & (d < radius)).any())
-
-
 @pytest.mark.parametrize("smooth", [False, True], ids=["brake", "clear_distance"])
 def test_stops_before_unscanned_space_and_resumes_once_it_is_scanned(smooth: bool) -> None:
     costmap = _half_scanned()
-    radius = PR2_BASE.body_radius
+    half = PR2_BASE.body_length / 2
     path = grid_path([(0.8, 1.0), (5.2, 1.0)])
     follower = PathFollower()
     follower.start(path)
     base = SimBase(Pose2D(0.8, 1.0, 0.0))
     index, blocked_since, looked_at = 0, None, None
     for tick in range(int(60.0 / DT)):
-        xy = (base.pose.x, base.pose.y)
-        free, first = free_distance_ahead(costmap, path, index, follower.check_distance, radius, robot_xy=xy)
+        free, first = free_distance_ahead(costmap, path, index, follower.check_distance, robot_pose=base.pose)
         clear = first is None
         cmd = follower.command(
             base.pose, base.velocity.copy(), DT, clear_ahead=clear, clear_distance=free if smooth else None
@@ -174,7 +166,7 @@ def test_stops_before_unscanned_space_and_resumes_once_it_is_scanned(smooth: boo
         if cmd.done:
             break
         base.step(cmd)
-        assert not any(_disc_touches_unscanned(costmap, p, radius) for p in base.trace[-SUBSTEPS:]), (
+        assert not any(footprint_touches(~costmap.scanned, costmap.grid, p) for p in base.trace[-SUBSTEPS:]), (
             f"the body entered unscanned space at {base.pose}"
         )
         if not clear and blocked_since is None:
@@ -182,13 +174,70 @@ def test_stops_before_unscanned_space_and_resumes_once_it_is_scanned(smooth: boo
         if blocked_since is not None and tick - blocked_since == int(4.0 / DT):
             # Standing still before the boundary, not done: the behaviour looks there...
             assert np.hypot(*base.velocity[:2]) < 1e-3 and not cmd.done
-            assert base.pose.x + radius < SCANNED_UP_TO
-            assert base.pose.x + radius > SCANNED_UP_TO - follower.check_distance - 0.1, "stopped far too early"
+            assert base.pose.x + half < SCANNED_UP_TO
+            assert base.pose.x + half > SCANNED_UP_TO - follower.check_distance - 0.1, "stopped far too early"
             costmap.scanned[:] = True  # ... and the camera scans it
     else:
         pytest.fail("never finished")
     assert looked_at is not None and looked_at[0] > SCANNED_UP_TO
     assert math.dist((base.pose.x, base.pose.y), (5.2, 1.0)) <= 0.02
+
+
+# --- holding the planned heading (footprint paths) ---------------------------------------------------
+TRACK = FollowerConfig(track_heading=True)
+
+
+def _heading_path(corners: list[tuple[float, float]], yaws: list[float]) -> list[Pose2D]:
+    """A footprint planner's path: each leg at its own fixed heading, turns in place
+    (poses every 22.5 degrees at the corner) between legs."""
+    out: list[Pose2D] = []
+    for i, (a, b) in enumerate(itertools.pairwise(corners)):
+        leg = [Pose2D(p.x, p.y, yaws[i]) for p in grid_path([a, b])]
+        if out:
+            steps = max(1, round(abs(wrap_angle(yaws[i] - yaws[i - 1])) / math.radians(22.5)))
+            turn = wrap_angle(yaws[i] - yaws[i - 1])
+            out += [Pose2D(a[0], a[1], yaws[i - 1] + turn * k / steps) for k in range(1, steps)]
+            leg = leg if out[-1] != leg[0] else leg[1:]
+        out += leg
+    return out
+
+
+def test_track_mode_holds_each_legs_heading_and_turns_standing_on_the_corner() -> None:
+    # East at heading 0, then north still facing east (sideways), then a turn in place to
+    # face north at (2, 1), then north again.
+    path = _heading_path([(0.0, 0.0), (2.0, 0.0), (2.0, 1.0), (2.0, 2.0)], [0.0, 0.0, math.pi / 2])
+    run = _follow(path, Pose2D(0.0, 0.0, 0.0), config=TRACK)
+    assert run.commands[-1].done
+    assert math.dist((run.base.pose.x, run.base.pose.y), (2.0, 2.0)) <= 0.02
+    assert abs(wrap_angle(run.base.pose.yaw - math.pi / 2)) <= math.radians(2.0)
+    for p in run.base.trace:
+        if p.y < 0.97:  # the first two legs: heading 0 held (no turn to the travel direction)
+            assert abs(wrap_angle(p.yaw)) <= math.radians(6.0), p
+        elif p.y > 1.03:
+            assert abs(wrap_angle(p.yaw - math.pi / 2)) <= math.radians(6.0), p
+        else:  # turning: standing on the corner
+            assert math.dist((p.x, p.y), (2.0, 1.0)) <= 0.04, p
+    for cmd in run.commands:
+        assert math.hypot(cmd.vx, cmd.vy) <= TRACK.max_speed + 1e-9 and abs(cmd.wz) <= TRACK.max_yaw_rate + 1e-9
+
+
+def test_track_mode_follows_a_yaw_ramp_within_the_yaw_rate_bound() -> None:
+    straight = grid_path([(0.0, 0.0), (3.0, 0.0)])
+    for shape, tolerance in (("smooth", 3.0), ("linear", 6.0)):  # the planner's, and abrupt ends
+
+        def ramp(x: float, shape: str = shape) -> float:  # 90 degrees over 0.8 m from x = 1
+            t = min(max(x - 1.0, 0.0), 0.8) / 0.8
+            return (t * t * (3.0 - 2.0 * t) if shape == "smooth" else t) * math.pi / 2
+
+        path = [Pose2D(p.x, p.y, ramp(p.x)) for p in straight]
+        run = _follow(path, Pose2D(0.0, 0.0, 0.0), config=TRACK)
+        assert run.commands[-1].done
+        worst = max(abs(wrap_angle(p.yaw - ramp(p.x))) for p in run.base.trace)
+        assert worst <= math.radians(tolerance), f"{shape}: {math.degrees(worst):.1f} deg off the planned heading"
+    means = np.array(run.mean_velocities)
+    assert np.abs(means[:, 2]).max() <= TRACK.max_yaw_rate + 1e-6
+    assert np.hypot(means[:, 0], means[:, 1]).max() > 0.9 * TRACK.max_speed  # full speed off the ramp
+    assert math.dist((run.base.pose.x, run.base.pose.y), (3.0, 0.0)) <= 0.02
 
 
 # --- validation ------------------------------------------------------------------------------------------
