@@ -20,7 +20,8 @@ class ErrorCode(enum.StrEnum):
 
     The values are the strings the run report and the logs show. Who reacts:
     *infeasible* codes (``bt_envtool.behaviours.keys.INFEASIBLE_CODES``) make
-    DeclareInfeasible end the run with ``infeasible_no_object``; *final* codes
+    DeclareInfeasible end the run with ``infeasible_no_object``, ``unreachable_goal`` ends
+    it with ``unreachable_goal``, any other code with ``error``; *final* codes
     (``bt_envtool.behaviours.tool_use.FINAL_CODES``: the infeasible ones and those marked
     final below) make RecoverableFailure? refuse another tool-use attempt; every other
     code lets the tool-use loop try again. CountGraspFailure excludes a candidate at once
@@ -67,6 +68,9 @@ class ErrorCode(enum.StrEnum):
     ``no_placement``                  MarkTraversableAndReplan: no verified placement
     ``no_target``                     PlanGraspApproach, GraspObject: no target candidate
     ``no_held_object``                PlanCarry, VerifyGrasp: nothing held
+    ``unreachable_goal``              RelaxedPlan: no configuration within the goal's
+                                      tolerance is free, or none can be reached even
+                                      across obstructions (final; the run's outcome)
     ================================  =====================================================
     """
 
@@ -101,6 +105,7 @@ class ErrorCode(enum.StrEnum):
     NO_PLACEMENT = "no_placement"
     NO_TARGET = "no_target"
     NO_HELD_OBJECT = "no_held_object"
+    UNREACHABLE_GOAL = "unreachable_goal"
 
 
 class UserInputError(Exception):

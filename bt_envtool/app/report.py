@@ -41,7 +41,7 @@ TIMING_UNITS = {
     "candidate_evaluation": "per view (segmentation + measurement)",
     "grasp_planning": "per grasp",
 }
-OUTCOMES = ("reached_goal", "infeasible_no_object", "fell", "timeout", "error")
+OUTCOMES = ("reached_goal", keys.INFEASIBLE_NO_OBJECT, keys.UNREACHABLE_GOAL, "fell", "timeout", "error")
 # Only when the caller's RunOptions.stop_when ended the run (tests, benchmarks).
 STOPPED = "stopped"
 

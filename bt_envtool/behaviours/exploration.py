@@ -30,7 +30,9 @@ from bt_envtool.skills.navigation.replanning import plan_path
 _log = logging.getLogger(__name__)
 
 EXPLORE_COVERAGE = "/explore/coverage"  # float in [0, 1]: seen share of the searchable floor
-DEFAULT_EXPLORATION = ExplorationConfig(body_radius=DEFAULT_PLANNER.body_radius)
+# Exploration's reachability stays the rotation-invariant disc (its waypoints are places
+# to turn round and look), padded as the disc planner's body was.
+DEFAULT_EXPLORATION = ExplorationConfig(body_radius=PR2_BASE.body_radius + 0.06)
 
 
 def _plan_waypoints(
@@ -118,7 +120,7 @@ class NextExplorationWaypoint(RobotBehaviour):
 
 class PlanPathToWaypoint(RobotBehaviour):
     """A sound path (relaxed planner, unscanned space optimistic) from the robot to the
-    exploration waypoint; its last pose carries the waypoint's yaw.
+    exploration waypoint, ending at the waypoint's yaw.
 
     Inputs: /explore/waypoint (ExplorationWaypoint), /perception/base_pose, /map/costmap.
     Outputs: /explore/path (tuple[Pose2D, ...]), /explore/path_version (int, +1).
@@ -156,6 +158,7 @@ class PlanPathToWaypoint(RobotBehaviour):
             self.fallback_body_radius,
             self.services.timings,
             "waypoint_planning",
+            waypoint.pose.yaw,
         )
 
     def update(self) -> Status:
@@ -177,8 +180,7 @@ class PlanPathToWaypoint(RobotBehaviour):
                 f"the waypoint at ({waypoint.pose.x:.2f}, {waypoint.pose.y:.2f}) "
                 f"is only reachable across obstruction {plan.obstruction_ids[0]}",
             )
-        last = plan.poses[-1]
-        self.write(keys.WAYPOINT_PATH, (*plan.poses[:-1], Pose2D(last.x, last.y, waypoint.pose.yaw)))
+        self.write(keys.WAYPOINT_PATH, plan.poses)
         self.increment(keys.WAYPOINT_PATH_VERSION)
         self.feedback_message = f"{plan.length_m:.1f} m to the waypoint"
         return Status.SUCCESS

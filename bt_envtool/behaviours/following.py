@@ -2,8 +2,9 @@
 looking where it goes (or at unscanned floor that stops it), and :class:`PathStillValid`
 is the eternal-guard condition that stops it once the path ahead became invalid.
 
-Both the look-ahead check and the validity check use the base's real square at the
-path's headings.
+The paths come from the footprint planner: the follower holds each pose's planned heading
+(``track_heading``), and both the look-ahead check and the validity check use the base's
+real square at those headings.
 """
 
 from __future__ import annotations
@@ -31,8 +32,8 @@ _log = logging.getLogger(__name__)
 
 class FollowPath(RobotBehaviour):
     """Drive along the path at ``path_key`` with the guarded follower
-    (:mod:`~bt_envtool.skills.navigation.guarded_following`), checking ``footprint`` (the
-    bare base) ahead: where the floor ahead is
+    (:mod:`~bt_envtool.skills.navigation.guarded_following`), holding each pose's planned
+    heading and checking ``footprint`` (the bare base) ahead: where the floor ahead is
     unscanned the base stops short of it and the head looks there (the robot never enters
     space it has not seen free); otherwise the head looks ``look_ahead`` [m] ahead along
     the path. A standing base turns towards unscanned floor more than ``turn_to_look``
@@ -62,7 +63,7 @@ class FollowPath(RobotBehaviour):
     ) -> None:
         super().__init__(name)
         self.path_key, self.version_key = path_key, version_key
-        self.follower_config = follower or FollowerConfig()
+        self.follower_config = follower or FollowerConfig(track_heading=True)
         self.guard = GuardConfig(
             footprint=footprint or bare_base(),
             extra_check=extra_check,

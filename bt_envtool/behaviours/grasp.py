@@ -22,7 +22,16 @@ from bt_envtool.behaviours.motion import (
     to_world_box,
 )
 from bt_envtool.behaviours.navigation import DEFAULT_PLANNER
-from bt_envtool.errors import ErrorCode, GraspFailed, InvalidCandidate, ManipulationTimeout, ObjectSlipped, SkillError
+from bt_envtool.errors import (
+    ErrorCode,
+    GoalOccupied,
+    GraspFailed,
+    InvalidCandidate,
+    ManipulationTimeout,
+    NoPathFound,
+    ObjectSlipped,
+    SkillError,
+)
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import ARMS, JointGroup
 from bt_envtool.robot_model import PR2_BASE
@@ -59,11 +68,15 @@ def _stance_and_path(
     except InvalidCandidate as exc:
         raise InvalidCandidate(f"candidate {candidate.candidate_id}: {exc}") from exc
     a = stance.approach_pose
-    plan, _ = plan_path(costmap, pose, (a.x, a.y), planner, PR2_BASE.body_radius)
+    try:
+        plan, _ = plan_path(costmap, pose, (a.x, a.y), planner, PR2_BASE.body_radius, goal_yaw=a.yaw)
+    except (GoalOccupied, NoPathFound) as exc:
+        raise InvalidCandidate(
+            f"candidate {candidate.candidate_id}: the approach pose cannot be reached: {exc}"
+        ) from exc
     if not plan.is_sound:
         raise InvalidCandidate(f"candidate {candidate.candidate_id}: the way to it crosses an obstruction")
-    path = (*plan.poses[:-1], Pose2D(plan.poses[-1].x, plan.poses[-1].y, a.yaw))
-    return stance, path
+    return stance, plan.poses
 
 
 class PlanGraspApproach(RobotBehaviour):

@@ -7,7 +7,8 @@ typo is an ``AttributeError`` at import, not a silent new key.
 ``/task``
     goal (tuple[float, float], [m], world xy of the base centre; written by the runner),
     goal_tolerance ([m], runner), tick (int, ticks so far), outcome (str | None: why the run
-    ended when the tree says so: ``infeasible_no_object``, ``error``), reason (str),
+    ended when the tree says so: ``infeasible_no_object``, ``unreachable_goal``, ``error``),
+    reason (str),
     error (:class:`TaskError` | None: the latest failure with its code), attempt_tick
     (int: the tick the current tool-use attempt began), and counters
     (int): exploration_poses, grasp_attempts, slips, drops, tool_use_attempts.
@@ -160,6 +161,7 @@ class TaskError:
 
 # Outcomes the run report knows (the runner adds reached_goal, fell, timeout).
 INFEASIBLE_NO_OBJECT = "infeasible_no_object"
+UNREACHABLE_GOAL: str = ErrorCode.UNREACHABLE_GOAL.value  # the outcome bears its error code's name
 OUTCOME_ERROR = "error"
 
 # Error codes that mean "no object can resolve the obstruction": the task is infeasible.

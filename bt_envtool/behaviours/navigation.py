@@ -16,34 +16,44 @@ Replanning policy of :class:`RelaxedPlan` (a replan takes one tick in determinis
 When planning fails (no path even across obstructions, the start or goal blocked), the
 failure stands, FAILURE every tick with its code, until the map, the goal or the robot's
 position changes: retrying each tick would make the branch RUNNING every other tick and
-keep restarting whatever runs below it.
+keep restarting whatever runs below it. A goal that no configuration within its tolerance
+can reach, even across obstructions (inside a wall, boxed in: the planner's
+``goal_occupied`` or ``no_path_found``), fails with ``unreachable_goal``, which ends the
+run with that outcome.
+
+The planner is the footprint planner (:data:`DEFAULT_PLANNER`: the PR2's square base grown
+by :data:`BASE_MARGIN`, over (cell, heading)); the plan's poses carry the heading to hold.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+from dataclasses import replace
 
 import numpy as np
 from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, result_or_error
-from bt_envtool.errors import ErrorCode
+from bt_envtool.errors import ErrorCode, GoalOccupied, NoPathFound, SkillError
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot_model import PR2_BASE
+from bt_envtool.skills.map.footprint import bare_base
 from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, RelaxedPath
 from bt_envtool.skills.navigation.replanning import distance_to_path, plan_path, remaining_path_problem
 
 _log = logging.getLogger(__name__)
 
-# The planner keeps this much more than the body radius from lethal cells: the follower
-# cuts corners by up to ~4 cm, and the footprint check ahead uses the bare body radius.
-BODY_PADDING = 0.06  # [m]
+# The planner grows the base's square by this on every side: the follower cuts corners by
+# ~1.5-2.5 cm and holds its heading within a few degrees (2 deg turns a corner of the
+# square by 1.6 cm), while the footprint check ahead uses the bare square. A 0.75 m door
+# leaves 4.1 cm on each side of the bare base, so the margin must stay below that.
+BASE_MARGIN = 0.03  # [m]
 DEFAULT_PLANNER = PlannerConfig(
-    body_radius=PR2_BASE.body_radius + BODY_PADDING,
-    support_half_extents=PR2_BASE.support_half_extents,
+    footprint=bare_base(BASE_MARGIN),
     unscanned_is_lethal=False,
+    time_budget_s=10.0,  # a runaway guard only: max_expansions is the deterministic bound
 )
 
 
@@ -79,15 +89,20 @@ class RelaxedPlan(RobotBehaviour):
     (paper IV-B; the replanning policy is in the module docstring). Unscanned space counts
     as free here (optimistic); the follower refuses to enter it.
 
+    The plan ends at the goal configuration nearest the goal point within
+    /task/goal_tolerance, at any heading.
+
     Inputs:
-        /task/goal (tuple[float, float]) [m], /perception/base_pose (Pose2D),
-        /map/costmap (LayeredCostmap), /map/version (int), /map/traversable_version (int).
+        /task/goal (tuple[float, float]) [m], /task/goal_tolerance (float) [m],
+        /perception/base_pose (Pose2D), /map/costmap (LayeredCostmap), /map/version (int),
+        /map/traversable_version (int).
     Outputs:
         /plan/relaxed (RelaxedPath | None), /plan/path (tuple[Pose2D, ...]),
         /plan/version (int), /plan/map_version (int),
         /plan/obstructions_to_resolve (tuple[int, ...]), /plan/violations (tuple[Violation, ...]).
-    Failure codes: the planner's (``no_path_found``, ``start_occupied``, ``goal_occupied``,
-        ``planning_timeout``) when no plan can be had; ``no_goal``.
+    Failure codes: ``unreachable_goal`` (the planner's ``goal_occupied`` or
+        ``no_path_found``: no configuration within the tolerance can be reached even across
+        obstructions), the planner's ``start_occupied`` and ``planning_timeout``; ``no_goal``.
     """
 
     def __init__(
@@ -101,7 +116,9 @@ class RelaxedPlan(RobotBehaviour):
         self.config = config
         self.fallback_body_radius = fallback_body_radius
         self.off_path_distance = off_path_distance
-        self.reads(keys.GOAL, keys.BASE_POSE, keys.COSTMAP, keys.MAP_VERSION, keys.TRAVERSABLE_VERSION)
+        self.reads(
+            keys.GOAL, keys.GOAL_TOLERANCE, keys.BASE_POSE, keys.COSTMAP, keys.MAP_VERSION, keys.TRAVERSABLE_VERSION
+        )
         self.writes(
             keys.PLAN,
             keys.PLAN_PATH,
@@ -198,13 +215,14 @@ class RelaxedPlan(RobotBehaviour):
         self._attempted_map_version = inputs[0]
         self._job_preempts = preempt
         self._job_reason = reason
+        tolerance = float(self.read(keys.GOAL_TOLERANCE, self.config.goal_tolerance))
         self._job.start(
             self.services,
             plan_path,
             costmap.copy(),
             pose,
             goal_xy,
-            self.config,
+            replace(self.config, goal_tolerance=tolerance),
             self.fallback_body_radius,
             self.services.timings,
         )
@@ -219,10 +237,22 @@ class RelaxedPlan(RobotBehaviour):
         assert error is not None
         if self._job_preempts or self.read(keys.PLAN) is None:
             self._clear()
-            self._failure = (self._job_inputs, self._job_start_xy, error.code, str(error))
-            return self.fail_from(error)
+            code, message = self._failure_of(error)
+            self._failure = (self._job_inputs, self._job_start_xy, code, message)
+            return self.fail(code, message)
         _log.info("%s: background replan failed (%s); keeping the current plan", self.name, error)
         return None
+
+    def _failure_of(self, error: SkillError) -> tuple[ErrorCode, str]:
+        """The code and message a planning failure ends in: ``unreachable_goal`` (naming the
+        goal) when no goal configuration is free or none can be reached."""
+        if isinstance(error, GoalOccupied | NoPathFound):
+            x, y = self._job_inputs[2]
+            tolerance = float(self.read(keys.GOAL_TOLERANCE, self.config.goal_tolerance))
+            return ErrorCode.UNREACHABLE_GOAL, (
+                f"the goal ({x:.2f}, {y:.2f}) cannot be reached within its {tolerance:.2f} m tolerance: {error}"
+            )
+        return error.code, str(error)
 
     def _adopt(self, plan: RelaxedPath, used: PlannerConfig) -> None:
         self._failure = None

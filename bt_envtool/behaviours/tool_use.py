@@ -201,6 +201,7 @@ class MarkTraversableAndReplan(RobotBehaviour):
 # obstruction, the obstruction cannot be measured, or the goal cannot be reached even across
 # obstructions (e.g. a dropped object now blocks the way: the paper's task-level failure).
 FINAL_CODES: frozenset[ErrorCode] = keys.INFEASIBLE_CODES | {
+    ErrorCode.UNREACHABLE_GOAL,
     ErrorCode.AFFORDANCE_FAILED,
     ErrorCode.UNKNOWN_OBSTRUCTION,
     ErrorCode.NO_OBSTRUCTION,
@@ -242,7 +243,9 @@ class DeclareInfeasible(RobotBehaviour):
     """The last resort of Solve: turn the failure that brought the tree here into the run's
     outcome and return FAILURE (the run ends). ``infeasible_no_object`` when the failure
     means no object can resolve the obstruction (exploration exhausted, nothing carriable
-    fits, attempts spent), ``error`` for anything else (e.g. ``no_path_found``,
+    fits, attempts spent), ``unreachable_goal`` when no configuration within the goal's
+    tolerance can be reached even across obstructions (RelaxedPlan's
+    ``unreachable_goal``), ``error`` for anything else (e.g. ``start_occupied``,
     ``unknown_obstruction``).
 
     Inputs: /task/error (TaskError | None), /task/tick (int), /task/attempt_tick (int),
@@ -263,6 +266,8 @@ class DeclareInfeasible(RobotBehaviour):
             poses = int(self.read(keys.EXPLORATION_POSES, 0))
             outcome = keys.INFEASIBLE_NO_OBJECT
             reason = f"no object can resolve the obstruction ({error.code}: {error.message}; {poses} exploration poses)"
+        elif error.code == ErrorCode.UNREACHABLE_GOAL:
+            outcome, reason = keys.UNREACHABLE_GOAL, error.message
         else:
             outcome, reason = keys.OUTCOME_ERROR, f"{error.source} failed with {error.code}: {error.message}"
         self.write(keys.OUTCOME, outcome)

@@ -95,12 +95,13 @@ def test_placing_an_object_preempts_a_replan() -> None:
     assert "traversable" in plan.feedback_message
 
 
-def test_an_unreachable_goal_fails_with_the_planner_code() -> None:
+def test_a_goal_inside_a_wall_fails_as_unreachable_naming_the_goal() -> None:
     robot, services = FakeRobot(START), services_for()
-    plan = _planned(robot, services, goal=(0.02, 2.0))  # inside the wall
+    plan = _planned(robot, services, goal=(0.02, 2.0))  # inside the wall, beyond the tolerance
     assert plan.status == Status.FAILURE
     error = writer(keys.ERROR).get(keys.ERROR)
-    assert error.code == ErrorCode.GOAL_OCCUPIED and error.source == "RelaxedPlan"
+    assert error.code == ErrorCode.UNREACHABLE_GOAL and error.source == "RelaxedPlan"
+    assert "(0.02, 2.00)" in error.message and "tolerance" in error.message
 
 
 def test_an_obstruction_across_the_room_makes_the_plan_unsound() -> None:
@@ -124,7 +125,7 @@ def test_a_failed_plan_stands_until_something_changes() -> None:
     services.costmap.obstacles |= wall  # the room is cut in two
     plan = _planned(robot, services)
     assert plan.status == Status.FAILURE
-    assert writer(keys.ERROR).get(keys.ERROR).code == ErrorCode.NO_PATH_FOUND
+    assert writer(keys.ERROR).get(keys.ERROR).code == ErrorCode.UNREACHABLE_GOAL  # boxed in
     for _ in range(3):  # no replanning (which would be RUNNING) while nothing changed
         assert tick(plan, robot, services) == Status.FAILURE
     assert writer(keys.ERROR).get(keys.ERROR).tick == round(robot.time / 0.05) - 1  # a fresh error each tick

@@ -2,13 +2,20 @@
 of a planned path is still good, how far the robot is off it, and the one planning call
 the navigation and exploration behaviours share.
 
-A path is checked in the planner's own configuration space
-(:func:`~bt_envtool.skills.navigation.configuration_space.build_config_space`) for the
-footprint it was planned with, so a path is invalid exactly when replanning would not
-return it: a pose ahead of the robot is blocked (its body disc overlaps map or
-seen-obstacle cells: new lethal cells) or lies in an obstruction the plan did not mean to
-cross. Unscanned space is not a problem here (the global plan is optimistic); the follower
-stops short of it (:mod:`bt_envtool.skills.navigation.path_clearance`).
+A path is checked in the planner's own configuration space for the footprint it was
+planned with (the footprint planner's per-heading layers,
+:func:`~bt_envtool.skills.navigation.footprint_planner.space_for`, or the disc planner's
+:func:`~bt_envtool.skills.navigation.configuration_space.build_config_space`), so a path
+is invalid exactly when replanning would not return it: a pose ahead of the robot is
+blocked (its footprint at its heading overlaps map or seen-obstacle cells: new lethal
+cells) or lies in an obstruction the plan did not mean to cross. Unscanned space is not a
+problem here (the global plan is optimistic); the follower stops short of it
+(:mod:`bt_envtool.skills.navigation.path_clearance`).
+
+:func:`plan_path` falls back when the start is blocked (the robot may stand closer to
+things than the planner's margin: docked, or just after a drop): the footprint without
+its margin, then that footprint with the cells it covers where the robot stands treated
+as free (the follower still refuses to move deeper into them).
 
 Units: metres, seconds.
 """
@@ -26,7 +33,9 @@ import numpy as np
 from bt_envtool.errors import StartOccupied
 from bt_envtool.geometry import Pose2D
 from bt_envtool.skills.map.costmap import LayeredCostmap
+from bt_envtool.skills.map.footprint import Footprint, footprint_cells
 from bt_envtool.skills.navigation.configuration_space import build_config_space
+from bt_envtool.skills.navigation.footprint_planner import space_for
 from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, RelaxedPath, plan_relaxed
 
 
@@ -75,6 +84,8 @@ def remaining_path_problem(
     """
     if not path:
         return "empty path"
+    if config.footprint is not None:
+        return _footprint_path_problem(costmap, path, robot_xy, config, allowed_obstructions, skip_radius)
     cspace = build_config_space(costmap, config)
     grid = costmap.grid
     for pose in path[nearest_index(path, robot_xy) :]:
@@ -91,6 +102,46 @@ def remaining_path_problem(
     return None
 
 
+def _footprint_path_problem(
+    costmap: LayeredCostmap,
+    path: Sequence[Pose2D],
+    robot_xy: tuple[float, float],
+    config: PlannerConfig,
+    allowed_obstructions: Collection[int],
+    skip_radius: float,
+) -> str | None:
+    """:func:`remaining_path_problem` in the footprint planner's layers (each pose at its
+    heading; between lattice headings the sweep between them)."""
+    space = space_for(costmap, config)
+    grid = costmap.grid
+    for pose in path[nearest_index(path, robot_xy) :]:
+        if math.hypot(pose.x - robot_xy[0], pose.y - robot_xy[1]) < skip_radius:
+            continue
+        if not grid.in_bounds(*grid.world_to_cell(pose.x, pose.y)):
+            return f"({pose.x:.2f}, {pose.y:.2f}) is outside the map"
+        where = f"({pose.x:.2f}, {pose.y:.2f}, {math.degrees(pose.yaw):.0f} deg)"
+        if space.pose_blocked(pose):
+            return f"the footprint would touch an obstacle at {where}"
+        obstruction = space.pose_obstruction(pose)
+        if obstruction and obstruction not in allowed_obstructions:
+            return f"the path runs into obstruction {obstruction} at {where}"
+    return None
+
+
+def _clear_under(costmap: LayeredCostmap, footprint: Footprint, pose: Pose2D) -> LayeredCostmap:
+    """A copy of ``costmap`` where the cells ``footprint`` covers at ``pose`` are seen free
+    floor (no map, no obstacle): the robot stands there."""
+    out = costmap.copy()
+    for part in footprint.parts():
+        rows, cols = footprint_cells(out.grid, part, pose)
+        ok = (rows >= 0) & (rows < out.grid.height) & (cols >= 0) & (cols < out.grid.width)
+        rows, cols = rows[ok], cols[ok]
+        out.static[rows, cols] = False
+        out.obstacles[rows, cols] = False
+        out.scanned[rows, cols] = True
+    return out
+
+
 def plan_path(
     costmap: LayeredCostmap,
     start: Pose2D,
@@ -99,21 +150,32 @@ def plan_path(
     fallback_body_radius: float | None,
     timings: DurationRecorder | None = None,
     timing_name: str = "relaxed_planning",
+    goal_yaw: float | None = None,
 ) -> tuple[RelaxedPath, PlannerConfig]:
-    """:func:`plan_relaxed` on ``costmap`` (a copy the caller no longer touches); when the
-    start is blocked for the padded footprint, once more with ``fallback_body_radius``
-    (the robot may stand closer to things than the planner's margin). Returns the plan and
-    the configuration that made it (check the path with that one). Records the call's wall
-    time as ``<timing_name>_open`` (sound result) or ``_blocked`` (crosses an obstruction)."""
+    """:func:`plan_relaxed` on ``costmap`` (a copy the caller no longer touches), ending at
+    ``goal_yaw`` [rad] when given (footprint planner). When the start is blocked: the
+    footprint planner retries without the footprint's margin, then with the cells under
+    the robot free (module docstring); the disc planner retries once with
+    ``fallback_body_radius`` (None: no retry). Returns the plan and the configuration that
+    made it (check the path with that one). Records the call's wall time as
+    ``<timing_name>_open`` (sound result) or ``_blocked`` (crosses an obstruction)."""
     t0 = time.perf_counter()
     used = config
     try:
-        plan = plan_relaxed(costmap, start, goal_xy, config)
+        plan = plan_relaxed(costmap, start, goal_xy, config, goal_yaw)
     except StartOccupied:
-        if fallback_body_radius is None or fallback_body_radius >= config.body_radius:
-            raise
-        used = replace(config, body_radius=fallback_body_radius)
-        plan = plan_relaxed(costmap, start, goal_xy, used)
+        if config.footprint is not None:
+            used = replace(config, footprint=config.footprint.with_margin(0.0))
+            try:
+                plan = plan_relaxed(costmap, start, goal_xy, used, goal_yaw)
+            except StartOccupied:
+                cleared = _clear_under(costmap, used.footprint or config.footprint, start)
+                plan = plan_relaxed(cleared, start, goal_xy, used, goal_yaw)
+        else:
+            if fallback_body_radius is None or fallback_body_radius >= config.body_radius:
+                raise
+            used = replace(config, body_radius=fallback_body_radius)
+            plan = plan_relaxed(costmap, start, goal_xy, used)
     if timings is not None:
         timings.record(f"{timing_name}_{'open' if plan.is_sound else 'blocked'}", time.perf_counter() - t0)
     return plan, used
