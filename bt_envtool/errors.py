@@ -71,6 +71,8 @@ class ErrorCode(enum.StrEnum):
     ``unreachable_goal``              RelaxedPlan: no configuration within the goal's
                                       tolerance is free, or none can be reached even
                                       across obstructions (final; the run's outcome)
+    ``no_carry_route``                PlanCarry: the robot with its load cannot get to the
+                                      drop pose without crossing an obstruction
     ================================  =====================================================
     """
 
@@ -106,6 +108,7 @@ class ErrorCode(enum.StrEnum):
     NO_TARGET = "no_target"
     NO_HELD_OBJECT = "no_held_object"
     UNREACHABLE_GOAL = "unreachable_goal"
+    NO_CARRY_ROUTE = "no_carry_route"
 
 
 class UserInputError(Exception):

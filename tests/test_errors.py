@@ -49,6 +49,7 @@ REPORTED_STRINGS = {
     "no_target",
     "no_held_object",
     "unreachable_goal",
+    "no_carry_route",
 }
 
 

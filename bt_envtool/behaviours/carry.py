@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import logging
 import math
+from dataclasses import replace
 
 import numpy as np
 from py_trees.common import Status
@@ -13,19 +14,23 @@ from py_trees.common import Status
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, look_at, result_or_error, stop_base
 from bt_envtool.behaviours.motion import GraspedObject, box_estimate, to_world_box
-from bt_envtool.errors import ErrorCode, ObjectSlipped
+from bt_envtool.errors import ErrorCode, NoPathFound, ObjectSlipped
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import GRIPPERS
-from bt_envtool.robot_model import base_footprint_world
 from bt_envtool.skills.manipulation.grasp_stance import object_cells
 from bt_envtool.skills.map.costmap import LayeredCostmap
-from bt_envtool.skills.navigation.carry_planning import CarryFootprint, CarryRoute, load_polygon, plan_carry_route
+from bt_envtool.skills.map.footprint import Footprint, loaded_base
+from bt_envtool.skills.navigation.carry_planning import CarryRoute, load_polygon, plan_carry_route
 from bt_envtool.skills.navigation.guarded_following import GuardConfig, GuardedFollower
 from bt_envtool.skills.navigation.path_following import FollowerConfig
 from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig
 from bt_envtool.skills.perception.slip_monitor import HeldObjectMonitor
 
 _log = logging.getLogger(__name__)
+
+# The loaded footprint is grown by this on every side when planning (the follower's
+# corner cutting and heading error, larger at the load's far end 1.4 m ahead).
+CARRY_MARGIN = 0.04  # [m]
 
 
 # --- carry ---------------------------------------------------------------------------------------
@@ -42,7 +47,7 @@ def _plan_carry_job(
     costmap: LayeredCostmap,
     start: Pose2D,
     goal: Pose2D,
-    footprint: CarryFootprint,
+    footprint: Footprint,
     planner: PlannerConfig,
     exempt: np.ndarray,
 ) -> CarryRoute:
@@ -51,14 +56,16 @@ def _plan_carry_job(
 
 class PlanCarry(RobotBehaviour):
     """Plan the carry to the drop pose (the object's centre over the crossing centre,
-    heading along the crossing) with the footprint of the robot and its load: translations
-    at a fixed heading, one turn in place where the swept disc is free, never across an
-    obstruction.
+    heading along the crossing) with the footprint of the robot and its load
+    (:func:`~bt_envtool.skills.navigation.carry_planning.plan_carry_route`: the footprint
+    planner; the loaded robot turns where its swept footprint fits, never across an
+    obstruction, and ends at the exact drop heading).
 
     Inputs: /manipulation/held (GraspedObject), /manipulation/crossing_pose (Pose2D),
         /map/costmap, /perception/base_pose.
     Outputs: /manipulation/carry_route (CarryRoute), /manipulation/drop_pose (Pose2D).
-    Failure codes: ``no_path_found``, ``start_occupied``, ``no_held_object``.
+    Failure codes: ``no_carry_route`` (no route without crossing an obstruction),
+        ``unreachable_drop_pose``, ``start_occupied``, ``planning_timeout``, ``no_held_object``.
 
     ``drop_offset`` [m] moves the drop pose along the crossing (an experiment's knob: a
     deliberately misplaced drop; 0 in normal runs).
@@ -69,7 +76,7 @@ class PlanCarry(RobotBehaviour):
         self.drop_offset = drop_offset
         # Unscanned floor is planned through optimistically, as for the global plan;
         # CarryToCrossing stops short of it and looks (over the board) until it is seen.
-        self.planner = planner or PlannerConfig(unscanned_is_lethal=False)
+        self.planner = planner or PlannerConfig(unscanned_is_lethal=False, time_budget_s=20.0)
         self.reads(keys.HELD, keys.CROSSING_POSE, keys.COSTMAP, keys.BASE_POSE)
         self.writes(keys.CARRY_ROUTE, keys.DROP_POSE)
         self._job: Job[CarryRoute] = Job()
@@ -81,9 +88,7 @@ class PlanCarry(RobotBehaviour):
         if held is None or crossing is None:
             return
         b = held.box_base
-        load = load_polygon(b.size[0], b.size[1], b.center[0])
-        base = tuple(map(tuple, base_footprint_world(Pose2D(0.0, 0.0, 0.0), 0.0)))
-        footprint = CarryFootprint(base=base, load=tuple(map(tuple, load)))  # type: ignore[arg-type]
+        footprint = loaded_base(load_polygon(b.size[0], b.size[1], b.center[0]), CARRY_MARGIN)
         costmap: LayeredCostmap = self.read(keys.COSTMAP)
         exempt = object_cells(costmap.grid, box_estimate(held.candidate), 0.1)  # its old place and support
         self._goal = drop_pose_for(crossing, held.object_ahead - self.drop_offset)
@@ -106,12 +111,14 @@ class PlanCarry(RobotBehaviour):
             self.feedback_message = "planning the carry with the load's footprint"
             return Status.RUNNING
         route, error = result_or_error(done)
+        if isinstance(error, NoPathFound):
+            return self.fail(ErrorCode.NO_CARRY_ROUTE, f"no route for the robot with its load: {error}")
         if error is not None:
             return self.fail_from(error)
         assert route is not None
         self.write(keys.CARRY_ROUTE, route)
         self.write(keys.DROP_POSE, self._goal)
-        self.feedback_message = f"carry route: {len(route.legs)} leg(s), {route.length_m:.1f} m"
+        self.feedback_message = f"carry route: {route.length_m:.1f} m, {route.turns_in_place} turn(s) in place"
         return Status.SUCCESS
 
     def terminate(self, new_status: Status) -> None:
@@ -120,8 +127,8 @@ class PlanCarry(RobotBehaviour):
 
 
 class CarryToCrossing(RobotBehaviour):
-    """Drive the carry route (fixed-heading translations and turns in place) with the guarded
-    follower while watching the object: the fingers every tick, the camera every frame
+    """Drive the carry route with the guarded follower, holding the route's headings and
+    checking the loaded footprint ahead, while watching the object: the fingers every tick, the camera every frame
     (paper V-B's slips). The head looks past the load's far end, or at unscanned floor
     that stops the base (over the board: the floor ~2.5 m ahead shows above its far edge).
 
@@ -135,13 +142,13 @@ class CarryToCrossing(RobotBehaviour):
 
     def __init__(self, name: str = "CarryToCrossing", speed: float = 0.3, blocked_timeout_s: float = 20.0) -> None:
         super().__init__(name)
-        self.config = FollowerConfig(max_speed=speed, face_travel=False)
+        self.config = FollowerConfig(max_speed=speed, track_heading=True)
         self.guard = GuardConfig(blocked_timeout_s=blocked_timeout_s, look_ahead=None, turn_to_look=None)
         self.reads(
             keys.CARRY_ROUTE, keys.HELD, keys.BASE_POSE, keys.BASE_VELOCITY, keys.FRAME, keys.FRAME_SEQ, keys.COSTMAP
         )
         self.writes(keys.HELD_OBJECT_BOX, keys.SLIPS)
-        self._leg = 0
+        self._started = False
         self._follower = GuardedFollower(self.config, self.guard)
         self._monitor: HeldObjectMonitor | None = None
         self._seq = 0
@@ -149,14 +156,13 @@ class CarryToCrossing(RobotBehaviour):
     def initialise(self) -> None:
         held: GraspedObject = self.read(keys.HELD)
         self._monitor = HeldObjectMonitor(held.box_base, held.hold_angles)
-        self._leg = -1
+        self._started = False
         self._seq = int(self.read(keys.FRAME_SEQ, 0))
 
-    def _start_leg(self, route: CarryRoute) -> None:
-        self._leg += 1
-        if self._leg < len(route.legs):
-            leg = route.legs[self._leg]
-            self._follower.start(list(leg.poses), final_yaw=leg.yaw)
+    def _start(self, route: CarryRoute) -> None:
+        self._follower.guard = replace(self.guard, footprint=route.footprint.with_margin(0.0))
+        self._follower.start(route.poses, load_exempt=route.load_exempt)
+        self._started = True
 
     def update(self) -> Status:
         route: CarryRoute = self.read(keys.CARRY_ROUTE)
@@ -170,9 +176,8 @@ class CarryToCrossing(RobotBehaviour):
             stop_base(self.robot)
             self.increment(keys.SLIPS)
             return self.fail_from(exc)
-        if self._leg < 0:
-            self._start_leg(route)
-        leg = route.legs[min(self._leg, len(route.legs) - 1)]
+        if not self._started:
+            self._start(route)
         cmd = self._follower.step(
             self.read(keys.COSTMAP),
             pose,
@@ -195,12 +200,10 @@ class CarryToCrossing(RobotBehaviour):
             far = pose.to_world((held.box_base.center[0] + held.box_base.size[0] / 2 + 1.0, 0.0))
             look_at(self, pose, (float(far[0]), float(far[1]), 0.0))
         if cmd.done:
-            self._start_leg(route)
-            if self._leg >= len(route.legs):
-                stop_base(self.robot)
-                self.feedback_message = "at the drop pose"
-                return Status.SUCCESS
-        self.feedback_message = f"carrying: leg {self._leg + 1}/{len(route.legs)} ({leg.kind})" + (
+            stop_base(self.robot)
+            self.feedback_message = "at the drop pose"
+            return Status.SUCCESS
+        self.feedback_message = f"carrying: {cmd.follow.distance_remaining:.1f} m to go" + (
             "" if cmd.blocking_xy is None else ", looking at unscanned floor ahead"
         )
         return Status.RUNNING

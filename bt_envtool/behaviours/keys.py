@@ -117,7 +117,8 @@ OBJECT_USED = "/manipulation/object_used"
 # the base stands to pinch the target), approach_path / approach_path_version (the base
 # path to the stance's approach pose), held (GraspedObject | None: what the hands hold, its
 # box in the base frame and the finger angles it settled at), grasp_failures (dict[int,
-# int]: failed grasps per candidate), carry_route (CarryRoute), drop_pose (Pose2D),
+# int]: failed grasps per candidate), carry_route (CarryRoute: poses with the heading to
+# hold, the loaded footprint), drop_pose (Pose2D),
 # placed (PlacedObject | None: the dropped object as the camera saw it).
 STANCE = "/manipulation/stance"
 APPROACH_PATH = "/manipulation/approach_path"

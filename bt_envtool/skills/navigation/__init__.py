@@ -13,7 +13,7 @@
 * ``floor_coverage``: where the base can get, the floor it could search, and its coverage.
 * ``exploration``: exploration waypoints that cover the searchable floor.
 * ``visit_order``: a short order to visit waypoints in (drivable distances, 2-opt).
-* ``carry_planning``: routes for the base carrying an object (fixed-heading legs, turn spots).
+* ``carry_planning``: routes for the base carrying an object (the footprint planner, load included).
 * ``head_scan``: head angles to look at a point, and scan sequences.
 * ``base_moves``: short straight base moves next to objects (docking, backing off).
 

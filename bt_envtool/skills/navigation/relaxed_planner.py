@@ -76,15 +76,13 @@ def plan_relaxed(
     config: PlannerConfig,
     goal_yaw: float | None = None,
     load_exempt: BoolGrid | None = None,
-    blocked: NDArray[np.bool_] | None = None,
 ) -> RelaxedPath:
     """The least-cost base path from ``start`` to ``goal_xy`` [m], obstructions soft.
 
     With ``config.footprint`` set this is the footprint planner
     (:func:`~bt_envtool.skills.navigation.footprint_planner.plan_footprint`: ``goal_yaw``
     [rad] is the heading to end at, None any; ``load_exempt`` the cells a carried load may
-    pass above); otherwise the disc planner of the module docstring (both ignored), where
-    ``blocked`` replaces the body-disc hard layer with a precomputed one.
+    pass above); otherwise the disc planner of the module docstring (both ignored).
 
     Raises:
         StartOccupied: the start is outside the map or its configuration is blocked.
@@ -101,7 +99,7 @@ def plan_relaxed(
     start_cell = grid.world_to_cell(start.x, start.y)
     goal_cell = grid.world_to_cell(goal_xy[0], goal_xy[1])
     _check_in_map(grid, start, goal_xy, start_cell, goal_cell)
-    cspace = build_config_space(costmap, config, blocked)
+    cspace = build_config_space(costmap, config)
     check_deadline(deadline, config.time_budget_s, "building the configuration space")
     goals = _unblocked_goals(cspace, start, goal_xy, start_cell, goal_cell, config.goal_tolerance)
     octile = octile_to(grid, goal_cell, config.goal_tolerance / grid.resolution)

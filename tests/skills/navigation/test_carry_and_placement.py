@@ -7,18 +7,15 @@ import math
 import numpy as np
 import pytest
 
-from bt_envtool.errors import NoPathFound
+from bt_envtool.errors import NoPathFound, UnreachableDropPose
 from bt_envtool.geometry import Pose2D, rectangle_corners
 from bt_envtool.robot import CameraFrame, CameraIntrinsics
 from bt_envtool.skills.map.costmap import LayeredCostmap
+from bt_envtool.skills.map.footprint import loaded_base
 from bt_envtool.skills.map.grid import GridSpec
 from bt_envtool.skills.map.static_map import rasterise_convex
-from bt_envtool.skills.navigation.carry_planning import (
-    CarryFootprint,
-    blocked_at_heading,
-    load_polygon,
-    plan_carry_route,
-)
+from bt_envtool.skills.navigation.carry_planning import load_polygon, plan_carry_route
+from bt_envtool.skills.navigation.footprint_space import build_footprint_space
 from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig
 from bt_envtool.skills.perception.placement_check import (
     PlacedObject,
@@ -57,42 +54,75 @@ def _building() -> LayeredCostmap:
     return cm
 
 
-FOOT = CarryFootprint(
-    base=tuple(map(tuple, rectangle_corners((0, 0), (0.7, 0.9), 0.0))),
-    load=tuple(map(tuple, load_polygon(1.0, 0.8, 0.88))),
-)
+FOOT = loaded_base(load_polygon(1.0, 0.8, 0.88), margin=0.04)
+PLANNER = PlannerConfig(time_budget_s=30.0)
 
 
 def test_the_loaded_robot_cannot_enter_the_corridor_sideways_but_can_heading_along_it():
     cm = _building()
-    along = blocked_at_heading(cm, FOOT, 0.0)
-    across = blocked_at_heading(cm, FOOT, math.pi / 2)
-    cell = cm.grid.world_to_cell(8.0, 6.0)
-    assert not along[cell]
-    assert across[cell]
+    space = build_footprint_space(cm, FOOT, 16)
+    row, col = cm.grid.world_to_cell(8.0, 6.0)
+    assert not space.blocked[0, row, col]  # heading east, along the corridor
+    assert space.blocked[4, row, col]  # heading north, across it
+    assert space.sweep[0, row, col]  # and it cannot turn there
 
 
-def test_route_turns_in_the_room_then_drives_straight_down_the_corridor():
+def test_route_turns_where_the_load_fits_then_drives_down_the_corridor_at_the_drop_heading():
     cm = _building()
     start, goal = Pose2D(3.0, 3.0, math.pi / 2), Pose2D(8.0, 6.0, 0.0)
-    route = plan_carry_route(cm, start, goal, FOOT, PlannerConfig())
-    kinds = [leg.kind for leg in route.legs]
-    assert kinds == ["translate", "turn", "translate"]
-    spot = route.legs[1].poses[0]
-    assert spot.x < 6.0 - FOOT.sweep_radius + 0.05  # turned in the room, clear of the partition
-    # Every pose of the last leg keeps the goal heading and the exact footprint stays free.
-    blocked = blocked_at_heading(cm, FOOT, 0.0)
-    for p in route.legs[2].poses:
-        assert p.yaw == pytest.approx(0.0)
-        assert not blocked[cm.grid.world_to_cell(p.x, p.y)]
+    route = plan_carry_route(cm, start, goal, FOOT, PLANNER)
+    assert route.poses[0] == start
+    assert route.poses[-1] == goal  # the exact drop pose, at the exact drop heading
+    space = build_footprint_space(cm, FOOT, 16)
+    assert not any(space.pose_blocked(p) for p in route.poses[1:-1])
+    # In the corridor (x > 6) the load points along it (within a heading step): it turned
+    # from north to east in the room, where the swept load fits.
+    for p in route.poses:
+        if p.x > 6.0:
+            assert abs(p.yaw) <= math.radians(22.5) + 1e-6, p
 
 
 def test_carrying_never_crosses_an_obstruction():
     cm = _building()
     xs, ys = cm.grid.cell_centers()
     cm.obstructions[(xs > 9.0) & (xs < 9.5) & (ys > 5) & (ys < 7)] = 1
-    with pytest.raises(NoPathFound, match="cross obstruction"):
-        plan_carry_route(cm, Pose2D(7.5, 6.0, 0.0), Pose2D(10.0, 6.0, 0.0), FOOT, PlannerConfig())
+    with pytest.raises(NoPathFound, match="without crossing an obstruction"):
+        plan_carry_route(cm, Pose2D(7.5, 6.0, 0.0), Pose2D(10.0, 6.0, 0.0), FOOT, PLANNER)
+
+
+def _l_corridor(width: float) -> LayeredCostmap:
+    """A corridor ``width`` [m] wide running east from x = 0.5 and turning north at x = 6."""
+    grid = GridSpec.covering(10.0, 9.0, RES)
+    gx, gy = grid.cell_centers()
+    east = (gx > 0.5) & (gx < 6.0 + width) & (gy > 0.5) & (gy < 0.5 + width)
+    north = (gx > 6.0) & (gx < 6.0 + width) & (gy > 0.5) & (gy < 8.5)
+    cm = LayeredCostmap(grid, ~(east | north))
+    cm.scanned[:] = True
+    return cm
+
+
+def test_in_an_l_corridor_the_loaded_robot_turns_at_the_corner_where_its_swept_load_fits():
+    """1.7 m wide: the load (1.45 m from the base centre) cannot turn anywhere in the legs,
+    and a disc of its sweep (2.9 m) fits nowhere, but the holonomic base can swing it round
+    the corner, turning and moving a step at a time."""
+    cm = _l_corridor(1.7)
+    start, goal = Pose2D(2.0, 1.35, 0.0), Pose2D(6.85, 6.5, math.pi / 2)
+    route = plan_carry_route(cm, start, goal, FOOT, PLANNER)
+    assert route.poses[-1] == goal
+    space = build_footprint_space(cm, FOOT, 16)
+    assert not any(space.pose_blocked(p) for p in route.poses[1:-1])
+    turning = [p for p in route.poses if 0.05 < p.yaw < math.pi / 2 - 0.05]
+    assert turning and all(5.0 < p.x < 7.7 and p.y < 3.0 for p in turning)  # at the corner, nowhere else
+    assert FOOT.circumradius * 2 > 1.7 + 1.0  # (the old swept-disc turn spot could not exist here)
+
+
+def test_a_corridor_too_narrow_to_turn_the_load_in_has_no_route():
+    cm = _l_corridor(1.5)
+    with pytest.raises(NoPathFound, match="fits"):
+        plan_carry_route(cm, Pose2D(2.0, 1.25, 0.0), Pose2D(6.75, 6.5, math.pi / 2), FOOT, PLANNER)
+    # Turning round in the straight part is impossible too: nothing to carry it back with.
+    with pytest.raises(NoPathFound):
+        plan_carry_route(cm, Pose2D(2.0, 1.25, 0.0), Pose2D(4.0, 1.25, math.pi), FOOT, PLANNER)
 
 
 HOLE = [(9.0, 5.0), (9.5, 5.0), (9.5, 7.0), (9.0, 7.0)]
@@ -159,8 +189,6 @@ def test_mark_traversable_covers_the_hole_under_the_board_only():
 
 
 def test_a_drop_pose_where_the_loaded_robot_does_not_fit_is_refused():
-    from bt_envtool.errors import UnreachableDropPose
-
     cm = _building()
     with pytest.raises(UnreachableDropPose, match=r"drop pose \(11\.50, 6\.00\)"):
-        plan_carry_route(cm, Pose2D(8.0, 6.0, 0.0), Pose2D(11.5, 6.0, 0.0), FOOT, PlannerConfig())
+        plan_carry_route(cm, Pose2D(8.0, 6.0, 0.0), Pose2D(11.5, 6.0, 0.0), FOOT, PLANNER)
