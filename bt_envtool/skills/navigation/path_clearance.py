@@ -11,9 +11,10 @@ part against the cell's square). The body may not overlap what the robot may not
 into now: map, seen obstacles, unscanned space and space outside the map; a load (held
 above the floor, hiding the floor under it from the camera) only map, seen obstacles and
 the outside, and not the ``load_exempt`` cells (the support it came from). Given where the
-robot stands, the unscanned cells under its body count as free, and the hard cells its
-footprint already overlaps (a docked edge) block only samples that overlap them deeper
-(backing out of a dock moves away from them).
+robot stands, the unscanned cells under its body count as free, and so do those within
+the disc the body sweeps for samples that turn where it stands (the camera cannot see the
+floor right beside the base); the hard cells its footprint already overlaps (a docked
+edge) block only samples that overlap them deeper (backing out of a dock moves away).
 
 :func:`free_distance_ahead` is what the driving behaviours call: the free distance [m] and
 the first offending cell (where to point the head). :func:`lookahead_footprint_clear` is
@@ -151,6 +152,7 @@ def free_distance_ahead(
     robot_xy = None if robot_pose is None else (robot_pose.x, robot_pose.y)
     samples, stations = path_samples(path, progress_index, distance_ahead, 0.5 * res, robot_xy)
     parts = footprint.parts()
+    body_reach = float(np.max(np.hypot(parts[0][:, 0], parts[0][:, 1])))
     centres, lethal, hard, outside, (rc, cc, inside) = _cells_near(costmap, samples, footprint.circumradius + res)
     bad_for = [lethal]
     if len(parts) > 1:
@@ -167,9 +169,18 @@ def free_distance_ahead(
             here = _part_overlap_depth(
                 part, np.array([[robot_pose.x, robot_pose.y, robot_pose.yaw]]), centres[sel], 0.5 * res
             )[0]
-            under = here > 1e-9
             deeper = depth > here[None] + approach_tolerance
-            blocked &= ~under[None] | (hard[sel][None] & deeper)
+            hard_here = hard[sel]
+            # Turning where it stands, unscanned floor within the disc the body sweeps
+            # counts as free (the camera cannot see the floor right beside the base; the
+            # disc planner's body was that disc); moving, only what the body covers now.
+            gap = np.maximum(np.abs(centres[sel] - (robot_pose.x, robot_pose.y)) - 0.5 * res, 0.0)
+            near = np.hypot(gap[:, 0], gap[:, 1]) < body_reach
+            turning_here = np.hypot(samples[:, 0] - robot_pose.x, samples[:, 1] - robot_pose.y) < approach_tolerance
+            under = np.where(
+                hard_here[None], here[None] > 1e-9, (here[None] > 1e-9) | (near[None] & turning_here[:, None])
+            )
+            blocked &= ~under | (hard_here[None] & deeper)
         hit[:, sel] |= blocked
     failing = np.flatnonzero(hit.any(axis=1))
     if failing.size == 0:

@@ -128,3 +128,20 @@ def test_a_carried_load_is_checked_against_obstacles_but_not_unscanned_floor_or_
     assert first is not None and free < 0.25  # the load would sweep into the obstacle
     assert free_distance_ahead(costmap, path, 0, 0.6, loaded, load_exempt=support)[1] is None
     assert free_distance_ahead(costmap, path, 0, 0.6, bare_base())[1] is None  # the bare base is far from it
+
+
+def test_turning_where_it_stands_may_sweep_unscanned_floor_beside_the_base_but_driving_may_not() -> None:
+    """The camera cannot see the floor right beside the base: a turn in place sweeps the
+    square's corners over it (as the disc planner's body disc did), a move does not enter it."""
+    costmap = _half_scanned()
+    gx, gy = costmap.grid.cell_centers()
+    robot = Pose2D(1.5, 1.0, 0.0)
+    beside = (np.abs(gx - 1.5) < 0.45) & (np.abs(gy - 1.0) < 0.45)  # the disc's reach, not the square
+    square = (np.abs(gx - 1.5) < HALF) & (np.abs(gy - 1.0) < HALF)
+    costmap.scanned[beside & ~square] = False
+    turn = [robot, Pose2D(1.5, 1.0, 0.4), Pose2D(1.5, 1.0, 0.8)]
+    assert free_distance_ahead(costmap, turn, 0, 1.0, robot_pose=robot)[1] is None
+    assert free_distance_ahead(costmap, turn, 0, 1.0)[1] is not None  # not where it stands
+    ahead = [Pose2D(p.x, p.y, 0.0) for p in _grid_path([(1.5, 1.0), (2.5, 1.0)])]
+    free, first = free_distance_ahead(costmap, ahead, 0, 1.0, robot_pose=robot)
+    assert first is not None and free <= 0.05
