@@ -9,18 +9,20 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
 from bt_envtool.app.run import RunOptions, RunResult, run_episode
+from bt_envtool.scenario import Goal, Scenario
 from bt_envtool.scenario_loader import load_scenario, resolve_scenario
 
 pytestmark = [pytest.mark.e2e, pytest.mark.sim, pytest.mark.slow]
 
 
-def _run(name: str, out: Path, **options: object) -> RunResult:
-    scenario = load_scenario(resolve_scenario(name))
+def _run(name: str | Scenario, out: Path, **options: object) -> RunResult:
+    scenario = load_scenario(resolve_scenario(name)) if isinstance(name, str) else name
     opts = RunOptions(out_dir=out, view="none", progress=False, **options)  # type: ignore[arg-type]
     return run_episode(scenario, opts, stdout=open(out.parent / f"{out.name}.stdout", "w"))
 
@@ -83,3 +85,24 @@ def test_the_same_seed_gives_the_same_run(open_corridor: RunResult, tmp_path: Pa
     a, b = open_corridor.final_pose, again.final_pose
     assert math.hypot(a.x - b.x, a.y - b.y) < 1e-6 and abs(a.yaw - b.yaw) < 1e-6
     assert len(again.recorder.trajectory) == len(open_corridor.recorder.trajectory)
+
+
+def _corridor_with_goal(x: float, y: float, name: str) -> Scenario:
+    """open_corridor with another goal (tolerance 0.3 m); its end wall's face is at x = 11.95."""
+    return replace(load_scenario(resolve_scenario("open_corridor")), goal=Goal((x, y), 0.3), name=name)
+
+
+def test_a_goal_055_m_from_the_end_wall_is_reached(tmp_path: Path) -> None:
+    """The issue's first symptom: the disc planner (0.53 m plus rasterisation) refused it."""
+    result = _run(_corridor_with_goal(11.95 - 0.55, 6.0, "goal_near_end_wall"), tmp_path / "near_wall")
+    report = result.report
+    assert report["outcome"] == "reached_goal", report["reason"]
+    assert report["ground_truth"]["within_goal_tolerance"] and report["ground_truth"]["supported"]
+
+
+def test_a_goal_inside_a_wall_ends_the_run_at_once_as_unreachable(tmp_path: Path) -> None:
+    result = _run(_corridor_with_goal(12.0, 6.0, "goal_in_wall"), tmp_path / "in_wall")
+    report = result.report
+    assert report["outcome"] == "unreachable_goal", report["reason"]
+    assert "(12.00, 6.00)" in report["reason"]
+    assert report["sim_time_s"] < 1.0

@@ -28,7 +28,9 @@ from bt_envtool.geometry import BoolGrid, Pose2D, wrap_angle
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.footprint import Footprint, pose_is_free
 from bt_envtool.skills.navigation.footprint_space import FootprintSpace
+from bt_envtool.skills.navigation.path_shortcuts import shortcut
 from bt_envtool.skills.navigation.planner_types import PlannerConfig, Violation, violations_along
+from bt_envtool.skills.navigation.travel_headings import face_travel
 
 
 @dataclass(frozen=True)
@@ -86,6 +88,10 @@ def path_from_states(
     poses = [Pose2D(x, y, yw) for x, y, yw in zip(xs, ys, yaws, strict=True)]
     if config.turn_blend > 0.0:
         poses = blend_turns(space, poses, config.turn_blend)
+    if config.shortcut:
+        poses = shortcut(space, poses)
+    if config.face_travel:
+        poses = face_travel(space, poses, free_end=goal_yaw is None)
     ids = [space.pose_obstruction(p) for p in poses]
     xy = [(p.x, p.y) for p in poses]
     violations = violations_along(ids, xy)

@@ -57,6 +57,12 @@ class PlannerConfig:
             obstruction is blocked (carrying a load: never across an obstruction).
         turn_blend: footprint planner: turns in place are spread along the path over up to
             this distance [m] per radian where the swept footprint stays free (0: never).
+        shortcut: footprint planner: after the search, the 8-connected path is pulled taut
+            where the footprint (with its clearance) stays free
+            (:mod:`~bt_envtool.skills.navigation.path_shortcuts`).
+        face_travel: footprint planner: after the search, the path faces its direction of
+            travel wherever the footprint fits at it
+            (:mod:`~bt_envtool.skills.navigation.travel_headings`).
     """
 
     penalty: float = 1e4
@@ -77,6 +83,8 @@ class PlannerConfig:
     max_expansions: int = 1_000_000
     obstructions_hard: bool = False
     turn_blend: float = 0.8
+    shortcut: bool = True
+    face_travel: bool = True
 
     def __post_init__(self) -> None:
         non_negative = (

@@ -111,7 +111,7 @@ def test_in_an_l_corridor_the_loaded_robot_turns_at_the_corner_where_its_swept_l
     assert route.poses[-1] == goal
     space = build_footprint_space(cm, FOOT, 16)
     assert not any(space.pose_blocked(p) for p in route.poses[1:-1])
-    turning = [p for p in route.poses if 0.05 < p.yaw < math.pi / 2 - 0.05]
+    turning = [p for p in route.poses if 0.3 < p.yaw < math.pi / 2 - 0.3]
     assert turning and all(5.0 < p.x < 7.7 and p.y < 3.0 for p in turning)  # at the corner, nowhere else
     assert FOOT.circumradius * 2 > 1.7 + 1.0  # (the old swept-disc turn spot could not exist here)
 

@@ -233,3 +233,26 @@ def test_footprint_cells_are_the_cells_the_square_shares_area_with() -> None:
     assert (rows.min(), rows.max(), cols.min(), cols.max()) == (6, 13, 6, 13)
     rows, cols = footprint_cells(grid, bare_base().parts()[0], Pose2D(1.0, 1.0, math.pi / 4))
     assert cols.max() - cols.min() + 1 == 10  # the diagonal (0.945 m) spans 10 cells
+
+
+def test_the_path_faces_its_travel_direction_except_where_only_another_heading_fits() -> None:
+    """A 0.4 m x 1.0 m footprint (long across its heading) goes from a hall into a 0.8 m
+    corridor: in the hall it faces where it goes, in the corridor it must go sideways."""
+    wide = Footprint(body=((-0.2, -0.5), (0.2, -0.5), (0.2, 0.5), (-0.2, 0.5)), support_half_extents=(0.15, 0.4))
+    costmap = empty_costmap(10.0, 4.0)
+    costmap.static |= box(costmap, 5.0, 10.0, 0.0, 1.6) | box(costmap, 5.0, 10.0, 2.4, 4.0)  # corridor y 1.6..2.4
+    config = PlannerConfig(footprint=wide, time_budget_s=30.0)
+    plan = plan_relaxed(costmap, Pose2D(1.0, 0.8, math.pi / 2), (9.0, 2.0), config)
+    in_corridor = [p for p in plan.poses if p.x > 5.3]
+    assert in_corridor and all(abs(abs(wrap_angle(p.yaw)) - math.pi / 2) < 1e-6 for p in in_corridor)
+    xy = np.array([(p.x, p.y) for p in plan.poses])
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    in_hall = [
+        i for i, p in enumerate(plan.poses) if 2.2 < p.x < 3.4
+    ]  # (turned from the start; turns for the corridor)
+    assert in_hall
+    for i in in_hall:  # in the hall it faces where it goes (the chord 0.3 m either side)
+        a = np.array([np.interp(s[i] - 0.3, s, xy[:, 0]), np.interp(s[i] - 0.3, s, xy[:, 1])])
+        b = np.array([np.interp(s[i] + 0.3, s, xy[:, 0]), np.interp(s[i] + 0.3, s, xy[:, 1])])
+        travel = math.atan2(b[1] - a[1], b[0] - a[0])
+        assert abs(wrap_angle(plan.poses[i].yaw - travel)) < math.radians(10.0), (plan.poses[i], travel)
