@@ -60,6 +60,9 @@ _RECORDED_KEYS = (
     keys.OBJECT_USED,
     keys.OUTCOME,
     keys.REASON,
+    keys.ERROR,
+    keys.TICK,
+    keys.ATTEMPT_TICK,
     *keys.COUNTERS,
 )
 
@@ -165,6 +168,19 @@ def obstructions_section(reported: list[TrackedObstruction]) -> list[dict[str, A
     ]
 
 
+def failure_section(outcome: str, recorder: RunRecorder) -> dict[str, str] | None:
+    """The failing behaviour and its error code, when the tree ended the run with a coded
+    failure (the :class:`~bt_envtool.behaviours.keys.TaskError` that DeclareInfeasible
+    turned into the outcome); None otherwise (the goal reached, or an outcome the runner
+    decided: an exception, a fall, the time limit; the ``reason`` says which)."""
+    if outcome in ("reached_goal", STOPPED) or recorder.get(keys.OUTCOME) != outcome:
+        return None
+    error = keys.relevant_error(
+        recorder.get(keys.ERROR), int(recorder.get(keys.TICK, 0)), recorder.get(keys.ATTEMPT_TICK)
+    )
+    return None if error is None else {"behaviour": error.source, "code": error.code}
+
+
 def object_section(candidate: Candidate | None) -> dict[str, Any] | None:
     if candidate is None:
         return None
@@ -206,6 +222,7 @@ def build_report(
     return {
         "outcome": outcome,
         "reason": reason,
+        "failure": failure_section(outcome, recorder),
         "scenario": scenario,
         "scenario_file": scenario_file,
         "seed": seed,
