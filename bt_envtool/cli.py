@@ -87,6 +87,7 @@ def _build_parser() -> argparse.ArgumentParser:
         default=None,
         help="write to this file (default: stdout for text formats, tree.<format> for png/svg)",
     )
+    _add_batch_commands(sub)
     return parser
 
 
@@ -162,6 +163,90 @@ def _cmd_tree(args: argparse.Namespace) -> int:
 
 
 _COMMANDS = {"scene": _cmd_scene, "scenarios": _cmd_scenarios, "run": _cmd_run, "tree": _cmd_tree}
+
+
+# --- batch evaluation: `batch` and `summarize` ----------------------------------------------
+EXIT_INTERRUPTED = 130
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def _add_batch_commands(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    batch = sub.add_parser("batch", help="run every scenario of a folder as one episode on Ray, then summarise")
+    batch.add_argument("dir", type=Path, metavar="DIR", help="folder of scenario files (and manifest.jsonl)")
+    batch.add_argument(
+        "--workers", type=_positive_int, default=None, metavar="N", help="episodes at once (default: the cores)"
+    )
+    batch.add_argument(
+        "--address", default=None, metavar="ADDR", help="join this Ray cluster (HOST:PORT or auto; default: local Ray)"
+    )
+    batch.add_argument("--out", type=Path, default=Path("batch_out"), help="results go here (default: batch_out)")
+    batch.add_argument("--resume", action="store_true", help="skip the episodes already in OUT/results.jsonl")
+    batch.add_argument(
+        "--episode-timeout",
+        type=_positive_float,
+        default=None,
+        metavar="S",
+        help="end an episode after S wall seconds as outcome timeout (default: no limit)",
+    )
+    batch.add_argument(
+        "--time-limit",
+        type=_positive_float,
+        default=DEFAULT_TIME_LIMIT_S,
+        metavar="S",
+        help=f"each episode's simulated-time limit [s] (default: {DEFAULT_TIME_LIMIT_S:.0f})",
+    )
+    batch.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    summarize = sub.add_parser("summarize", help="write OUT/summary.json, .md, .png from OUT/results.jsonl")
+    summarize.add_argument("out", type=Path, metavar="OUT", help="a batch's output folder")
+
+
+def _cmd_batch(args: argparse.Namespace) -> int:
+    from bt_envtool.batch.driver import BatchOptions, run_batch
+    from bt_envtool.batch.summary import write_summary
+
+    options = BatchOptions(
+        workers=args.workers,
+        address=args.address,
+        resume=args.resume,
+        episode_timeout_s=args.episode_timeout,
+        time_limit_s=args.time_limit,
+        progress=not args.no_progress,
+    )
+    result = run_batch(args.dir, args.out, options)
+    if result.interrupted:
+        sys.stderr.write(
+            f"bt-envtool: interrupted; {len(result.records)} finished episodes are in {args.out}/results.jsonl "
+            f"(`bt-envtool batch {args.dir} --out {args.out} --resume` goes on)\n"
+        )
+        return EXIT_INTERRUPTED
+    if not result.records and result.skipped:
+        sys.stderr.write(f"bt-envtool: all {result.skipped} episodes are already in {args.out}/results.jsonl\n")
+    _, table = write_summary(args.out)
+    sys.stdout.write(table + f"summary: {args.out}/summary.json, summary.md, summary.png\n")
+    return EXIT_OK
+
+
+def _cmd_summarize(args: argparse.Namespace) -> int:
+    from bt_envtool.batch.results import RESULTS, read_results
+    from bt_envtool.batch.summary import write_summary
+
+    if not read_results(args.out):
+        raise UserInputError(f"{args.out} has no episodes in {RESULTS} to summarise")
+    _, table = write_summary(args.out)
+    sys.stdout.write(table + f"summary: {args.out}/summary.json, summary.md, summary.png\n")
+    return EXIT_OK
+
+
+_COMMANDS.update(batch=_cmd_batch, summarize=_cmd_summarize)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
