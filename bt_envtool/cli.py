@@ -221,7 +221,11 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         time_limit_s=args.time_limit,
         progress=not args.no_progress,
     )
-    result = run_batch(args.dir, args.out, options)
+    try:
+        result = run_batch(args.dir, args.out, options)
+    except KeyboardInterrupt:  # while Ray was starting: nothing ran yet
+        sys.stderr.write("bt-envtool: interrupted before any episode finished\n")
+        return EXIT_INTERRUPTED
     if result.interrupted:
         sys.stderr.write(
             f"bt-envtool: interrupted; {len(result.records)} finished episodes are in {args.out}/results.jsonl "

@@ -19,6 +19,9 @@ import logging
 import os
 import socket
 import sys
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from types import ModuleType
 from typing import Any
@@ -125,6 +128,50 @@ def check_reachable(address: str, timeout_s: float = PROBE_TIMEOUT_S) -> None:
         ) from None
 
 
+class _Captured:
+    """What was written to file descriptor 2 (text, decoded leniently)."""
+
+    def __init__(self) -> None:
+        self.text = ""
+
+    def getvalue(self) -> str:
+        return self.text
+
+
+@contextmanager
+def _native_stderr_captured() -> Iterator[_Captured]:
+    """Send file descriptor 2 to a temporary file meanwhile: Ray's C++ client logs a
+    warning a second straight to it for the 20 s it tries an address that is no Ray head
+    (or that refuses its token), which would bury the one sentence bad input gets."""
+    captured = _Captured()
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield captured
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            captured.text = sink.read().decode(errors="replace")
+
+
+def _join_failure(address: str, exc: BaseException, native_log: str) -> str:
+    """One sentence for a cluster that could not be joined, with the likely fix."""
+    sentence = f"cannot join the Ray cluster at {address}: {_first_line(exc)}"
+    if "InvalidAuthToken" in native_log or "Unauthenticated" in native_log:
+        mode = os.environ.get("RAY_AUTH_MODE")
+        fix = (
+            "set RAY_AUTH_MODE=token (Ray sends its token to an explicit address only then)"
+            if mode is None
+            else "copy the head's ~/.ray/auth_token to this machine"
+        )
+        sentence += f" (the cluster refused this machine's authentication token: {fix})"
+    return sentence
+
+
 def _first_line(exc: BaseException) -> str:
     text = str(exc).strip().splitlines()
     return text[0] if text else type(exc).__name__
@@ -147,9 +194,14 @@ def start_ray(address: str | None, num_cpus: int) -> RaySession:
         ray.init(num_cpus=num_cpus, include_dashboard=False, **init_args)
         return RaySession(ray, owned=True, cpus=num_cpus)
     check_reachable(address)
-    try:
-        ray.init(address=address, **init_args)
-    except Exception as exc:  # Ray raises ConnectionError, RuntimeError, AuthenticationError, ...
-        _log.debug("ray.init(address=%r) failed", address, exc_info=True)
-        raise UserInputError(f"cannot join the Ray cluster at {address}: {_first_line(exc)}") from None
+    with _native_stderr_captured() as captured:
+        try:
+            ray.init(address=address, **init_args)
+            failure = None
+        except Exception as exc:  # Ray raises ConnectionError, RuntimeError, AuthenticationError, ...
+            _log.debug("ray.init(address=%r) failed", address, exc_info=True)
+            failure = exc
+    if failure is not None:
+        raise UserInputError(_join_failure(address, failure, captured.getvalue()))
+    _log.debug("ray.init(address=%r) said: %s", address, captured.getvalue())
     return RaySession(ray, owned=True, cpus=_cluster_cpus(ray))

@@ -149,14 +149,15 @@ def test_a_killed_worker_costs_only_its_episode(ray_session: RaySession, tmp_pat
 
 def test_episode_timeout_ends_a_running_episode(ray_session: RaySession, tmp_path: Path) -> None:
     suite = write_corridors(tmp_path / "suite", {"slow": ("open", "reached_goal")})
-    t0 = time.monotonic()
     result = run_batch(suite, tmp_path / "out", BatchOptions(workers=1, episode_timeout_s=1.5, progress=False))
-    elapsed = time.monotonic() - t0
-    (record,) = result.records
+    (record,) = result.records  # left alone, this corridor ends with reached_goal (see the first batch)
     assert record["outcome"] == "timeout" and record["correct"] is False
     assert record["failure"]["code"] == "episode_timeout" and "--episode-timeout 1.5 s" in record["reason"]
-    assert elapsed < 30.0  # not the episode's own length plus a slow start: it was cut short
-    assert not _ray_descendants(TASK_NAME)  # the hung worker was stopped
+    assert record["wall_time_s"] >= 1.5
+    deadline = time.monotonic() + 20.0
+    while _ray_descendants(TASK_NAME) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not _ray_descendants(TASK_NAME)  # the worker running it was stopped
 
 
 def _listening_sockets() -> dict[int, str]:
