@@ -1,6 +1,8 @@
 """Starting Ray for a batch: a local instance on loopback only, or an existing cluster.
 
-Local (no address): ``ray.init(num_cpus=N, include_dashboard=False)`` with usage
+Local (no address): ``ray.init(address="local", num_cpus=N, include_dashboard=False)``
+(``local``: always a new instance, never a cluster ``ray start`` left on this machine,
+which ``ray.init()`` would otherwise join) with usage
 statistics off (``RAY_USAGE_STATS_ENABLED=0``) and Ray's single-machine mode
 (``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0``, the switch Ray itself uses on macOS and
 Windows): the node's address is 127.0.0.1, so every Ray process listens on loopback only
@@ -191,7 +193,7 @@ def start_ray(address: str | None, num_cpus: int) -> RaySession:
         return RaySession(ray, owned=False, cpus=_cluster_cpus(ray))
     init_args: dict[str, Any] = {"log_to_driver": False, "logging_level": logging.WARNING}
     if address is None:
-        ray.init(num_cpus=num_cpus, include_dashboard=False, **init_args)
+        ray.init(address="local", num_cpus=num_cpus, include_dashboard=False, **init_args)
         return RaySession(ray, owned=True, cpus=num_cpus)
     check_reachable(address)
     with _native_stderr_captured() as captured:
