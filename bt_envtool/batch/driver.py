@@ -117,7 +117,7 @@ class _Progress:
         if record.get("correct") is not None:
             self.labelled += 1
             self.correct += bool(record["correct"])
-        self._bar.set_postfix_str(f"correct {self.correct}/{self.labelled}, reached goal {self.reached}")
+        self._bar.set_postfix_str(f"correct {self.correct}/{self.labelled}, reached goal {self.reached}", refresh=False)
         self._bar.update(1)
 
     def close(self) -> None:
