@@ -55,9 +55,13 @@ class ArmPlannerConfig:
     """Parameters of :func:`plan_arm_motion`.
 
     Attributes:
-        time_budget_s: RRT-Connect solve time limit [s].
-        simplify_s: time limit for shortening and smoothing [s] (a safety cap: a fixed
-            number of rounds normally ends much earlier).
+        max_checks: RRT-Connect's budget in validity checks. It is what ends a search that
+            finds nothing, so that a plan depends on the seed and the scene only, never on
+            how busy the machine is (a PR2 reach takes ~1,000 checks, ~60 ms).
+        time_budget_s: wall-clock safety cap [s] on the solve, far above what
+            ``max_checks`` takes (~2.5 s at ~60 us a check on this machine).
+        simplify_s: wall-clock safety cap [s] on shortening and smoothing, which otherwise
+            run a fixed number of rounds.
         range: RRT-Connect extension step [rad, joint-space L2]; 0 lets OMPL choose (20% of
             the space's extent).
         check_resolution: spacing [rad, L2] of validity checks along each motion (OMPL's
@@ -69,8 +73,9 @@ class ArmPlannerConfig:
         seed: OMPL's random seed (> 0), set before every plan; None: not re-seeded.
     """
 
-    time_budget_s: float = 1.0
-    simplify_s: float = 0.1
+    max_checks: int = 40_000
+    time_budget_s: float = 30.0
+    simplify_s: float = 10.0
     range: float = 0.0
     check_resolution: float = 0.03
     waypoint_step: float = 0.05
@@ -86,6 +91,8 @@ class ArmPlannerConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f"ArmPlannerConfig.{name} must be >= 0, got {value!r}")
+        if isinstance(self.max_checks, bool) or not isinstance(self.max_checks, int) or self.max_checks < 1:
+            raise ValueError(f"ArmPlannerConfig.max_checks must be a positive int, got {self.max_checks!r}")
         if self.seed is not None and (isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed <= 0):
             raise ValueError(f"ArmPlannerConfig.seed must be a positive int or None, got {self.seed!r}")
 
@@ -210,14 +217,22 @@ def _solve_rrt_connect(
     ss.setup()
     t0 = time.perf_counter()
     solve_deadline = t0 + config.time_budget_s
-    # Stop at the budget, or at once when the validity function has raised.
-    stop = ob.PlannerTerminationCondition(lambda: checker.error is not None or time.perf_counter() >= solve_deadline)
+    # Stop at the check budget (deterministic), at the safety cap, or at once when the
+    # validity function has raised.
+    stop = ob.PlannerTerminationCondition(
+        lambda: checker.error is not None
+        or checker.calls >= config.max_checks
+        or time.perf_counter() >= solve_deadline
+    )
     status = ss.solve(stop)
     solve_s = time.perf_counter() - t0
     if checker.error is not None:
         return [], checker.take_error()
     if not ss.haveExactSolutionPath():
-        message = f"RRT-Connect found no path within {config.time_budget_s:.2f} s ({status}, {checker.calls} checks)"
+        message = (
+            f"RRT-Connect found no path in {checker.calls} validity checks ({status}, {solve_s:.2f} s; "
+            f"budget {config.max_checks} checks, cap {config.time_budget_s:.0f} s)"
+        )
         return [], ArmPlanningFailed(message, reason="no_path")
     path = ss.getSolutionPath()
     n_raw = path.getStateCount()

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import time
 
 import numpy as np
 import pytest
@@ -69,17 +68,21 @@ def test_plan_arm_motion_names_an_invalid_start_or_goal():
         plan_arm_motion([0.1, 0.1], [0.9, 1.5], [0.0, 0.0], [1.0, 1.0], _wall_with_gap)
 
 
-def test_plan_arm_motion_gives_up_within_its_budget_when_there_is_no_path():
+def test_plan_arm_motion_gives_up_after_its_check_budget_when_there_is_no_path():
+    calls = 0
+
     def closed_wall(q: np.ndarray) -> bool:
+        nonlocal calls
+        calls += 1
         return not (WALL_X[0] <= q[0] <= WALL_X[1])
 
-    t0 = time.perf_counter()
-    with pytest.raises(ArmPlanningFailed, match=r"no path within 0\.20 s") as err:
+    with pytest.raises(ArmPlanningFailed, match=r"no path in \d+ validity checks") as err:
         plan_arm_motion(
-            [0.1, 0.1], [0.9, 0.1], [0.0, 0.0], [1.0, 1.0], closed_wall, ArmPlannerConfig(time_budget_s=0.2)
+            [0.1, 0.1], [0.9, 0.1], [0.0, 0.0], [1.0, 1.0], closed_wall, ArmPlannerConfig(max_checks=2000)
         )
-    assert time.perf_counter() - t0 < 2.0
     assert err.value.details["reason"] == "no_path"
+    # The budget ends the search (not the clock): a few checks past it at most (one extension).
+    assert 2000 <= calls < 2200
 
 
 def test_plan_arm_motion_keeps_a_continuous_joint_on_the_start_branch():
@@ -108,6 +111,8 @@ def test_planner_config_rejects_bad_values():
         ArmPlannerConfig(seed=0)
     with pytest.raises(ValueError, match="waypoint_step"):
         ArmPlannerConfig(waypoint_step=-0.1)
+    with pytest.raises(ValueError, match="max_checks"):
+        ArmPlannerConfig(max_checks=0)
 
 
 def test_time_parameterize_respects_limits_and_starts_and_ends_at_rest():
