@@ -248,10 +248,18 @@ def use_object_subtree(p: EscapeParams, **params: object) -> Behaviour:
     put_down_and_leave.add_children(
         [DropObject(name="PutDown"), BackOff(name="BackOffAfterPutDown", distance=0.4)]
     )  # the next plan starts clear of what was put down
+    # When the arms cannot lower it (no IK, no arm path), the hands open where they are.
+    let_go_and_leave = Sequence("LetGoAndBackOff", memory=True)
+    let_go_and_leave.add_children([ReleaseObject(name="LetGo"), BackOff(name="BackOffAfterLetGo", distance=0.4)])
     put_down = Selector("PutDownIfHolding", memory=True)
-    put_down.add_children([Inverter(name="HandsEmpty?", child=IsHolding()), put_down_and_leave])
+    put_down.add_children([Inverter(name="HandsEmpty?", child=IsHolding()), put_down_and_leave, let_go_and_leave])
+    # A recovery that cannot tuck leaves the arms ready (high and out) rather than end the run.
+    tuck = Selector("ArmsAwayAfterAttempt", memory=True)
+    tuck.add_children(
+        [MoveArmsTo("tucked", name="ArmsTuckedAfterAttempt"), MoveArmsTo("ready", name="ArmsReadyAfterAttempt")]
+    )
     recover = Sequence("RecoverFailedAttempt", memory=True)
-    recover.add_children([RecoverableFailure(), put_down, MoveArmsTo("tucked", name="ArmsTuckedAfterAttempt")])
+    recover.add_children([RecoverableFailure(), put_down, tuck])
     attempt = Selector("AttemptOrRecover", memory=True)
     attempt.add_children([use, recover])
     return SuccessIsRunning(name="ToolUseLoop", child=attempt)

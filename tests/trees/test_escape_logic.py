@@ -179,7 +179,7 @@ def test_a_failed_attempt_loops_unless_the_failure_is_final(root: Behaviour, cod
     script(root, "FindCandidate", S)
     replace(root, hook_name(root), FailsWith("Manipulate", code))
     put_down = script(root, "PutDownIfHolding", S)
-    tuck = script(root, "ArmsTuckedAfterAttempt", S)
+    tuck = script(root, "ArmsAwayAfterAttempt", S)
     declare = script(root, "DeclareInfeasible", F)
     _tick_numbered(root, 1)
     if loops:
@@ -207,6 +207,27 @@ def test_a_failed_attempt_puts_down_what_it_holds_and_backs_off_before_the_next(
     _tick_numbered(root, 1)
     assert root.status == R and tuck.ticks == 1
     assert (put_down.ticks, back_off.ticks) == ((1, 1) if holding else (0, 0))
+
+
+def test_a_recovery_whose_put_down_or_tuck_fails_lets_go_and_leaves_the_arms_ready(root: Behaviour) -> None:
+    """A recovery that fails must not end the run: no IK for the put-down opens the hands
+    where they are; no arm path to the tuck leaves the arms in the ready posture."""
+    script(root, "AtGoal?", F)
+    script(root, "Navigate", F)
+    script(root, "ObstructionToResolve?", S)
+    script(root, "InverseAffordance", S)
+    script(root, "FindCandidate", S)
+    replace(root, hook_name(root), FailsWith("Manipulate", ErrorCode.OBJECT_SLIPPED))
+    script(root, "HandsEmpty?", F)
+    replace(root, "PutDown", FailsWith("PutDown", ErrorCode.IK_FAILED))
+    let_go = script(root, "LetGo", S)
+    back_off = script(root, "BackOffAfterLetGo", S)
+    replace(root, "ArmsTuckedAfterAttempt", FailsWith("ArmsTuckedAfterAttempt", ErrorCode.ARM_PLANNING_FAILED))
+    ready = script(root, "ArmsReadyAfterAttempt", S)
+    declare = script(root, "DeclareInfeasible", F)
+    _tick_numbered(root, 1)
+    assert root.status == R and declare.ticks == 0
+    assert (let_go.ticks, back_off.ticks, ready.ticks) == (1, 1, 1)
 
 
 def test_a_known_candidate_stops_the_exploration(root: Behaviour) -> None:
@@ -288,7 +309,7 @@ def test_the_tree_builds_and_draws_without_a_simulator() -> None:
     attempt = find(solve, "AttemptOrRecover")
     assert [c.name for c in attempt.children] == ["UseObjectAsTool", "RecoverFailedAttempt"]
     recover = find(solve, "RecoverFailedAttempt")
-    assert [c.name for c in recover.children] == ["RecoverableFailure?", "PutDownIfHolding", "ArmsTuckedAfterAttempt"]
+    assert [c.name for c in recover.children] == ["RecoverableFailure?", "PutDownIfHolding", "ArmsAwayAfterAttempt"]
     use = find(solve, "UseObject")
     assert [c.name for c in use.children] == [
         "GraspWithRecovery",
