@@ -17,6 +17,7 @@ import numpy as np
 import py_trees
 from py_trees.common import Access
 
+from bt_envtool.app.candidate_verdicts import VerdictSnapshot, judge_candidates
 from bt_envtool.behaviours import keys
 from bt_envtool.geometry import Pose2D, polygon_area
 from bt_envtool.robot import CameraFrame
@@ -56,6 +57,8 @@ _RECORDED_KEYS = (
     keys.PLAN_VERSION,
     keys.COSTMAP,
     keys.TARGET,
+    keys.QUERY,
+    keys.EXCLUDED_CANDIDATES,
     keys.OBJECT_USED,
     keys.OUTCOME,
     keys.REASON,
@@ -91,8 +94,10 @@ class RunRecorder:
     first_blocked_plan: PlanSnapshot | None = None
     last_plan: PlanSnapshot | None = None
     targets: dict[int, Candidate] = field(default_factory=dict)
+    candidate_verdicts: VerdictSnapshot | None = None  # the latest judged ones (candidates.png)
     video_frames: list[np.ndarray] = field(default_factory=list)
     _client: py_trees.blackboard.Client | None = None
+    _verdict_inputs: tuple[object, ...] = ()
     _plan_version: int = -1
     _candidates_version: int = -1
 
@@ -128,9 +133,44 @@ class RunRecorder:
             self.last_plan = snapshot
             if not plan.is_sound and self.first_blocked_plan is None:
                 self.first_blocked_plan = snapshot
+        self._judge_candidates(stamp, version, target)
+
+    def _judge_candidates(self, stamp: float, version: int, target: Candidate | None) -> None:
+        """Keep the candidates' verdicts when what they depend on changed: the latest ones
+        that show the chosen target (the decision), else the latest judged against a
+        query, else the latest."""
+        query = self.get(keys.QUERY)
+        excluded = frozenset(self.get(keys.EXCLUDED_CANDIDATES, frozenset()))
+        target_id = None if target is None else target.candidate_id
+        inputs = (version, id(query), target_id, excluded)
+        if inputs == self._verdict_inputs:
+            return
+        self._verdict_inputs = inputs
+        pose: Pose2D | None = self.get(keys.BASE_POSE)
+        verdicts = judge_candidates(
+            list(self.get(keys.CANDIDATES, [])), query, target_id, excluded, None if pose is None else (pose.x, pose.y)
+        )
+        snapshot = VerdictSnapshot(stamp, verdicts, query)
+        if self.candidate_verdicts is None or _verdict_rank(snapshot) >= _verdict_rank(self.candidate_verdicts):
+            self.candidate_verdicts = snapshot
+
+    def trajectory_pose_at(self, stamp: float) -> Pose2D | None:
+        """The base pose (odometry) recorded last at or before ``stamp``."""
+        before = [row for row in self.trajectory if row[0] <= stamp + 1e-9]
+        if not before:
+            return None
+        _, x, y, yaw = before[-1]
+        return Pose2D(x, y, yaw)
 
     def counters(self) -> dict[str, int]:
         return {key.rsplit("/", 1)[1]: int(self.get(key, 0)) for key in keys.COUNTERS}
+
+
+def _verdict_rank(snapshot: VerdictSnapshot) -> int:
+    """2: shows the chosen target; 1: judged against a query; 0: not judged."""
+    if any(v.verdict == "target" for v in snapshot.verdicts):
+        return 2
+    return 1 if snapshot.query is not None else 0
 
 
 def _round(value: float, digits: int = 4) -> float:

@@ -269,7 +269,9 @@ def run_episode(
     if options.out_dir is not None and options.pictures:
         used = episode.recorder.get(keys.OBJECT_USED)
         try:
-            pictures = write_pictures(options.out_dir, episode.recorder, episode.services.costmap, goal, used)
+            pictures = write_pictures(
+                options.out_dir, episode.recorder, episode.services.costmap, goal, used, scenario.name, sim
+            )
         except Exception:
             _log.warning("writing the pictures failed", exc_info=True)
     report = build_report(

@@ -1,157 +1,158 @@
-"""Pictures of a run (pure numpy / OpenCV / Pillow):
+"""Pictures of a run, drawn with matplotlib (Agg) for a person to read: each has a title
+naming the scenario, the time and what is shown, and a legend for every colour; the map
+pictures have axes in metres and a scale bar (:mod:`bt_envtool.app.map_figures`).
 
 * ``detection.png``: the head frame in which the first obstruction was reported, with its
-  polygon projected through the frame's intrinsics and pose (the paper's Fig. 4a);
-* ``plan.png``: the costmap layers from above with the relaxed plan, its violating part in
-  red (Fig. 4b): the first plan that crossed an obstruction, else the last plan;
-* ``run.png``: the base's trajectory from above and the perceived candidate objects'
-  positions over time;
+  outline projected through the frame's intrinsics and pose, and its measured length and
+  width (the paper's Fig. 4a);
+* ``plan.png``: the costmap layers with the relaxed plan and its violating stretches
+  (Fig. 4b): the first plan that crossed an obstruction, else the last plan;
+* ``run.png``: the final costmap, the base's trajectory and where the candidate objects
+  were perceived over time;
+* ``candidates.png``: the map with every candidate's box labelled with its verdict
+  (:mod:`bt_envtool.app.candidate_verdicts`).
 * ``run.gif`` (``--video``): third-person frames.
+
+Each ``*_figure`` function returns the ``Figure`` (tests read its legend back);
+:func:`write_pictures` saves the ones there is material for.
 """
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 from pathlib import Path
 
-import cv2
 import numpy as np
-from numpy.typing import NDArray
+from matplotlib.figure import Figure
+from matplotlib.patches import Polygon
 from PIL import Image
 
-from bt_envtool.app.report import DetectionSnapshot, PlanSnapshot, RunRecorder
+from bt_envtool.app.candidate_verdicts import VERDICT_MEANING, VERDICTS, VerdictSnapshot
+from bt_envtool.app.detection_figure import detection_figure
+from bt_envtool.app.map_figures import MARKS, MapFigure, save_figure
+from bt_envtool.app.report import PlanSnapshot, RunRecorder
+from bt_envtool.geometry import Pose2D, rectangle_corners
 from bt_envtool.skills.map.costmap import LayeredCostmap
-from bt_envtool.skills.map.grid import GridSpec
 
-RGBImage = NDArray[np.uint8]
-CELL_PX = 4  # pixels per costmap cell in the top-down pictures
+_log = logging.getLogger(__name__)
 
-_COLOURS = {
-    "unscanned": (200, 200, 200),
-    "scanned": (250, 250, 246),
-    "static": (40, 40, 40),
-    "obstacle": (150, 90, 60),
-    "obstruction": (250, 170, 60),
-    "traversable": (120, 200, 120),
-    "plan": (40, 90, 220),
-    "violation": (230, 30, 30),
-    "trajectory": (30, 110, 230),
-    "start": (40, 170, 40),
-    "goal": (200, 40, 160),
+VERDICT_COLOURS: dict[str, tuple[float, float, float]] = {
+    "target": (0.85, 0.1, 0.75),
+    "suitable": (0.1, 0.6, 0.2),
+    "rejected": (0.85, 0.15, 0.1),
+    "excluded": (0.45, 0.45, 0.45),
+    "not judged": (0.15, 0.35, 0.8),
 }
 
 
-def detection_picture(snapshot: DetectionSnapshot) -> RGBImage:
-    """The frame with the reported polygon (on the floor, z = 0) drawn in green."""
-    image = np.ascontiguousarray(snapshot.frame.rgb.copy())
-    polygon = np.asarray(snapshot.obstruction.polygon, dtype=float)
-    outline = []
-    for a, b in zip(polygon, np.roll(polygon, -1, axis=0), strict=True):
-        t = np.linspace(0.0, 1.0, 40, endpoint=False)[:, None]
-        outline.append(a + t * (b - a))
-    pts = np.vstack(outline)
-    uv, _, ahead = snapshot.frame.project(np.column_stack([pts, np.zeros(len(pts))]))
-    closed = np.vstack([uv, uv[:1]])
-    ok = np.append(ahead, ahead[0])
-    for i in range(len(closed) - 1):
-        if ok[i] and ok[i + 1]:
-            p0 = (round(float(closed[i, 0])), round(float(closed[i, 1])))
-            p1 = (round(float(closed[i + 1, 0])), round(float(closed[i + 1, 1])))
-            cv2.line(image, p0, p1, (40, 230, 40), 3, cv2.LINE_AA)
-    label = f"{snapshot.obstruction.kind} {snapshot.obstruction.report_id} at t={snapshot.stamp:.1f} s"
-    cv2.putText(image, label, (10, 25), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (40, 230, 40), 2, cv2.LINE_AA)
-    return image
+def _start_and_goal(fig: MapFigure, start: tuple[float, float] | None, goal: tuple[float, float]) -> None:
+    if start is not None:
+        fig.ax.plot(*start, "o", color=MARKS["start"], markersize=9, markeredgecolor="white")
+        fig.line_entry(MARKS["start"], "start", marker="o")
+    fig.ax.plot(*goal, "*", color=MARKS["goal"], markersize=14, markeredgecolor="white")
+    fig.line_entry(MARKS["goal"], "goal", marker="*")
 
 
-def costmap_picture(costmap: LayeredCostmap) -> RGBImage:
-    """The layers from above, north up, ``CELL_PX`` pixels per cell."""
-    h, w = costmap.grid.shape
-    img = np.empty((h, w, 3), dtype=np.uint8)
-    img[:] = _COLOURS["unscanned"]
-    img[costmap.scanned] = _COLOURS["scanned"]
-    img[costmap.obstructions > 0] = _COLOURS["obstruction"]
-    img[costmap.traversable & (costmap.obstructions > 0)] = _COLOURS["traversable"]
-    img[costmap.obstacles] = _COLOURS["obstacle"]
-    img[costmap.static] = _COLOURS["static"]
-    img = np.repeat(np.repeat(img, CELL_PX, axis=0), CELL_PX, axis=1)
-    return np.ascontiguousarray(img[::-1])
-
-
-def to_pixel(grid: GridSpec, x: float, y: float) -> tuple[int, int]:
-    """Pixel (column, row) of a world point in a :func:`costmap_picture`."""
-    col = (x - grid.origin_x) / grid.resolution * CELL_PX
-    row = grid.height * CELL_PX - (y - grid.origin_y) / grid.resolution * CELL_PX
-    return round(col), round(row)
-
-
-def _polyline(
-    img: RGBImage, grid: GridSpec, xy: Sequence[tuple[float, float]], colour: tuple[int, int, int], thickness: int
-) -> None:
-    if len(xy) < 2:
-        return
-    pts = np.array([to_pixel(grid, x, y) for x, y in xy], dtype=np.int32)
-    cv2.polylines(img, [pts], False, colour, thickness, cv2.LINE_AA)
-
-
-def plan_picture(snapshot: PlanSnapshot, goal: tuple[float, float]) -> RGBImage:
-    """Costmap layers with the plan in blue and every violating stretch in red."""
-    img = costmap_picture(snapshot.costmap)
-    grid = snapshot.costmap.grid
-    xy = [(p.x, p.y) for p in snapshot.plan.poses]
-    _polyline(img, grid, xy, _COLOURS["plan"], 3)
-    for v in snapshot.plan.violations:
-        lo, hi = max(v.entry_index - 1, 0), min(v.exit_index + 2, len(xy))
-        _polyline(img, grid, xy[lo:hi], _COLOURS["violation"], 5)
-    cv2.circle(img, to_pixel(grid, *xy[0]), 7, _COLOURS["start"], -1, cv2.LINE_AA)
-    cv2.circle(img, to_pixel(grid, *goal), 7, _COLOURS["goal"], -1, cv2.LINE_AA)
-    what = "sound" if snapshot.plan.is_sound else "crosses " + ", ".join(map(str, snapshot.plan.obstruction_ids))
-    cv2.putText(
-        img,
-        f"relaxed plan at t={snapshot.stamp:.1f} s: {what}",
-        (8, 22),
-        cv2.FONT_HERSHEY_SIMPLEX,
-        0.6,
-        (0, 0, 0),
-        2,
-        cv2.LINE_AA,
+def plan_figure(snapshot: PlanSnapshot, goal: tuple[float, float], scenario: str) -> Figure:
+    """The costmap the plan was made on, the plan in blue, each violating stretch in red."""
+    plan = snapshot.plan
+    what = (
+        "sound (crosses no obstruction)"
+        if plan.is_sound
+        else "crosses obstruction " + ", ".join(map(str, plan.obstruction_ids))
     )
-    return img
+    fig = MapFigure(
+        snapshot.costmap,
+        f"{scenario}: the relaxed plan at t = {snapshot.stamp:.1f} s\n{plan.length_m:.1f} m long, {what}",
+    )
+    xy = np.array([(p.x, p.y) for p in plan.poses], dtype=float)
+    fig.ax.plot(xy[:, 0], xy[:, 1], "-", color=MARKS["plan"], linewidth=2.0)
+    fig.line_entry(MARKS["plan"], "relaxed plan")
+    for v in plan.violations:
+        lo, hi = max(v.entry_index - 1, 0), min(v.exit_index + 2, len(xy))
+        fig.ax.plot(xy[lo:hi, 0], xy[lo:hi, 1], "-", color=MARKS["violation"], linewidth=4.0)
+        fig.line_entry(MARKS["violation"], "stretch crossing an obstruction", width=4.0)
+    _start_and_goal(fig, (float(xy[0, 0]), float(xy[0, 1])), goal)
+    return fig.finish()
 
 
-def run_picture(
-    recorder: RunRecorder, costmap: LayeredCostmap, goal: tuple[float, float], used_candidate: int | None
-) -> RGBImage:
-    """The final costmap, the base's trajectory (blue), candidate positions over time
-    (dots, darker = later; the used object's in magenta), start and goal."""
-    img = costmap_picture(costmap)
-    grid = costmap.grid
-    if recorder.candidate_track:
-        t_end = max(t for t, *_ in recorder.candidate_track) or 1.0
-        for t, cid, x, y in recorder.candidate_track:
-            shade = int(200 - 150 * t / t_end)
-            colour = (200, 40, 200) if cid == used_candidate else (shade, shade, 60)
-            cv2.circle(img, to_pixel(grid, x, y), 3, colour, -1, cv2.LINE_AA)
-    xy = [(x, y) for _, x, y, _ in recorder.trajectory]
-    _polyline(img, grid, xy, _COLOURS["trajectory"], 2)
-    if xy:
-        cv2.circle(img, to_pixel(grid, *xy[0]), 7, _COLOURS["start"], -1, cv2.LINE_AA)
-    cv2.circle(img, to_pixel(grid, *goal), 7, _COLOURS["goal"], -1, cv2.LINE_AA)
-    return img
+def run_figure(
+    recorder: RunRecorder,
+    costmap: LayeredCostmap,
+    goal: tuple[float, float],
+    used_candidate: int | None,
+    scenario: str,
+    stamp: float,
+) -> Figure:
+    """The final costmap, the base's trajectory, candidate positions over time (shaded by
+    the time they were seen; the used object's in magenta), start and goal."""
+    fig = MapFigure(
+        costmap,
+        f"{scenario}: the run until t = {stamp:.1f} s\nthe base's trajectory and where candidate objects were seen",
+    )
+    track = np.array([(t, cid, x, y) for t, cid, x, y in recorder.candidate_track], dtype=float).reshape(-1, 4)
+    if len(track):
+        used = track[:, 1] == (used_candidate if used_candidate is not None else -1)
+        others = track[~used]
+        if len(others):
+            dots = fig.ax.scatter(others[:, 2], others[:, 3], c=others[:, 0], cmap="viridis", s=10, zorder=3)
+            bar_ax = fig.figure.add_axes((0.66, 0.16, 0.25, 0.03))
+            fig.figure.colorbar(dots, cax=bar_ax, orientation="horizontal", label="candidate seen at t [s]")
+            fig.legend_entry(
+                fig.ax.scatter([], [], c=[[0.13, 0.57, 0.55]], s=10), "candidate position (colour: time seen)"
+            )
+        if used.any():
+            fig.ax.scatter(track[used, 2], track[used, 3], color=MARKS["used"], s=12, zorder=4)
+            fig.legend_entry(fig.ax.scatter([], [], color=MARKS["used"], s=12), "the used object's positions")
+    xy = np.array([(x, y) for _, x, y, _ in recorder.trajectory], dtype=float).reshape(-1, 2)
+    if len(xy):
+        fig.ax.plot(xy[:, 0], xy[:, 1], "-", color=MARKS["trajectory"], linewidth=1.6, zorder=5)
+        fig.line_entry(MARKS["trajectory"], "base trajectory (odometry)", width=1.6)
+    _start_and_goal(fig, (float(xy[0, 0]), float(xy[0, 1])) if len(xy) else None, goal)
+    return fig.finish()
 
 
-def save_png(path: Path, image: RGBImage) -> None:
-    Image.fromarray(np.ascontiguousarray(image)).save(path)
-
-
-def save_gif(path: Path, frames: Sequence[RGBImage], frame_ms: int = 100, max_width: int = 480) -> None:
-    """An animated GIF of ``frames``, scaled down to ``max_width`` pixels."""
-    images = []
-    for f in frames:
-        img = Image.fromarray(np.ascontiguousarray(f))
-        if img.width > max_width:
-            img = img.resize((max_width, round(img.height * max_width / img.width)))
-        images.append(img.convert("P", palette=Image.Palette.ADAPTIVE, colors=128))
-    images[0].save(path, save_all=True, append_images=images[1:], duration=frame_ms, loop=0, optimize=True)
+def candidates_figure(
+    snapshot: VerdictSnapshot,
+    costmap: LayeredCostmap,
+    goal: tuple[float, float],
+    scenario: str,
+    robot: Pose2D | None = None,
+) -> Figure:
+    """Every candidate's box on the map, coloured and labelled by its verdict."""
+    query = snapshot.query
+    need = (
+        "no query yet"
+        if query is None
+        else f"query: >= {query.min_length:.2f} m long, >= {query.min_width:.2f} m wide, "
+        f"<= {query.max_thickness * 100:.0f} cm thick"
+    )
+    fig = MapFigure(costmap, f"{scenario}: candidate objects and their verdicts at t = {snapshot.stamp:.1f} s\n{need}")
+    for verdict in VERDICTS:
+        for v in (v for v in snapshot.verdicts if v.verdict == verdict):
+            colour = VERDICT_COLOURS[verdict]
+            corners = rectangle_corners(v.center_xy, (v.length, v.width), v.yaw)
+            fig.ax.add_patch(Polygon(corners, closed=True, facecolor=(*colour, 0.35), edgecolor=colour, linewidth=1.8))
+            fig.ax.annotate(
+                v.label,
+                xy=v.center_xy,
+                xytext=(6, 6),
+                textcoords="offset points",
+                fontsize=8,
+                color=colour,
+                fontweight="bold",
+                bbox={"boxstyle": "round,pad=0.15", "facecolor": "white", "edgecolor": "none", "alpha": 0.8},
+                zorder=6,
+            )
+            fig.legend_entry(
+                Polygon(np.zeros((3, 2)), facecolor=(*colour, 0.35), edgecolor=colour), VERDICT_MEANING[verdict]
+            )
+    if robot is not None:
+        fig.ax.plot(robot.x, robot.y, "s", color=MARKS["robot"], markersize=8)
+        fig.line_entry(MARKS["robot"], "robot (odometry)", marker="s")
+    _start_and_goal(fig, None, goal)
+    return fig.finish()
 
 
 def write_pictures(
@@ -160,20 +161,38 @@ def write_pictures(
     final_costmap: LayeredCostmap,
     goal: tuple[float, float],
     used_candidate: int | None,
+    scenario: str = "",
+    stamp: float = 0.0,
 ) -> dict[str, str]:
     """Write the pictures there is material for; returns name -> file name."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    written: dict[str, str] = {}
+    figures: dict[str, Figure] = {}
     if recorder.first_detection is not None:
-        save_png(out_dir / "detection.png", detection_picture(recorder.first_detection))
-        written["detection"] = "detection.png"
+        figures["detection"] = detection_figure(recorder.first_detection, scenario)
     plan = recorder.first_blocked_plan or recorder.last_plan
     if plan is not None:
-        save_png(out_dir / "plan.png", plan_picture(plan, goal))
-        written["plan"] = "plan.png"
-    save_png(out_dir / "run.png", run_picture(recorder, final_costmap, goal, used_candidate))
-    written["run"] = "run.png"
+        figures["plan"] = plan_figure(plan, goal, scenario)
+    figures["run"] = run_figure(recorder, final_costmap, goal, used_candidate, scenario, stamp)
+    verdicts = recorder.candidate_verdicts
+    if verdicts is not None and verdicts.verdicts:
+        pose = recorder.trajectory_pose_at(verdicts.stamp)
+        figures["candidates"] = candidates_figure(verdicts, final_costmap, goal, scenario, pose)
+    written: dict[str, str] = {}
+    for name, figure in figures.items():
+        save_figure(figure, out_dir / f"{name}.png")
+        written[name] = f"{name}.png"
     if recorder.video_frames:
         save_gif(out_dir / "run.gif", recorder.video_frames)
         written["video"] = "run.gif"
     return written
+
+
+def save_gif(path: Path, frames: Sequence[np.ndarray], frame_ms: int = 100, max_width: int = 480) -> None:
+    """An animated GIF of ``frames``, scaled down to ``max_width`` pixels."""
+    images = []
+    for f in frames:
+        img = Image.fromarray(np.ascontiguousarray(f))
+        if img.width > max_width:
+            img = img.resize((max_width, round(img.height * max_width / img.width)))
+        images.append(img.convert("P", palette=Image.Palette.ADAPTIVE, colors=128))
+    images[0].save(path, save_all=True, append_images=images[1:], duration=frame_ms, loop=0, optimize=True)
