@@ -57,9 +57,9 @@ def _build_parser() -> argparse.ArgumentParser:
         "--view",
         choices=("ascii", "unicode", "none"),
         default="unicode",
-        help="live tree snapshots on stdout (default: unicode)",
+        help="live tree snapshots on stdout (default: unicode); every snapshot also goes to OUT/tree.log",
     )
-    run.add_argument("--video", action="store_true", help="also write run.gif (third-person view every 0.5 s)")
+    _add_recording_options(run)
     run.add_argument(
         "--time-limit",
         type=_positive_float,
@@ -102,6 +102,18 @@ def _build_parser() -> argparse.ArgumentParser:
         help="only these families, dealt round-robin (default: all)",
     )
     return parser
+
+
+def _add_recording_options(parser: argparse.ArgumentParser) -> None:
+    """--video (what a run records besides its report)."""
+    parser.add_argument(
+        "--video",
+        nargs="?",
+        const="mp4",
+        choices=("mp4", "gif"),
+        default=None,
+        help="also write run.mp4 (or run.gif with --video gif): third-person view and head camera every 0.5 s",
+    )
 
 
 def _version() -> str:

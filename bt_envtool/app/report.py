@@ -95,7 +95,6 @@ class RunRecorder:
     last_plan: PlanSnapshot | None = None
     targets: dict[int, Candidate] = field(default_factory=dict)
     candidate_verdicts: VerdictSnapshot | None = None  # the latest judged ones (candidates.png)
-    video_frames: list[np.ndarray] = field(default_factory=list)
     _client: py_trees.blackboard.Client | None = None
     _verdict_inputs: tuple[object, ...] = ()
     _plan_version: int = -1

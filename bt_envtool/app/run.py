@@ -38,6 +38,7 @@ from bt_envtool.app.ground_truth import ground_truth
 from bt_envtool.app.report import RunRecorder, build_report, summary_text, write_report
 from bt_envtool.app.run_pictures import write_pictures
 from bt_envtool.app.tree_loading import DEFAULT_TREE, build_tree
+from bt_envtool.app.video import RunVideo, VideoFormat
 from bt_envtool.app.views import ProgressDisplay, TreeSnapshots, ViewStyle, leaf_description
 from bt_envtool.behaviours import keys
 from bt_envtool.geometry import Pose2D
@@ -48,7 +49,6 @@ from bt_envtool.services import Services, create_services, normalise_seed
 _log = logging.getLogger(__name__)
 
 DEFAULT_TIME_LIMIT_S = 900.0
-VIDEO_PERIOD_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -58,10 +58,13 @@ class RunOptions:
     Attributes:
         tree: ``MODULE:FUNCTION`` returning the root behaviour.
         seed: overrides the scenario's seed.
-        out_dir: where report.json and the pictures go (None: nowhere).
+        out_dir: where report.json, the pictures, ``tree.log`` (every tree snapshot, as the
+            live view prints them) and the video go (None: nowhere).
         view: live tree snapshots on ``stdout`` (``none``: off).
         progress: the progress line on ``stderr``.
-        video: record third-person frames every 0.5 s of simulated time (run.gif).
+        video: ``mp4`` (run.mp4) or ``gif`` (run.gif): the third-person view and the head
+            camera side by side every 0.5 s of simulated time (:mod:`bt_envtool.app.video`);
+            None: no video.
         time_limit_s: simulated time [s] after which the run ends with ``timeout``.
         deterministic: wait for background compute after every tick (see the module docstring).
         pictures: write detection.png, plan.png, run.png.
@@ -76,7 +79,7 @@ class RunOptions:
     out_dir: Path | None = Path("out")
     view: ViewStyle = "unicode"
     progress: bool = True
-    video: bool = False
+    video: VideoFormat | None = None
     time_limit_s: float = DEFAULT_TIME_LIMIT_S
     deterministic: bool = True
     pictures: bool = True
@@ -138,13 +141,29 @@ class _Episode:
         self.services: Services = create_services(scenario.map, self.seed, options.deterministic)
         self.tree = py_trees.trees.BehaviourTree(self.root)
         self.recorder = RunRecorder()
-        self.snapshots = TreeSnapshots(stdout, options.view, lambda: self.robot.time)
+        self._open_outputs()
+        self.snapshots = TreeSnapshots(stdout, options.view, lambda: self.robot.time, self.tree_log)
         self.progress = ProgressDisplay(stderr, enabled=options.progress)
         self.ticks = 0
-        self._next_video = 0.0
+        self.video_file: str | None = None
         half = 0.5 * min(PR2_BASE.body_length, PR2_BASE.body_width) - 0.06
         grid = np.linspace(-half, half, 12)
         self._body_samples = [(x, y) for x in grid for y in grid]
+
+    def _open_outputs(self) -> None:
+        """``OUT/tree.log`` and the video, each when asked for."""
+        out, opts = self.options.out_dir, self.options
+        self.tree_log: TextIO | None = None
+        if out is not None:
+            out.mkdir(parents=True, exist_ok=True)
+            self.tree_log = (out / "tree.log").open("w", encoding="utf-8")
+        self.video = RunVideo(out, opts.video) if opts.video is not None and out is not None else None
+
+    def _close_outputs(self, outcome: str, reason: str) -> None:
+        if self.tree_log is not None:
+            self.tree_log.close()
+        if self.video is not None:
+            self.video_file = self.video.close()
 
     def _write_task(self) -> None:
         client = py_trees.blackboard.Client(name="runner")
@@ -176,12 +195,15 @@ class _Episode:
         self.tree.add_visitor(self.snapshots.visitor)
         self.tree.add_post_tick_handler(self.snapshots)
         self.recorder.attach()
+        ended = ("error", "the run ended by an exception")
         try:
-            return self._loop()
+            ended = self._loop()
         except KeyboardInterrupt:
-            return "error", f"interrupted by the user (Ctrl-C) at t = {self.robot.time:.1f} s"
+            ended = ("error", f"interrupted by the user (Ctrl-C) at t = {self.robot.time:.1f} s")
         finally:
             self._stop()
+            self._close_outputs(*ended)
+        return ended
 
     def _loop(self) -> tuple[str, str]:
         executor = self.services.executor
@@ -237,9 +259,10 @@ class _Episode:
         self.progress.update(self.robot.time, wall, self.robot.base_pose(), leaf_description(self.root))
 
     def _record_video(self) -> None:
-        if self.options.video and self.robot.time >= self._next_video - 1e-9:
-            self.recorder.video_frames.append(self.world.render_third_person())
-            self._next_video = self.robot.time + VIDEO_PERIOD_S
+        if self.video is not None and self.video.due(self.robot.time):
+            frame = self.recorder.get(keys.FRAME)  # the latest head frame the robot captured
+            head = None if frame is None else frame.rgb
+            self.video.add(self.robot.time, self.world.render_third_person(), head, leaf_description(self.root))
 
     def _stop(self) -> None:
         self.robot.set_base_velocity(0.0, 0.0, 0.0)
@@ -274,6 +297,8 @@ def run_episode(
             )
         except Exception:
             _log.warning("writing the pictures failed", exc_info=True)
+    if episode.video_file is not None:
+        pictures["video"] = episode.video_file
     report = build_report(
         outcome=outcome,
         reason=reason,

@@ -11,7 +11,6 @@ pictures have axes in metres and a scale bar (:mod:`bt_envtool.app.map_figures`)
   were perceived over time;
 * ``candidates.png``: the map with every candidate's box labelled with its verdict
   (:mod:`bt_envtool.app.candidate_verdicts`).
-* ``run.gif`` (``--video``): third-person frames.
 
 Each ``*_figure`` function returns the ``Figure`` (tests read its legend back);
 :func:`write_pictures` saves the ones there is material for.
@@ -20,13 +19,11 @@ Each ``*_figure`` function returns the ``Figure`` (tests read its legend back);
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
-from PIL import Image
 
 from bt_envtool.app.candidate_verdicts import VERDICT_MEANING, VERDICTS, VerdictSnapshot
 from bt_envtool.app.detection_figure import detection_figure
@@ -181,18 +178,4 @@ def write_pictures(
     for name, figure in figures.items():
         save_figure(figure, out_dir / f"{name}.png")
         written[name] = f"{name}.png"
-    if recorder.video_frames:
-        save_gif(out_dir / "run.gif", recorder.video_frames)
-        written["video"] = "run.gif"
     return written
-
-
-def save_gif(path: Path, frames: Sequence[np.ndarray], frame_ms: int = 100, max_width: int = 480) -> None:
-    """An animated GIF of ``frames``, scaled down to ``max_width`` pixels."""
-    images = []
-    for f in frames:
-        img = Image.fromarray(np.ascontiguousarray(f))
-        if img.width > max_width:
-            img = img.resize((max_width, round(img.height * max_width / img.width)))
-        images.append(img.convert("P", palette=Image.Palette.ADAPTIVE, colors=128))
-    images[0].save(path, save_all=True, append_images=images[1:], duration=frame_ms, loop=0, optimize=True)

@@ -53,24 +53,32 @@ def status_signature(visited: dict[uuid.UUID, Status], tip: Behaviour | None) ->
 
 class TreeSnapshots:
     """Post-tick handler: writes the tree (statuses + feedback of the nodes ticked) when
-    the statuses changed since the last snapshot, headed by the simulated time."""
+    the statuses changed since the last snapshot, headed by the simulated time.
 
-    def __init__(self, stream: TextIO, style: ViewStyle, clock: Callable[[], float]) -> None:
-        self.stream, self.style, self.clock = stream, style, clock
+    Every snapshot goes to ``stream`` (the live view; ``style`` ``none``: off) and to
+    ``log`` (e.g. ``OUT/tree.log``, the tree's history to read after the run; written in
+    ``style``, or unicode when the live view is off)."""
+
+    def __init__(self, stream: TextIO, style: ViewStyle, clock: Callable[[], float], log: TextIO | None = None) -> None:
+        self.stream, self.style, self.clock, self.log = stream, style, clock, log
         self.visitor = SnapshotVisitor()
         self._last: tuple[object, ...] | None = None
         self.printed = 0
 
     def __call__(self, tree: py_trees.trees.BehaviourTree) -> None:
-        if self.style == "none":
+        if self.style == "none" and self.log is None:
             return
         signature = status_signature(self.visitor.visited, tree.root.tip())
         if signature == self._last:
             return
         self._last = signature
-        text = render_tree(tree.root, self.style, self.visitor.visited, self.visitor.previously_visited)
-        self.stream.write(f"--- t = {self.clock():.2f} s ---\n{text}")
-        self.stream.flush()
+        style: ViewStyle = "unicode" if self.style == "none" else self.style
+        text = render_tree(tree.root, style, self.visitor.visited, self.visitor.previously_visited)
+        snapshot = f"--- t = {self.clock():.2f} s ---\n{text}"
+        streams = ([] if self.style == "none" else [self.stream]) + ([] if self.log is None else [self.log])
+        for out in streams:
+            out.write(snapshot)
+            out.flush()
         self.printed += 1
 
 
