@@ -105,7 +105,7 @@ def _build_parser() -> argparse.ArgumentParser:
 
 
 def _add_recording_options(parser: argparse.ArgumentParser) -> None:
-    """--video (what a run records besides its report)."""
+    """--video, --record and --record-every (what a run records besides its report)."""
     parser.add_argument(
         "--video",
         nargs="?",
@@ -113,6 +113,20 @@ def _add_recording_options(parser: argparse.ArgumentParser) -> None:
         choices=("mp4", "gif"),
         default=None,
         help="also write run.mp4 (or run.gif with --video gif): third-person view and head camera every 0.5 s",
+    )
+    parser.add_argument(
+        "--record",
+        type=Path,
+        default=None,
+        metavar="FILE.rrd",
+        help="write a Rerun recording of the run (open it with `rerun FILE.rrd`)",
+    )
+    parser.add_argument(
+        "--record-every",
+        type=_positive_int,
+        default=1,
+        metavar="N",
+        help="log every N-th head camera frame's images into the recording (default: 1, every frame)",
     )
 
 
@@ -124,6 +138,16 @@ def _version() -> str:
         return version("bt-envtool")
     except PackageNotFoundError:
         return "(not installed: run scripts/setup.sh)"
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
+    return value
 
 
 def _positive_float(text: str) -> float:
@@ -175,6 +199,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         out_dir=args.out,
         view=args.view,
         video=args.video,
+        record=args.record,
+        record_every=args.record_every,
         time_limit_s=args.time_limit,
         progress=not args.no_progress,
         deterministic=not args.async_compute,

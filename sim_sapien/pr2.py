@@ -204,6 +204,14 @@ class PR2:
         x, y, yaw = self.positions(VIRTUAL_JOINTS)
         return Pose2D(float(x), float(y), wrap_angle(float(yaw)))
 
+    def link_poses(self) -> dict[str, FloatArray]:
+        """Every link's 4x4 pose in the world, by link name: for display only (a recording
+        shows the arms move); nothing that decides may read it."""
+        return {
+            link.name: np.asarray(link.entity_pose.to_transformation_matrix(), dtype=float)
+            for link in self.articulation.links
+        }
+
     def base_velocity_body(self) -> FloatArray:
         vx, vy, wz = self.velocities(VIRTUAL_JOINTS)
         yaw = self.positions(VIRTUAL_JOINTS)[2]

@@ -27,7 +27,7 @@ import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 import py_trees
@@ -45,6 +45,9 @@ from bt_envtool.geometry import Pose2D
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.scenario import Scenario
 from bt_envtool.services import Services, create_services, normalise_seed
+
+if TYPE_CHECKING:
+    from bt_envtool.app.recording import RunRecording
 
 _log = logging.getLogger(__name__)
 
@@ -65,6 +68,8 @@ class RunOptions:
         video: ``mp4`` (run.mp4) or ``gif`` (run.gif): the third-person view and the head
             camera side by side every 0.5 s of simulated time (:mod:`bt_envtool.app.video`);
             None: no video.
+        record: write a Rerun recording (.rrd) here (:mod:`bt_envtool.app.recording`).
+        record_every: log every n-th head camera frame's images into the recording.
         time_limit_s: simulated time [s] after which the run ends with ``timeout``.
         deterministic: wait for background compute after every tick (see the module docstring).
         pictures: write detection.png, plan.png, run.png.
@@ -80,6 +85,8 @@ class RunOptions:
     view: ViewStyle = "unicode"
     progress: bool = True
     video: VideoFormat | None = None
+    record: Path | None = None
+    record_every: int = 1
     time_limit_s: float = DEFAULT_TIME_LIMIT_S
     deterministic: bool = True
     pictures: bool = True
@@ -151,19 +158,30 @@ class _Episode:
         self._body_samples = [(x, y) for x in grid for y in grid]
 
     def _open_outputs(self) -> None:
-        """``OUT/tree.log`` and the video, each when asked for."""
+        """``OUT/tree.log``, the video and the recording, each when asked for."""
         out, opts = self.options.out_dir, self.options
         self.tree_log: TextIO | None = None
         if out is not None:
             out.mkdir(parents=True, exist_ok=True)
             self.tree_log = (out / "tree.log").open("w", encoding="utf-8")
         self.video = RunVideo(out, opts.video) if opts.video is not None and out is not None else None
+        self.recording: RunRecording | None = None
+        if opts.record is not None:
+            from bt_envtool.app.recording import RunRecording  # rerun loads in seconds: only when recording
+            from sim_sapien.pr2_description import prepared_urdf_text
+
+            costmap, urdf = self.services.costmap, prepared_urdf_text()
+            self.recording = RunRecording(
+                opts.record, costmap, opts.record_every, self.world.pr2.link_poses, urdf, self.scenario.name
+            )
 
     def _close_outputs(self, outcome: str, reason: str) -> None:
         if self.tree_log is not None:
             self.tree_log.close()
         if self.video is not None:
             self.video_file = self.video.close()
+        if self.recording is not None:
+            self.recording.close(self.robot.time, outcome, reason)
 
     def _write_task(self) -> None:
         client = py_trees.blackboard.Client(name="runner")
@@ -195,6 +213,8 @@ class _Episode:
         self.tree.add_visitor(self.snapshots.visitor)
         self.tree.add_post_tick_handler(self.snapshots)
         self.recorder.attach()
+        if self.recording is not None:
+            self.recording.attach()
         ended = ("error", "the run ended by an exception")
         try:
             ended = self._loop()
@@ -217,6 +237,8 @@ class _Episode:
             if executor.deterministic:
                 executor.wait_pending()
             self.recorder.after_tick(self.robot.time)
+            if self.recording is not None:
+                self.recording.after_tick(self.robot.time, self.root, self.services.timings)
             self._show()
             if self.options.stop_when is not None:
                 why = self.options.stop_when(self)
