@@ -16,6 +16,7 @@ status, the timings, and, for display only, the simulator's link poses, and logs
 
 from __future__ import annotations
 
+import datetime
 import logging
 import math
 from collections.abc import Callable
@@ -45,6 +46,11 @@ TRAJECTORY = "world/robot/trajectory"
 ODOMETRY = "world/robot/odometry"
 TREE_STATUS = "tree/status"
 TRAJECTORY_EVERY_S = 1.0
+# Rerun's default batcher cuts a chunk every 200 ms of wall time: with ~60 link entities
+# logged per frame that is one tiny chunk per link and frame, each with its own schema
+# (measured: 6.6 MB of overhead for 85 transforms x 50 frames; 0.5 MB with this config).
+FLUSH_TICK = datetime.timedelta(seconds=5)
+FLUSH_BYTES = 32 * 2**20
 COSTMAP_EVERY_S = 1.0  # the layers that changed, at most this often (the scanned space grows every frame)
 
 _READ = (
@@ -98,7 +104,9 @@ class RunRecording:
         self.path, self.every_n_frames, self.link_poses = path, every_n_frames, link_poses
         self.grid = costmap.grid
         path.parent.mkdir(parents=True, exist_ok=True)
-        self.stream = rr.RecordingStream(APPLICATION_ID)
+        self.stream = rr.RecordingStream(
+            APPLICATION_ID, batcher_config=rr.ChunkBatcherConfig(flush_tick=FLUSH_TICK, flush_num_bytes=FLUSH_BYTES)
+        )
         self.stream.set_log_time_enabled(False)  # only simulated time and ticks: same run, same timeline
         self.stream.save(str(path))
         if name:
