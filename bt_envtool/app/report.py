@@ -94,7 +94,8 @@ class RunRecorder:
     first_blocked_plan: PlanSnapshot | None = None
     last_plan: PlanSnapshot | None = None
     targets: dict[int, Candidate] = field(default_factory=dict)
-    candidate_verdicts: VerdictSnapshot | None = None  # the latest judged ones (candidates.png)
+    candidate_verdicts: VerdictSnapshot | None = None  # the decision's verdicts (candidates.png)
+    candidate_costmap: LayeredCostmap | None = None  # the costmap then (copied)
     _client: py_trees.blackboard.Client | None = None
     _verdict_inputs: tuple[object, ...] = ()
     _plan_version: int = -1
@@ -152,6 +153,8 @@ class RunRecorder:
         snapshot = VerdictSnapshot(stamp, verdicts, query)
         if self.candidate_verdicts is None or _verdict_rank(snapshot) >= _verdict_rank(self.candidate_verdicts):
             self.candidate_verdicts = snapshot
+            costmap: LayeredCostmap | None = self.get(keys.COSTMAP)
+            self.candidate_costmap = None if costmap is None else costmap.copy()
 
     def trajectory_pose_at(self, stamp: float) -> Pose2D | None:
         """The base pose (odometry) recorded last at or before ``stamp``."""

@@ -126,25 +126,29 @@ def candidates_figure(
         f"<= {query.max_thickness * 100:.0f} cm thick"
     )
     fig = MapFigure(costmap, f"{scenario}: candidate objects and their verdicts at t = {snapshot.stamp:.1f} s\n{need}")
-    for verdict in VERDICTS:
-        for v in (v for v in snapshot.verdicts if v.verdict == verdict):
+    for verdict in VERDICTS:  # the legend in this order
+        if any(v.verdict == verdict for v in snapshot.verdicts):
             colour = VERDICT_COLOURS[verdict]
-            corners = rectangle_corners(v.center_xy, (v.length, v.width), v.yaw)
-            fig.ax.add_patch(Polygon(corners, closed=True, facecolor=(*colour, 0.35), edgecolor=colour, linewidth=1.8))
-            fig.ax.annotate(
-                v.label,
-                xy=v.center_xy,
-                xytext=(6, 6),
-                textcoords="offset points",
-                fontsize=8,
-                color=colour,
-                fontweight="bold",
-                bbox={"boxstyle": "round,pad=0.15", "facecolor": "white", "edgecolor": "none", "alpha": 0.8},
-                zorder=6,
-            )
-            fig.legend_entry(
-                Polygon(np.zeros((3, 2)), facecolor=(*colour, 0.35), edgecolor=colour), VERDICT_MEANING[verdict]
-            )
+            patch = Polygon(np.zeros((3, 2)), facecolor=(*colour, 0.35), edgecolor=colour)
+            fig.legend_entry(patch, VERDICT_MEANING[verdict])
+    placed: list[tuple[float, float]] = []
+    for v in sorted(snapshot.verdicts, key=lambda v: -VERDICTS.index(v.verdict)):  # the target drawn last, on top
+        colour = VERDICT_COLOURS[v.verdict]
+        corners = rectangle_corners(v.center_xy, (v.length, v.width), v.yaw)
+        fig.ax.add_patch(Polygon(corners, closed=True, facecolor=(*colour, 0.35), edgecolor=colour, linewidth=1.8))
+        near = sum(1 for p in placed if abs(p[0] - v.center_xy[0]) < 1.5 and abs(p[1] - v.center_xy[1]) < 0.6)
+        placed.append(v.center_xy)
+        fig.ax.annotate(
+            v.label,
+            xy=v.center_xy,
+            xytext=(6, 6 + 12 * near),  # labels of boxes close together stacked, not on top of each other
+            textcoords="offset points",
+            fontsize=8,
+            color=colour,
+            fontweight="bold",
+            bbox={"boxstyle": "round,pad=0.15", "facecolor": "white", "edgecolor": "none", "alpha": 0.8},
+            zorder=6,
+        )
     if robot is not None:
         fig.ax.plot(robot.x, robot.y, "s", color=MARKS["robot"], markersize=8)
         fig.line_entry(MARKS["robot"], "robot (odometry)", marker="s")
@@ -173,7 +177,8 @@ def write_pictures(
     verdicts = recorder.candidate_verdicts
     if verdicts is not None and verdicts.verdicts:
         pose = recorder.trajectory_pose_at(verdicts.stamp)
-        figures["candidates"] = candidates_figure(verdicts, final_costmap, goal, scenario, pose)
+        costmap = recorder.candidate_costmap or final_costmap
+        figures["candidates"] = candidates_figure(verdicts, costmap, goal, scenario, pose)
     written: dict[str, str] = {}
     for name, figure in figures.items():
         save_figure(figure, out_dir / f"{name}.png")
