@@ -131,29 +131,50 @@ def candidates_figure(
             colour = VERDICT_COLOURS[verdict]
             patch = Polygon(np.zeros((3, 2)), facecolor=(*colour, 0.35), edgecolor=colour)
             fig.legend_entry(patch, VERDICT_MEANING[verdict])
-    placed: list[tuple[float, float]] = []
+    placed: list[tuple[float, float, float, float]] = []
     for v in sorted(snapshot.verdicts, key=lambda v: -VERDICTS.index(v.verdict)):  # the target drawn last, on top
         colour = VERDICT_COLOURS[v.verdict]
         corners = rectangle_corners(v.center_xy, (v.length, v.width), v.yaw)
         fig.ax.add_patch(Polygon(corners, closed=True, facecolor=(*colour, 0.35), edgecolor=colour, linewidth=1.8))
-        near = sum(1 for p in placed if abs(p[0] - v.center_xy[0]) < 1.5 and abs(p[1] - v.center_xy[1]) < 0.6)
-        placed.append(v.center_xy)
-        fig.ax.annotate(
-            v.label,
-            xy=v.center_xy,
-            xytext=(6, 6 + 12 * near),  # labels of boxes close together stacked, not on top of each other
-            textcoords="offset points",
+        text = f"#{v.candidate_id} {v.verdict}"
+        x, y = _free_label_spot(placed, v.center_xy[0] + 0.15, v.center_xy[1] + 0.1, 0.13 * len(text), 0.3)
+        fig.ax.text(
+            x,
+            y,
+            text,
             fontsize=8,
             color=colour,
             fontweight="bold",
+            va="bottom",
             bbox={"boxstyle": "round,pad=0.15", "facecolor": "white", "edgecolor": "none", "alpha": 0.8},
             zorder=6,
         )
+    lines = [v.label for v in snapshot.verdicts[:MAX_LISTED]]
+    if len(snapshot.verdicts) > MAX_LISTED:
+        lines.append(f"... and {len(snapshot.verdicts) - MAX_LISTED} more")
+    fig.figure.text(0.64, 0.09, "\n".join(["every candidate:", *lines]), fontsize=7.5, va="bottom", ha="left")
     if robot is not None:
         fig.ax.plot(robot.x, robot.y, "s", color=MARKS["robot"], markersize=8)
         fig.line_entry(MARKS["robot"], "robot (odometry)", marker="s")
     _start_and_goal(fig, None, goal)
     return fig.finish()
+
+
+MAX_LISTED = 12  # candidates listed with their reasons beside the map
+
+
+def _free_label_spot(
+    placed: list[tuple[float, float, float, float]], x: float, y: float, width: float, height: float
+) -> tuple[float, float]:
+    """Where a label of ``width`` x ``height`` [m] goes at (x, y) or stacked above it, clear
+    of the labels ``placed`` before (their boxes, updated here)."""
+    for _ in range(12):
+        box = (x, y, x + width, y + height)
+        if not any(box[0] < b[2] and b[0] < box[2] and box[1] < b[3] and b[1] < box[3] for b in placed):
+            break
+        y += height
+    placed.append((x, y, x + width, y + height))
+    return x, y
 
 
 def write_pictures(

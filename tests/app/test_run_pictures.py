@@ -119,10 +119,11 @@ def test_map_pictures_have_metre_axes_a_scale_bar_and_a_title(name: str) -> None
 
 
 def test_candidate_boxes_are_labelled_with_their_verdicts() -> None:
-    ax = _candidates().axes[0]
-    labels = {t.get_text() for t in ax.texts}
-    assert {"#1 target", "#4 excluded", "#5 suitable", "#3 rejected: not_flat"} <= labels
-    assert "#2 rejected: too_short, too_narrow, too_thick, too_heavy" in labels
+    figure = _candidates()
+    labels = {t.get_text() for t in figure.axes[0].texts}
+    assert labels == {"#1 target", "#2 rejected", "#3 rejected", "#4 excluded", "#5 suitable"}
+    listed = "\n".join(t.get_text() for t in figure.texts)  # beside the map, with the reasons
+    assert "#2 rejected: too_short, too_narrow, too_thick, too_heavy\n#3 rejected: not_flat" in listed
 
 
 def test_detection_title_gives_the_measured_size() -> None:
