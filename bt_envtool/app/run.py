@@ -72,7 +72,7 @@ class RunOptions:
         record_every: log every n-th head camera frame's images into the recording.
         time_limit_s: simulated time [s] after which the run ends with ``timeout``.
         deterministic: wait for background compute after every tick (see the module docstring).
-        pictures: write detection.png, plan.png, run.png.
+        pictures: write detection.png, plan.png, run.png, candidates.png.
         tree_params: keyword arguments for the tree function.
         stop_when: called after every tick with the episode (its ``world``, ``robot``,
             ``services``, ``root``); a returned sentence ends the run with outcome

@@ -118,6 +118,8 @@ class RunVideo:
                 pixelformat="yuv420p",
                 macro_block_size=16,
                 ffmpeg_log_level="error",
+                # one encoder thread: on a small machine a wall-clock-budgeted planner shares the cores
+                output_params=["-threads", "1"],
             )
         self._writer.append_data(frame)
 
