@@ -57,9 +57,9 @@ def _build_parser() -> argparse.ArgumentParser:
         "--view",
         choices=("ascii", "unicode", "none"),
         default="unicode",
-        help="live tree snapshots on stdout (default: unicode)",
+        help="live tree snapshots on stdout (default: unicode); every snapshot also goes to OUT/tree.log",
     )
-    run.add_argument("--video", action="store_true", help="also write run.gif (third-person view every 0.5 s)")
+    _add_recording_options(run)
     run.add_argument(
         "--time-limit",
         type=_positive_float,
@@ -106,6 +106,32 @@ def _build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _add_recording_options(parser: argparse.ArgumentParser) -> None:
+    """--video, --record and --record-every (what a run records besides its report)."""
+    parser.add_argument(
+        "--video",
+        nargs="?",
+        const="mp4",
+        choices=("mp4", "gif"),
+        default=None,
+        help="also write run.mp4 (or run.gif with --video gif): third-person view and head camera every 0.5 s",
+    )
+    parser.add_argument(
+        "--record",
+        type=Path,
+        default=None,
+        metavar="FILE.rrd",
+        help="write a Rerun recording of the run (open it with `rerun FILE.rrd`)",
+    )
+    parser.add_argument(
+        "--record-every",
+        type=_positive_int,
+        default=1,
+        metavar="N",
+        help="log every N-th head camera frame's images into the recording (default: 1, every frame)",
+    )
+
+
 def _version() -> str:
     """The installed distribution's version (its metadata, written from pyproject.toml)."""
     from importlib.metadata import PackageNotFoundError, version
@@ -114,6 +140,16 @@ def _version() -> str:
         return version("bt-envtool")
     except PackageNotFoundError:
         return "(not installed: run scripts/setup.sh)"
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
+    return value
 
 
 def _positive_float(text: str) -> float:
@@ -165,6 +201,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         out_dir=args.out,
         view=args.view,
         video=args.video,
+        record=args.record,
+        record_every=args.record_every,
         time_limit_s=args.time_limit,
         progress=not args.no_progress,
         deterministic=not args.async_compute,
@@ -218,16 +256,6 @@ _COMMANDS = {
 EXIT_INTERRUPTED = 130
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
-
-
 def _add_batch_commands(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     batch = sub.add_parser("batch", help="run every scenario of a folder as one episode on Ray, then summarise")
     batch.add_argument("dir", type=Path, metavar="DIR", help="folder of scenario files (and manifest.jsonl)")
@@ -254,6 +282,10 @@ def _add_batch_commands(sub: argparse._SubParsersAction) -> None:  # type: ignor
         help=f"each episode's simulated-time limit [s] (default: {DEFAULT_TIME_LIMIT_S:.0f})",
     )
     batch.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    batch.add_argument("--record", action="store_true", help="each episode also writes OUT/runs/NAME/run.rrd (Rerun)")
+    batch.add_argument(
+        "--video", nargs="?", const="mp4", choices=("mp4", "gif"), default=None, help="each episode also writes run.mp4"
+    )
     summarize = sub.add_parser("summarize", help="write OUT/summary.json, .md, .png from OUT/results.jsonl")
     summarize.add_argument("out", type=Path, metavar="OUT", help="a batch's output folder")
 
@@ -269,6 +301,8 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         episode_timeout_s=args.episode_timeout,
         time_limit_s=args.time_limit,
         progress=not args.no_progress,
+        record=args.record,
+        video=args.video,
     )
     try:
         result = run_batch(args.dir, args.out, options)

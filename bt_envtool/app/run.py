@@ -27,7 +27,7 @@ import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 import py_trees
@@ -38,6 +38,7 @@ from bt_envtool.app.ground_truth import ground_truth
 from bt_envtool.app.report import RunRecorder, build_report, summary_text, write_report
 from bt_envtool.app.run_pictures import write_pictures
 from bt_envtool.app.tree_loading import DEFAULT_TREE, build_tree
+from bt_envtool.app.video import RunVideo, VideoFormat
 from bt_envtool.app.views import ProgressDisplay, TreeSnapshots, ViewStyle, leaf_description
 from bt_envtool.behaviours import keys
 from bt_envtool.geometry import Pose2D
@@ -45,10 +46,12 @@ from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.scenario import Scenario
 from bt_envtool.services import Services, create_services, normalise_seed
 
+if TYPE_CHECKING:
+    from bt_envtool.app.recording import RunRecording
+
 _log = logging.getLogger(__name__)
 
 DEFAULT_TIME_LIMIT_S = 900.0
-VIDEO_PERIOD_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -58,13 +61,18 @@ class RunOptions:
     Attributes:
         tree: ``MODULE:FUNCTION`` returning the root behaviour.
         seed: overrides the scenario's seed.
-        out_dir: where report.json and the pictures go (None: nowhere).
+        out_dir: where report.json, the pictures, ``tree.log`` (every tree snapshot, as the
+            live view prints them) and the video go (None: nowhere).
         view: live tree snapshots on ``stdout`` (``none``: off).
         progress: the progress line on ``stderr``.
-        video: record third-person frames every 0.5 s of simulated time (run.gif).
+        video: ``mp4`` (run.mp4) or ``gif`` (run.gif): the third-person view and the head
+            camera side by side every 0.5 s of simulated time (:mod:`bt_envtool.app.video`);
+            None: no video.
+        record: write a Rerun recording (.rrd) here (:mod:`bt_envtool.app.recording`).
+        record_every: log every n-th head camera frame's images into the recording.
         time_limit_s: simulated time [s] after which the run ends with ``timeout``.
         deterministic: wait for background compute after every tick (see the module docstring).
-        pictures: write detection.png, plan.png, run.png.
+        pictures: write detection.png, plan.png, run.png, candidates.png.
         tree_params: keyword arguments for the tree function.
         stop_when: called after every tick with the episode (its ``world``, ``robot``,
             ``services``, ``root``); a returned sentence ends the run with outcome
@@ -76,7 +84,9 @@ class RunOptions:
     out_dir: Path | None = Path("out")
     view: ViewStyle = "unicode"
     progress: bool = True
-    video: bool = False
+    video: VideoFormat | None = None
+    record: Path | None = None
+    record_every: int = 1
     time_limit_s: float = DEFAULT_TIME_LIMIT_S
     deterministic: bool = True
     pictures: bool = True
@@ -138,13 +148,40 @@ class _Episode:
         self.services: Services = create_services(scenario.map, self.seed, options.deterministic)
         self.tree = py_trees.trees.BehaviourTree(self.root)
         self.recorder = RunRecorder()
-        self.snapshots = TreeSnapshots(stdout, options.view, lambda: self.robot.time)
+        self._open_outputs()
+        self.snapshots = TreeSnapshots(stdout, options.view, lambda: self.robot.time, self.tree_log)
         self.progress = ProgressDisplay(stderr, enabled=options.progress)
         self.ticks = 0
-        self._next_video = 0.0
+        self.video_file: str | None = None
         half = 0.5 * min(PR2_BASE.body_length, PR2_BASE.body_width) - 0.06
         grid = np.linspace(-half, half, 12)
         self._body_samples = [(x, y) for x in grid for y in grid]
+
+    def _open_outputs(self) -> None:
+        """``OUT/tree.log``, the video and the recording, each when asked for."""
+        out, opts = self.options.out_dir, self.options
+        self.tree_log: TextIO | None = None
+        if out is not None:
+            out.mkdir(parents=True, exist_ok=True)
+            self.tree_log = (out / "tree.log").open("w", encoding="utf-8")
+        self.video = RunVideo(out, opts.video) if opts.video is not None and out is not None else None
+        self.recording: RunRecording | None = None
+        if opts.record is not None:
+            from bt_envtool.app.recording import RunRecording  # rerun loads in seconds: only when recording
+            from sim_sapien.pr2_description import prepared_urdf_text
+
+            costmap, urdf = self.services.costmap, prepared_urdf_text()
+            self.recording = RunRecording(
+                opts.record, costmap, opts.record_every, self.world.pr2.link_poses, urdf, self.scenario.name
+            )
+
+    def _close_outputs(self, outcome: str, reason: str) -> None:
+        if self.tree_log is not None:
+            self.tree_log.close()
+        if self.video is not None:
+            self.video_file = self.video.close()
+        if self.recording is not None:
+            self.recording.close(self.robot.time, outcome, reason)
 
     def _write_task(self) -> None:
         client = py_trees.blackboard.Client(name="runner")
@@ -176,12 +213,17 @@ class _Episode:
         self.tree.add_visitor(self.snapshots.visitor)
         self.tree.add_post_tick_handler(self.snapshots)
         self.recorder.attach()
+        if self.recording is not None:
+            self.recording.attach()
+        ended = ("error", "the run ended by an exception")
         try:
-            return self._loop()
+            ended = self._loop()
         except KeyboardInterrupt:
-            return "error", f"interrupted by the user (Ctrl-C) at t = {self.robot.time:.1f} s"
+            ended = ("error", f"interrupted by the user (Ctrl-C) at t = {self.robot.time:.1f} s")
         finally:
             self._stop()
+            self._close_outputs(*ended)
+        return ended
 
     def _loop(self) -> tuple[str, str]:
         executor = self.services.executor
@@ -195,6 +237,8 @@ class _Episode:
             if executor.deterministic:
                 executor.wait_pending()
             self.recorder.after_tick(self.robot.time)
+            if self.recording is not None:
+                self.recording.after_tick(self.robot.time, self.root, self.services.timings)
             self._show()
             if self.options.stop_when is not None:
                 why = self.options.stop_when(self)
@@ -237,9 +281,10 @@ class _Episode:
         self.progress.update(self.robot.time, wall, self.robot.base_pose(), leaf_description(self.root))
 
     def _record_video(self) -> None:
-        if self.options.video and self.robot.time >= self._next_video - 1e-9:
-            self.recorder.video_frames.append(self.world.render_third_person())
-            self._next_video = self.robot.time + VIDEO_PERIOD_S
+        if self.video is not None and self.video.due(self.robot.time):
+            frame = self.recorder.get(keys.FRAME)  # the latest head frame the robot captured
+            head = None if frame is None else frame.rgb
+            self.video.add(self.robot.time, self.world.render_third_person(), head, leaf_description(self.root))
 
     def _stop(self) -> None:
         self.robot.set_base_velocity(0.0, 0.0, 0.0)
@@ -269,9 +314,13 @@ def run_episode(
     if options.out_dir is not None and options.pictures:
         used = episode.recorder.get(keys.OBJECT_USED)
         try:
-            pictures = write_pictures(options.out_dir, episode.recorder, episode.services.costmap, goal, used)
+            pictures = write_pictures(
+                options.out_dir, episode.recorder, episode.services.costmap, goal, used, scenario.name, sim
+            )
         except Exception:
             _log.warning("writing the pictures failed", exc_info=True)
+    if episode.video_file is not None:
+        pictures["video"] = episode.video_file
     report = build_report(
         outcome=outcome,
         reason=reason,

@@ -58,6 +58,8 @@ class BatchOptions:
             (None: no limit but the simulated-time limit).
         time_limit_s: each episode's simulated-time limit [s].
         progress: a progress bar on stderr (when stderr is a terminal).
+        record: each episode also writes its Rerun recording (``runs/NAME/run.rrd``).
+        video: each episode also writes ``run.mp4`` / ``run.gif`` (None: no video).
     """
 
     workers: int | None = None
@@ -66,6 +68,8 @@ class BatchOptions:
     episode_timeout_s: float | None = None
     time_limit_s: float = DEFAULT_TIME_LIMIT_S
     progress: bool = True
+    record: bool = False
+    video: str | None = None
 
 
 @dataclass
@@ -158,7 +162,9 @@ class _BatchLoop:
             report = batch_report(spec, outcome="error", reason=reason, code="invalid_scenario", wall_time_s=0.0)
             self._save(_InFlight(spec, now, None), (report, {}), writer, progress)
             return
-        task = EpisodeTask(spec.name, text, str(spec.path), self.options.time_limit_s)
+        task = EpisodeTask(
+            spec.name, text, str(spec.path), self.options.time_limit_s, self.options.record, self.options.video
+        )
         timeout = self.options.episode_timeout_s
         ref = self.remote.remote(task)
         self.in_flight[ref] = _InFlight(spec, now, None if timeout is None else now + timeout)

@@ -33,12 +33,16 @@ class EpisodeTask:
         yaml_text: the scenario file's content.
         source: the file's path on the driver's machine (for messages and the report).
         time_limit_s: simulated-time limit [s].
+        record: also write the episode's Rerun recording (``run.rrd``).
+        video: also write ``run.mp4`` or ``run.gif`` (None: no video).
     """
 
     name: str
     yaml_text: str
     source: str
     time_limit_s: float
+    record: bool = False
+    video: str | None = None
 
 
 def run_scenario_episode(task: EpisodeTask) -> dict[str, Any]:
@@ -51,7 +55,14 @@ def run_scenario_episode(task: EpisodeTask) -> dict[str, Any]:
 
     scenario = parse_scenario(yaml.safe_load(task.yaml_text), task.source)
     with tempfile.TemporaryDirectory(prefix=f"bt-envtool-{task.name}-") as tmp:
-        report = run_episode(scenario, out_dir=tmp, time_limit_s=task.time_limit_s, deterministic=True)
+        report = run_episode(
+            scenario,
+            out_dir=tmp,
+            time_limit_s=task.time_limit_s,
+            deterministic=True,
+            record=Path(tmp) / "run.rrd" if task.record else None,
+            video=task.video,
+        )
         files = {p.name: p.read_bytes() for p in sorted(Path(tmp).iterdir()) if p.is_file() and p.name != "report.json"}
     gc.collect()  # the episode's world and tree are cycles: free them before the worker's next episode
     return {"report": report, "files": files, "pid": os.getpid(), "host": socket.gethostname()}

@@ -220,9 +220,7 @@ def _solve_rrt_connect(
     # Stop at the check budget (deterministic), at the safety cap, or at once when the
     # validity function has raised.
     stop = ob.PlannerTerminationCondition(
-        lambda: checker.error is not None
-        or checker.calls >= config.max_checks
-        or time.perf_counter() >= solve_deadline
+        lambda: checker.error is not None or checker.calls >= config.max_checks or time.perf_counter() >= solve_deadline
     )
     status = ss.solve(stop)
     solve_s = time.perf_counter() - t0

@@ -77,9 +77,7 @@ def test_plan_arm_motion_gives_up_after_its_check_budget_when_there_is_no_path()
         return not (WALL_X[0] <= q[0] <= WALL_X[1])
 
     with pytest.raises(ArmPlanningFailed, match=r"no path in \d+ validity checks") as err:
-        plan_arm_motion(
-            [0.1, 0.1], [0.9, 0.1], [0.0, 0.0], [1.0, 1.0], closed_wall, ArmPlannerConfig(max_checks=2000)
-        )
+        plan_arm_motion([0.1, 0.1], [0.9, 0.1], [0.0, 0.0], [1.0, 1.0], closed_wall, ArmPlannerConfig(max_checks=2000))
     assert err.value.details["reason"] == "no_path"
     # The budget ends the search (not the clock): a few checks past it at most (one extension).
     assert 2000 <= calls < 2200
