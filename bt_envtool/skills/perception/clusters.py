@@ -264,13 +264,18 @@ def _measure_objects(
     return out
 
 
-def _top_layer_height(z: FloatArray, cfg: ClusterConfig) -> float:
-    """Height [m] of the highest well-populated horizontal layer."""
+def _top_layer_height(z: FloatArray, cfg: ClusterConfig) -> float | None:
+    """Height [m] of the highest well-populated horizontal layer, or None when no height bin
+    holds 3 points (a sparse vertical thing, e.g. a thin pole or a door frame's edge seen
+    from afar: a column of points a pixel wide, under 3 per ``layer_bin``, has no flat top)."""
     bins = np.floor(z / cfg.layer_bin).astype(np.int64)
     base = bins.min()
     counts = np.bincount(bins - base)
     threshold = max(cfg.layer_fraction * counts.max(), 3)
-    top_bin = int(np.flatnonzero(counts >= threshold).max()) + base
+    populated = np.flatnonzero(counts >= threshold)
+    if len(populated) == 0:
+        return None
+    top_bin = int(populated.max()) + base
     in_layer = (bins >= top_bin - 1) & (bins <= top_bin + 1)
     return float(np.median(z[in_layer]))
 
@@ -282,6 +287,8 @@ def _measure_top_object(
     pts = blob.points
     z = pts[:, 2]
     top_z = _top_layer_height(z, cfg)
+    if top_z is None:
+        return None
     top = np.abs(z - top_z) <= cfg.top_band
     if top.sum() < 3:
         return None
