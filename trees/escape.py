@@ -71,14 +71,18 @@ class EscapeParams:
 
     Attributes:
         frame_every_n_ticks: capture a head frame every n-th tick.
-        max_tool_use_attempts: tool-use attempts before the task is declared infeasible.
+        max_tool_use_attempts: tool-use attempts in all before the task is declared infeasible.
+        max_attempts_per_obstruction: tool-use attempts at any one obstruction before the
+            task is declared infeasible (each obstruction on the way is resolved in turn,
+            with its own budget).
         max_exploration_waypoints: exploration waypoints tried before giving up.
         blocked_timeout_s: simulated time [s] a follower may wait at unscanned floor.
         look_around_settle_s: time [s] the head gets at each look-around pose.
     """
 
     frame_every_n_ticks: int = 4
-    max_tool_use_attempts: int = 3
+    max_tool_use_attempts: int = 6
+    max_attempts_per_obstruction: int = 3
     max_exploration_waypoints: int = 40
     blocked_timeout_s: float = 20.0
     look_around_settle_s: float = 0.5
@@ -237,7 +241,9 @@ def use_object_subtree(p: EscapeParams, **params: object) -> Behaviour:
     use = Sequence("UseObjectAsTool", memory=True)
     use.add_children(
         [
-            ObstructionToResolve(max_attempts=p.max_tool_use_attempts),
+            ObstructionToResolve(
+                max_attempts=p.max_attempts_per_obstruction, max_total_attempts=p.max_tool_use_attempts
+            ),
             InverseAffordance(),
             find,
             tool_use_subtree(p, **params),

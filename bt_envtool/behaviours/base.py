@@ -101,16 +101,18 @@ class RobotBehaviour(py_trees.behaviour.Behaviour):
         self.write(name, value)
         return value
 
-    def fail(self, code: ErrorCode, message: str) -> Status:
-        """Record a failure (code + message) on ``/task/error`` and return FAILURE."""
+    def fail(self, code: ErrorCode, message: str, verdict: str | None = None) -> Status:
+        """Record a failure (code + message, and what it says about the target candidate)
+        on ``/task/error`` and return FAILURE."""
         tick = int(self.read(keys.TICK, 0))
-        self.write(keys.ERROR, keys.TaskError(code, message, self.name, tick))
+        self.write(keys.ERROR, keys.TaskError(code, message, self.name, tick, verdict))
         self.feedback_message = f"{code}: {message}"
         _log.info("%s failed: %s: %s", self.name, code, message)
         return Status.FAILURE
 
     def fail_from(self, error: SkillError) -> Status:
-        return self.fail(error.code, str(error))
+        verdict = error.details.get("verdict")
+        return self.fail(error.code, str(error), None if verdict is None else str(verdict))
 
 
 class Job(Generic[T]):

@@ -57,11 +57,14 @@ def _stance_and_path(
     try:
         stance = choose_stance(costmap, box_estimate(candidate), crossing_yaw, config)
     except InvalidCandidate as exc:
-        raise InvalidCandidate(f"candidate {candidate.candidate_id}: {exc}") from exc
+        raise InvalidCandidate(f"candidate {candidate.candidate_id}: {exc}", **exc.details) from exc
     a = stance.approach_pose
     plan, _ = plan_path(costmap, pose, (a.x, a.y), planner, PR2_BASE.body_radius)
     if not plan.is_sound:
-        raise InvalidCandidate(f"candidate {candidate.candidate_id}: the way to it crosses an obstruction")
+        raise InvalidCandidate(
+            f"candidate {candidate.candidate_id}: the way to it crosses obstruction(s) {list(plan.obstruction_ids)}",
+            verdict="unreachable",
+        )
     path = (*plan.poses[:-1], Pose2D(plan.poses[-1].x, plan.poses[-1].y, a.yaw))
     return stance, path
 
@@ -340,18 +343,23 @@ class ReleaseObject(ScriptBehaviour):
 
 class CountGraspFailure(RobotBehaviour):
     """Book a failed grasp attempt on the target; after ``max_per_candidate`` the target is
-    excluded so the next suitable candidate is tried. Returns FAILURE (the attempt failed),
-    keeping the grasp's error code.
+    excluded so the next suitable candidate is tried, at once when the failure says it
+    cannot be used (``invalid_candidate``). Returns FAILURE (the attempt failed), keeping
+    the grasp's error code. An exclusion is published as the candidate's verdict: the
+    failure's own (``no_stance``, ``on_the_floor``, ...) or
+    ``gave_up_after_N_failed_grasps``, with the last failure's message.
 
-    Inputs: /manipulation/target_candidate_id, /manipulation/grasp_failures (dict[int, int]).
-    Outputs: /manipulation/grasp_failures, /manipulation/excluded_candidates.
+    Inputs: /manipulation/target_candidate_id, /manipulation/grasp_failures (dict[int, int]),
+        /task/error (TaskError), /manipulation/obstruction_id.
+    Outputs: /manipulation/grasp_failures, /manipulation/excluded_candidates,
+        /manipulation/candidate_verdicts (dict[int, Verdict]).
     """
 
     def __init__(self, name: str = "CountGraspFailure", max_per_candidate: int = 2) -> None:
         super().__init__(name)
         self.max_per_candidate = max_per_candidate
-        self.reads(keys.TARGET_CANDIDATE_ID, keys.ERROR)
-        self.writes(keys.GRASP_FAILURES, keys.EXCLUDED_CANDIDATES)
+        self.reads(keys.TARGET_CANDIDATE_ID, keys.ERROR, keys.OBSTRUCTION_ID)
+        self.writes(keys.GRASP_FAILURES, keys.EXCLUDED_CANDIDATES, keys.CANDIDATE_VERDICTS)
 
     def update(self) -> Status:
         target = self.read(keys.TARGET_CANDIDATE_ID)
@@ -364,7 +372,21 @@ class CountGraspFailure(RobotBehaviour):
         if failures[target] >= self.max_per_candidate or unusable:
             excluded = frozenset(self.read(keys.EXCLUDED_CANDIDATES, frozenset())) | {target}
             self.write(keys.EXCLUDED_CANDIDATES, excluded)
+            self._publish_verdict(target, failures[target], unusable, error)
             self.feedback_message = f"candidate {target} excluded after {failures[target]} failed grasp(s)"
         else:
             self.feedback_message = f"grasp of candidate {target} failed ({failures[target]}x): retrying"
         return Status.FAILURE
+
+    def _publish_verdict(self, target: int | None, failures: int, unusable: bool, error: keys.TaskError | None) -> None:
+        if target is None:  # the attempt failed before a target was chosen
+            return
+        if unusable and error is not None:
+            verdict, detail = error.verdict or str(ErrorCode.INVALID_CANDIDATE), error.message
+            detail = detail.removeprefix(f"candidate {target}: ")
+        else:
+            verdict = f"gave_up_after_{failures}_failed_grasps"
+            detail = "no failure was recorded" if error is None else f"the last: {error.code}: {error.message}"
+        verdicts = dict(self.read(keys.CANDIDATE_VERDICTS, {}))
+        verdicts[target] = keys.Verdict(verdict, detail, self.read(keys.OBSTRUCTION_ID), int(self.read(keys.TICK, 0)))
+        self.write(keys.CANDIDATE_VERDICTS, verdicts)

@@ -9,7 +9,8 @@ typo is an ``AttributeError`` at import, not a silent new key.
     goal_tolerance ([m], runner), tick (int, ticks so far), outcome (str | None: why the run
     ended when the tree says so: ``infeasible_no_object``, ``error``), reason (str),
     error (:class:`TaskError` | None: the latest failure with its code), attempt_tick
-    (int: the tick the current tool-use attempt began), and counters
+    (int: the tick the current tool-use attempt began), attempts_per_obstruction
+    (dict[int, int]: tool-use attempts per obstruction id), and counters
     (int): exploration_poses, grasp_attempts, slips, drops, tool_use_attempts.
 ``/perception``
     base_pose (Pose2D, odometry this tick), base_velocity (ndarray (3,): vx, vy [m/s] base
@@ -42,7 +43,10 @@ typo is an ``AttributeError`` at import, not a silent new key.
     (OrientedBox | None: world box of a carried object, for the self filter),
     traversable_polygon (ndarray (N, 2) | None: world xy [m] of the region a placed object
     made drivable, written when the placement is verified), object_used (int | None:
-    the candidate id that was placed).
+    the candidate id that was placed last), placements (tuple[Placement, ...]: every
+    object placed so far, in order; each stays placed and drivable), candidate_verdicts
+    (dict[int, Verdict]: per candidate id, the latest judgement of it: rejected by the
+    query, chosen, or given up by manipulation).
 """
 
 from __future__ import annotations
@@ -64,6 +68,7 @@ SLIPS = "/task/slips"
 DROPS = "/task/drops"
 TOOL_USE_ATTEMPTS = "/task/tool_use_attempts"
 ATTEMPT_TICK = "/task/attempt_tick"
+ATTEMPTS_PER_OBSTRUCTION = "/task/attempts_per_obstruction"
 COUNTERS = (EXPLORATION_POSES, GRASP_ATTEMPTS, SLIPS, DROPS, TOOL_USE_ATTEMPTS)
 
 # --- /perception ---------------------------------------------------------------------
@@ -112,6 +117,8 @@ EXCLUDED_CANDIDATES = "/manipulation/excluded_candidates"
 HELD_OBJECT_BOX = "/manipulation/held_object_box"
 TRAVERSABLE_POLYGON = "/manipulation/traversable_polygon"
 OBJECT_USED = "/manipulation/object_used"
+PLACEMENTS = "/manipulation/placements"
+CANDIDATE_VERDICTS = "/manipulation/candidate_verdicts"
 # Manipulation internals (behaviours.grasp, .carry, .drop): stance (GraspStance: where
 # the base stands to pinch the target), approach_path / approach_path_version (the base
 # path to the stance's approach pose), held (GraspedObject | None: what the hands hold, its
@@ -150,11 +157,52 @@ class TaskError:
         source: the behaviour's name.
         tick: the tick it happened on (:data:`TICK`), so a later reader can tell a fresh
             failure from an old one.
+        verdict: what the failure says about the target candidate, when it says
+            something (a :class:`~bt_envtool.errors.SkillError`'s ``verdict`` detail, e.g.
+            ``no_stance`` or ``on_the_floor`` for an ``invalid_candidate``), else None.
     """
 
     code: ErrorCode
     message: str
     source: str
+    tick: int
+    verdict: str | None = None
+
+
+@dataclass(frozen=True)
+class Placement:
+    """An object placed across an obstruction and verified (MarkTraversableAndReplan).
+
+    Attributes:
+        candidate_id: the candidate that was placed.
+        obstruction_id: the obstruction it resolves (a report id).
+        polygon: the world xy [m] of the region it made drivable (convex, counter-clockwise).
+        tick: when it was marked.
+    """
+
+    candidate_id: int | None
+    obstruction_id: int | None
+    polygon: tuple[tuple[float, float], ...]
+    tick: int
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """A behaviour's judgement of one candidate, for the run report.
+
+    Attributes:
+        code: ``too_short``, ``too_heavy``, ... (candidate evaluation's rejection codes),
+            ``not_chosen``, ``chosen``, ``no_stance``, ``on_the_floor``, ``unreachable``, ...
+            (manipulation's), ``gave_up_after_N_failed_grasps``.
+        detail: one sentence with the numbers, e.g. ``needs 0.80 m along the crossing,
+            measures 0.60 m``.
+        obstruction_id: the obstruction it was judged for, when there was one.
+        tick: when.
+    """
+
+    code: str
+    detail: str
+    obstruction_id: int | None
     tick: int
 
 

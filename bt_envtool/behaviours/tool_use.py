@@ -6,6 +6,7 @@ marking a placed object's footprint drivable, and declaring the task infeasible.
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
 
 import numpy as np
 from py_trees.common import Status
@@ -13,7 +14,7 @@ from py_trees.common import Status
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import RobotBehaviour
 from bt_envtool.errors import ErrorCode
-from bt_envtool.geometry import Pose2D
+from bt_envtool.geometry import Pose2D, counter_clockwise, points_in_convex_polygon
 from bt_envtool.skills.affordance.inverse_affordance import (
     AffordanceConfig,
     AffordanceQuery,
@@ -21,7 +22,11 @@ from bt_envtool.skills.affordance.inverse_affordance import (
     inverse_affordance_query,
 )
 from bt_envtool.skills.navigation.relaxed_planner import RelaxedPath
-from bt_envtool.skills.perception.candidate_evaluation import EvaluationConfig, evaluate_candidates
+from bt_envtool.skills.perception.candidate_evaluation import (
+    CandidateEvaluation,
+    EvaluationConfig,
+    evaluate_candidates,
+)
 from bt_envtool.skills.perception.observations import Candidate
 from bt_envtool.skills.perception.obstruction_tracking import TrackedObstruction
 from bt_envtool.skills.perception.placement_check import mark_traversable
@@ -31,29 +36,45 @@ _log = logging.getLogger(__name__)
 
 class ObstructionToResolve(RobotBehaviour):
     """SUCCESS when the relaxed plan crosses an obstruction (so one must be resolved) and
-    tool-use attempts are left.
+    tool-use attempts are left: for that obstruction (the first the plan crosses; each
+    obstruction on the way gets its own budget, so a spill resolved after two tries leaves
+    the hole beyond it its full share) and in all.
 
-    Inputs: /plan/relaxed (RelaxedPath | None), /task/tool_use_attempts (int).
-    Failure codes: ``tool_use_attempts_exhausted`` after ``max_attempts`` attempts.
+    Inputs: /plan/relaxed (RelaxedPath | None), /task/tool_use_attempts (int),
+        /task/attempts_per_obstruction (dict[int, int]).
+    Failure codes: ``tool_use_attempts_exhausted`` after ``max_attempts`` attempts at this
+        obstruction or ``max_total_attempts`` in all.
     """
 
-    def __init__(self, name: str = "ObstructionToResolve?", max_attempts: int = 3) -> None:
+    def __init__(
+        self, name: str = "ObstructionToResolve?", max_attempts: int = 3, max_total_attempts: int | None = None
+    ) -> None:
         super().__init__(name)
         self.max_attempts = max_attempts
-        self.reads(keys.PLAN, keys.TOOL_USE_ATTEMPTS)
+        self.max_total_attempts = max_total_attempts
+        self.reads(keys.PLAN, keys.TOOL_USE_ATTEMPTS, keys.ATTEMPTS_PER_OBSTRUCTION)
 
     def update(self) -> Status:
         plan: RelaxedPath | None = self.read(keys.PLAN)
         if plan is None or plan.is_sound:
             self.feedback_message = "no plan" if plan is None else "the path is sound: nothing to resolve"
             return Status.FAILURE
-        attempts = int(self.read(keys.TOOL_USE_ATTEMPTS, 0))
-        if attempts >= self.max_attempts:
+        obstruction = plan.obstruction_ids[0]
+        here = int(dict(self.read(keys.ATTEMPTS_PER_OBSTRUCTION, {})).get(obstruction, 0))
+        total = int(self.read(keys.TOOL_USE_ATTEMPTS, 0))
+        if here >= self.max_attempts:
             return self.fail(
                 ErrorCode.TOOL_USE_ATTEMPTS_EXHAUSTED,
-                f"{attempts} attempts to resolve obstruction {plan.obstruction_ids[0]} did not clear the way",
+                f"{here} attempts to resolve obstruction {obstruction} did not clear the way",
             )
-        self.feedback_message = f"obstruction {plan.obstruction_ids[0]} blocks every path (attempt {attempts + 1})"
+        if self.max_total_attempts is not None and total >= self.max_total_attempts:
+            return self.fail(
+                ErrorCode.TOOL_USE_ATTEMPTS_EXHAUSTED,
+                f"{total} tool-use attempts in all did not clear the way (obstruction {obstruction} still blocks it)",
+            )
+        self.feedback_message = (
+            f"obstruction {obstruction} blocks every path (attempt {here + 1} at it, {total + 1} in all)"
+        )
         return Status.SUCCESS
 
 
@@ -83,6 +104,7 @@ class InverseAffordance(RobotBehaviour):
             keys.OBSTRUCTION_ID,
             keys.VIOLATION,
             keys.TOOL_USE_ATTEMPTS,
+            keys.ATTEMPTS_PER_OBSTRUCTION,
             keys.ATTEMPT_TICK,
         )
 
@@ -105,6 +127,9 @@ class InverseAffordance(RobotBehaviour):
                 ErrorCode.AFFORDANCE_FAILED, f"the crossing of obstruction {info.id} cannot be measured: {exc}"
             )
         attempt = self.increment(keys.TOOL_USE_ATTEMPTS)
+        per_obstruction = dict(self.read(keys.ATTEMPTS_PER_OBSTRUCTION, {}))
+        per_obstruction[info.id] = per_obstruction.get(info.id, 0) + 1
+        self.write(keys.ATTEMPTS_PER_OBSTRUCTION, per_obstruction)
         self.write(keys.ATTEMPT_TICK, int(self.read(keys.TICK, 0)))
         self.write(keys.QUERY, query)
         self.write(keys.CROSSING_POSE, query.crossing_pose)
@@ -121,21 +146,46 @@ class InverseAffordance(RobotBehaviour):
         return Status.SUCCESS
 
 
+# [m]: a candidate centred this close to a placed object's drivable region is that object.
+PLACED_MARGIN = 0.15
+
+
+def is_placed(candidate: Candidate, placements: Sequence[keys.Placement]) -> bool:
+    """Whether ``candidate`` is an object already placed across an obstruction: its id was
+    placed, or it is centred on a placed object's region (re-perceived there under a new id)."""
+    centre = np.asarray(candidate.center_xy, dtype=float)
+    for placement in placements:
+        if placement.candidate_id == candidate.candidate_id:
+            return True
+        polygon = np.asarray(placement.polygon, dtype=float)
+        if len(polygon) >= 3 and bool(points_in_convex_polygon(centre, polygon, margin=PLACED_MARGIN)[0]):
+            return True
+    return False
+
+
 class SuitableCandidateKnown(RobotBehaviour):
     """SUCCESS when a known candidate object satisfies the query; the best (paper IV-C
     cost: smooth, not wider than needed, near, not lying on the floor) becomes the target.
+    Candidates manipulation gave up on and objects already placed (they stay where they
+    lie: :func:`is_placed`) are never considered. Every candidate judged gets its verdict
+    published: the rejection with its numbers (``too_short: needs 0.80 m along the
+    crossing, measures 0.60 m``), ``chosen``, or ``not_chosen`` (it fits, another ranks first).
 
     Inputs:
         /manipulation/query (AffordanceQuery), /perception/candidates (list[Candidate]),
-        /perception/base_pose (Pose2D), /manipulation/excluded_candidates (frozenset[int]).
-    Outputs: /manipulation/target_candidate_id (int | None), /manipulation/target (Candidate | None).
+        /perception/base_pose (Pose2D), /manipulation/excluded_candidates (frozenset[int]),
+        /manipulation/placements (tuple[Placement, ...]), /manipulation/obstruction_id.
+    Outputs: /manipulation/target_candidate_id (int | None), /manipulation/target (Candidate | None),
+        /manipulation/candidate_verdicts (dict[int, Verdict]).
     """
 
     def __init__(self, name: str = "SuitableCandidateKnown?", config: EvaluationConfig | None = None) -> None:
         super().__init__(name)
         self.config = config or EvaluationConfig()
-        self.reads(keys.QUERY, keys.CANDIDATES, keys.BASE_POSE, keys.EXCLUDED_CANDIDATES)
-        self.writes(keys.TARGET_CANDIDATE_ID, keys.TARGET)
+        self.reads(
+            keys.QUERY, keys.CANDIDATES, keys.BASE_POSE, keys.EXCLUDED_CANDIDATES, keys.PLACEMENTS, keys.OBSTRUCTION_ID
+        )
+        self.writes(keys.TARGET_CANDIDATE_ID, keys.TARGET, keys.CANDIDATE_VERDICTS)
 
     def update(self) -> Status:
         query: AffordanceQuery | None = self.read(keys.QUERY)
@@ -143,10 +193,14 @@ class SuitableCandidateKnown(RobotBehaviour):
             self.feedback_message = "no query"
             return Status.FAILURE
         excluded = frozenset(self.read(keys.EXCLUDED_CANDIDATES, frozenset()))
-        candidates: list[Candidate] = [c for c in self.read(keys.CANDIDATES, []) if c.candidate_id not in excluded]
+        placements: tuple[keys.Placement, ...] = tuple(self.read(keys.PLACEMENTS, ()))
+        candidates: list[Candidate] = [
+            c for c in self.read(keys.CANDIDATES, []) if c.candidate_id not in excluded and not is_placed(c, placements)
+        ]
         pose: Pose2D | None = self.read(keys.BASE_POSE)
         robot_xy = None if pose is None else (pose.x, pose.y)
         evaluation = evaluate_candidates(candidates, query, robot_xy, self.config)
+        self._publish_verdicts(evaluation)
         best = evaluation.best
         self.write(keys.TARGET, best)
         self.write(keys.TARGET_CANDIDATE_ID, None if best is None else best.candidate_id)
@@ -160,6 +214,29 @@ class SuitableCandidateKnown(RobotBehaviour):
         )
         return Status.SUCCESS
 
+    def _publish_verdicts(self, evaluation: CandidateEvaluation[Candidate]) -> None:
+        obstruction = self.read(keys.OBSTRUCTION_ID)
+        tick = int(self.read(keys.TICK, 0))
+        verdicts = dict(self.read(keys.CANDIDATE_VERDICTS, {}))
+        for r in evaluation.rejected:
+            first, *more = r.reasons
+            detail = first.message + "".join(f"; also {m.code}: {m.message}" for m in more)
+            verdicts[r.item.candidate_id] = keys.Verdict(first.code, detail, obstruction, tick)
+        for rank, scored in enumerate(evaluation.accepted):
+            if rank == 0:
+                verdict = keys.Verdict("chosen", f"the best fit (cost {scored.cost:.2f})", obstruction, tick)
+            else:
+                best = evaluation.accepted[0]
+                verdict = keys.Verdict(
+                    "not_chosen",
+                    f"fits, but candidate {best.item.candidate_id} ranks first "
+                    f"(cost {scored.cost:.2f} vs {best.cost:.2f})",
+                    obstruction,
+                    tick,
+                )
+            verdicts[scored.item.candidate_id] = verdict
+        self.write(keys.CANDIDATE_VERDICTS, verdicts)
+
 
 class MarkTraversableAndReplan(RobotBehaviour):
     """Make the obstruction cells under a placed object drivable (paper IV-D: "marks the new
@@ -167,32 +244,51 @@ class MarkTraversableAndReplan(RobotBehaviour):
     planning"); the traversable version change makes RelaxedPlan replan on the next tick.
     Obstacle marks under it are cleared too: they are the object itself, seen while it was
     carried or falling, and a scan never clears them (a board's top is not bare floor).
+    The placement is added to the placed objects: it stays placed and drivable (the layer
+    only ever gains), and is never taken again for a later obstruction.
 
     Inputs:
         /manipulation/traversable_polygon (ndarray (N, 2) [m] | None): the region the
         placed object made drivable (convex; already shrunk by the writer's margin).
-        /manipulation/target_candidate_id (int | None).
+        /manipulation/target_candidate_id (int | None), /manipulation/obstruction_id
+        (int | None), /manipulation/placements (tuple[Placement, ...]).
     Outputs:
         /map/costmap (traversable layer), /map/traversable_version (int, +1),
-        /map/version (int, +1), /manipulation/object_used (int | None).
+        /map/version (int, +1), /manipulation/object_used (int | None),
+        /manipulation/placements (+ this one).
     Failure codes: ``no_placement``.
     """
 
     def __init__(self, name: str = "MarkTraversableAndReplan") -> None:
         super().__init__(name)
-        self.reads(keys.TRAVERSABLE_POLYGON, keys.TARGET_CANDIDATE_ID)
-        self.writes(keys.COSTMAP, keys.TRAVERSABLE_VERSION, keys.MAP_VERSION, keys.OBJECT_USED)
+        self.reads(keys.TRAVERSABLE_POLYGON, keys.TARGET_CANDIDATE_ID, keys.OBSTRUCTION_ID)
+        self.writes(
+            keys.COSTMAP,
+            keys.TRAVERSABLE_VERSION,
+            keys.MAP_VERSION,
+            keys.OBJECT_USED,
+            keys.PLACEMENTS,
+        )
 
     def update(self) -> Status:
         polygon = self.read(keys.TRAVERSABLE_POLYGON)
         if polygon is None or len(polygon) < 3:
             return self.fail(ErrorCode.NO_PLACEMENT, "no verified placement to mark traversable")
         costmap = self.services.costmap
-        newly = mark_traversable(costmap, np.asarray(polygon, dtype=float))
+        region = np.asarray(polygon, dtype=float)
+        newly = mark_traversable(costmap, region)
         self.write(keys.COSTMAP, costmap)
         self.increment(keys.TRAVERSABLE_VERSION)
         self.increment(keys.MAP_VERSION)
-        self.write(keys.OBJECT_USED, self.read(keys.TARGET_CANDIDATE_ID))
+        used = self.read(keys.TARGET_CANDIDATE_ID)
+        self.write(keys.OBJECT_USED, used)
+        placement = keys.Placement(
+            used,
+            self.read(keys.OBSTRUCTION_ID),
+            tuple((float(x), float(y)) for x, y in counter_clockwise(region)),
+            int(self.read(keys.TICK, 0)),
+        )
+        self.write(keys.PLACEMENTS, (*tuple(self.read(keys.PLACEMENTS, ())), placement))
         self.feedback_message = f"{newly} obstruction cells made drivable; replanning"
         return Status.SUCCESS
 

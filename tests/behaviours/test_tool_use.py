@@ -73,17 +73,27 @@ def _error() -> keys.TaskError:
 
 def test_obstruction_to_resolve_only_for_an_unsound_plan_and_within_the_attempts() -> None:
     robot, services = FakeRobot(START), services_for()
-    check = ObstructionToResolve(max_attempts=2)
+    check = ObstructionToResolve(max_attempts=2, max_total_attempts=5)
     setup(check, robot, services)
     check.tick_once()
     assert check.status == Status.FAILURE  # no plan
     _blocked_plan(services)
     check.tick_once()
     assert check.status == Status.SUCCESS
-    writer(keys.TOOL_USE_ATTEMPTS).set(keys.TOOL_USE_ATTEMPTS, 2)
+    client = writer(keys.TOOL_USE_ATTEMPTS, keys.ATTEMPTS_PER_OBSTRUCTION)
+    client.set(keys.TOOL_USE_ATTEMPTS, 4)
+    client.set(keys.ATTEMPTS_PER_OBSTRUCTION, {7: 4})  # spent on another obstruction, resolved since
+    check.tick_once()
+    assert check.status == Status.SUCCESS  # obstruction 1 has its own budget
+    client.set(keys.ATTEMPTS_PER_OBSTRUCTION, {7: 2, 1: 2})
     check.tick_once()
     assert check.status == Status.FAILURE
     assert _error().code == ErrorCode.TOOL_USE_ATTEMPTS_EXHAUSTED
+    assert "2 attempts to resolve obstruction 1" in _error().message
+    client.set(keys.ATTEMPTS_PER_OBSTRUCTION, {7: 4, 1: 1})
+    client.set(keys.TOOL_USE_ATTEMPTS, 5)
+    check.tick_once()
+    assert check.status == Status.FAILURE and "5 tool-use attempts in all" in _error().message
 
 
 def test_inverse_affordance_asks_for_a_bridge_longer_than_the_hole_and_wider_than_the_wheels() -> None:
@@ -101,6 +111,7 @@ def test_inverse_affordance_asks_for_a_bridge_longer_than_the_hole_and_wider_tha
     assert reader.get(keys.OBSTRUCTION_ID) == plan.obstruction_ids[0] == 1
     assert reader.get(keys.CROSSING_POSE).x == pytest.approx(3.05, abs=0.06)
     assert reader.get(keys.TOOL_USE_ATTEMPTS) == 1
+    assert writer(keys.ATTEMPTS_PER_OBSTRUCTION).get(keys.ATTEMPTS_PER_OBSTRUCTION) == {1: 1}
 
 
 def test_suitable_candidate_known_picks_the_fitting_object() -> None:
@@ -125,6 +136,55 @@ def test_suitable_candidate_known_picks_the_fitting_object() -> None:
     assert known.status == Status.FAILURE
 
 
+def _verdicts() -> dict[int, keys.Verdict]:
+    return dict(writer(keys.CANDIDATE_VERDICTS).get(keys.CANDIDATE_VERDICTS))
+
+
+def test_every_judged_candidate_gets_a_verdict_with_the_numbers() -> None:
+    robot, services = FakeRobot(START), services_for()
+    _blocked_plan(services)
+    affordance, known = InverseAffordance(), SuitableCandidateKnown()
+    setup(affordance, robot, services)
+    setup(known, robot, services)
+    affordance.tick_once()
+    need = writer(keys.QUERY).get(keys.QUERY).min_length
+    client = writer(keys.CANDIDATES, keys.BASE_POSE)
+    client.set(keys.BASE_POSE, START)
+    near, far = _candidate(3, 1.0, 0.8, at=(1.5, 3.0)), _candidate(4, 1.1, 0.8, at=(1.5, 1.0))
+    client.set(keys.CANDIDATES, [_candidate(1, 0.5, 0.45), near, far])
+    known.tick_once()
+    verdicts = _verdicts()
+    assert verdicts[1].code == "too_short"
+    assert verdicts[1].detail.startswith(f"needs {need:.2f} m along the crossing, measures 0.50 m")
+    assert "too_narrow" in verdicts[1].detail  # every reason, the first one first
+    assert verdicts[1].obstruction_id == 1
+    assert verdicts[3].code == "chosen"
+    assert verdicts[4].code == "not_chosen" and "candidate 3 ranks first" in verdicts[4].detail
+
+
+def test_an_object_already_placed_is_never_chosen_again() -> None:
+    robot, services = FakeRobot(START), services_for()
+    _blocked_plan(services)
+    affordance, known = InverseAffordance(), SuitableCandidateKnown()
+    setup(affordance, robot, services)
+    setup(known, robot, services)
+    affordance.tick_once()
+    placed_here = rectangle_corners((3.05, 2.0), (0.9, 0.7), 0.0)
+    client = writer(keys.CANDIDATES, keys.BASE_POSE, keys.PLACEMENTS)
+    client.set(keys.BASE_POSE, START)
+    client.set(keys.PLACEMENTS, (keys.Placement(3, 1, tuple(map(tuple, placed_here)), 5),))
+    # The placed board itself (id 3), and the same board re-perceived there under a new id.
+    lying_there = _candidate(9, 1.0, 0.8, at=(3.1, 2.05), rests_on="floor")
+    client.set(keys.CANDIDATES, [_candidate(3, 1.0, 0.8, at=(3.05, 2.0), rests_on="floor"), lying_there])
+    known.tick_once()
+    assert known.status == Status.FAILURE
+    assert writer(keys.TARGET_CANDIDATE_ID).get(keys.TARGET_CANDIDATE_ID) is None
+    client.set(keys.CANDIDATES, [lying_there, _candidate(5, 1.0, 0.8, at=(1.5, 3.0))])
+    known.tick_once()
+    assert known.status == Status.SUCCESS
+    assert writer(keys.TARGET_CANDIDATE_ID).get(keys.TARGET_CANDIDATE_ID) == 5
+
+
 def test_mark_traversable_makes_the_covered_obstruction_cells_drivable() -> None:
     robot, services = FakeRobot(START), services_for()
     _blocked_plan(services)
@@ -143,8 +203,29 @@ def test_mark_traversable_makes_the_covered_obstruction_cells_drivable() -> None
     assert costmap.active_obstructions()[costmap.grid.world_to_cell(3.05, 2.0)] == 0
     assert costmap.active_obstructions()[costmap.grid.world_to_cell(3.05, 3.5)] == 1
     assert not costmap.obstacles.any()
-    reader = writer(keys.TRAVERSABLE_VERSION, keys.OBJECT_USED)
+    reader = writer(keys.TRAVERSABLE_VERSION, keys.OBJECT_USED, keys.PLACEMENTS)
     assert reader.get(keys.TRAVERSABLE_VERSION) == 1 and reader.get(keys.OBJECT_USED) == 3
+    (placement,) = reader.get(keys.PLACEMENTS)
+    assert placement.candidate_id == 3 and len(placement.polygon) == 4
+
+
+def test_a_second_placement_keeps_the_first_one_drivable() -> None:
+    robot, services = FakeRobot(START), services_for()
+    _blocked_plan(services)
+    mark = MarkTraversableAndReplan()
+    setup(mark, robot, services)
+    client = writer(keys.TRAVERSABLE_POLYGON, keys.TARGET_CANDIDATE_ID, keys.OBSTRUCTION_ID)
+    for cid, y in ((3, 1.0), (4, 3.0)):
+        client.set(keys.TRAVERSABLE_POLYGON, rectangle_corners((3.05, y), (1.0, 0.8), 0.0))
+        client.set(keys.TARGET_CANDIDATE_ID, cid)
+        client.set(keys.OBSTRUCTION_ID, 1)
+        mark.tick_once()
+        assert mark.status == Status.SUCCESS
+    costmap = services.costmap
+    for y in (1.0, 3.0):
+        assert costmap.active_obstructions()[costmap.grid.world_to_cell(3.05, y)] == 0
+    placements = writer(keys.PLACEMENTS).get(keys.PLACEMENTS)
+    assert [p.candidate_id for p in placements] == [3, 4]
 
 
 @pytest.mark.parametrize(

@@ -275,7 +275,7 @@ def test_a_board_too_short_for_the_detected_hole_is_rejected_as_too_short(world_
     assert result.accepted == () and result.best is None
     (rejected,) = result.rejected
     assert "too_short" in rejected.codes
-    assert f"length {short.length:.2f} m < min_length {query.min_length:.2f} m" in rejected.reason
+    assert f"needs {query.min_length:.2f} m along the crossing, measures {short.length:.2f} m" in rejected.reason
 
 
 # --- scanned space -------------------------------------------------------------------------

@@ -42,6 +42,9 @@ from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.skills.perception.boxes import OrientedBox, TopFaceBox
 
 _SIDE = {JointGroup.LEFT_ARM: 1.0, JointGroup.RIGHT_ARM: -1.0}
+# [m]: an object whose bottom is this close to z = 0 lies on the floor (perception's
+# ``ClusterConfig.floor_contact_tol``); one resting higher, but too low, is on a low support.
+FLOOR_CONTACT = 0.04
 
 
 @dataclass(frozen=True)
@@ -149,29 +152,45 @@ def tool_pose(position: Sequence[float], rotation: FloatArray | None = None) -> 
 
 def check_graspable(box: BoxEstimate, config: GraspConfig) -> None:
     """Raise :class:`InvalidCandidate` (one sentence, with the numbers) when the arms cannot
-    pinch this object: degenerate, too big, too thick, or on a support too low or high."""
+    pinch this object: degenerate, too big, too thick, or on a support too low or high. Its
+    ``verdict`` detail names the case for the run report: ``degenerate``,
+    ``too_wide_to_hold``, ``too_long_to_hold``, ``too_thick_for_the_jaws``, ``on_the_floor``
+    (bottom within :data:`FLOOR_CONTACT` of the floor), ``too_low``, ``too_high``."""
     dims = (box.length, box.width, box.thickness)
     if not all(math.isfinite(v) for v in (*dims, box.top_height, *box.center_xy, box.yaw)):
-        raise InvalidCandidate(f"candidate has non-finite dimensions or pose: {dims}", dims=dims)
+        raise InvalidCandidate(f"candidate has non-finite dimensions or pose: {dims}", dims=dims, verdict="degenerate")
     if min(dims) < config.min_size:
-        raise InvalidCandidate(f"candidate is degenerate: dimensions {tuple(round(v, 3) for v in dims)} m", dims=dims)
+        raise InvalidCandidate(
+            f"candidate is degenerate: dimensions {tuple(round(v, 3) for v in dims)} m", dims=dims, verdict="degenerate"
+        )
+    low = "on_the_floor" if box.bottom_height <= FLOOR_CONTACT else "too_low"
     checks = (
-        (box.width > config.max_width, f"too wide to hold between the hands: {box.width:.2f} m > {config.max_width}"),
-        (box.length > config.max_length, f"too long to hold: {box.length:.2f} m > {config.max_length}"),
+        (
+            box.width > config.max_width,
+            "too_wide_to_hold",
+            f"too wide to hold between the hands: {box.width:.2f} m > {config.max_width}",
+        ),
+        (
+            box.length > config.max_length,
+            "too_long_to_hold",
+            f"too long to hold: {box.length:.2f} m > {config.max_length}",
+        ),
         (
             box.thickness > config.max_thickness,
+            "too_thick_for_the_jaws",
             f"too thick for the jaws: {box.thickness:.3f} m > {config.max_thickness}",
         ),
         (
             box.bottom_height < config.min_bottom_height,
+            low,
             f"rests too low to pinch: bottom at {box.bottom_height:.2f} m < {config.min_bottom_height} m "
             "(the PR2 cannot pick a thin board off the floor)",
         ),
-        (box.top_height > config.max_top_height, f"rests too high: top at {box.top_height:.2f} m"),
+        (box.top_height > config.max_top_height, "too_high", f"rests too high: top at {box.top_height:.2f} m"),
     )
-    for failed, message in checks:
+    for failed, verdict, message in checks:
         if failed:
-            raise InvalidCandidate(f"candidate out of reach: {message}", dims=dims)
+            raise InvalidCandidate(f"candidate out of reach: {message}", dims=dims, verdict=verdict)
 
 
 def hand_poses(box: BoxEstimate, base: Pose2D, config: GraspConfig | None = None) -> HandPoses:

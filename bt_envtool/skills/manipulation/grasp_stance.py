@@ -1,6 +1,6 @@
 """Where the base stands to pinch an object (paper IV-D): the stance at either end of the
 object's length axis (:func:`grasp_stance`, :func:`approach_yaws`), and which end to dock
-at (:func:`choose_stance`).
+at (:func:`choose_stance`), and what blocks an end (:func:`dock_blocker`).
 
 The base faces along the object's length, ``near_edge_ahead`` (:class:`GraspConfig`) short
 of its near edge, and reaches that pose by a straight dock from an approach pose behind
@@ -73,17 +73,82 @@ def choose_stance(
     """Of the two ends of the object's length axis, the one whose straight dock is clear;
     when both are, the one facing closer to the crossing direction (less turning with the
     load). Raises InvalidCandidate when the object cannot be pinched or neither end can be
-    docked at."""
+    docked at; then its message says what blocks each end and how far beyond it
+    (:func:`dock_blocker`), and its ``verdict`` detail is ``no_stance``."""
     exempt = object_cells(costmap.grid, box, 0.075)
     options = []
+    blocked: list[str] = []
     for yaw in approach_yaws(box):
         stance = grasp_stance(box, yaw, config)
         if straight_move_clear(costmap, stance.approach_pose, stance.base_pose, exempt):
             turn = 0.0 if crossing_yaw is None else abs(wrap_angle(yaw - crossing_yaw))
             options.append((turn, stance))
+        else:
+            blocked.append(dock_blocker(costmap, box, stance, exempt))
     if not options:
-        raise InvalidCandidate("neither end of the object can be docked at (something stands where the base would go)")
+        raise InvalidCandidate(f"both ends blocked ({'; '.join(blocked)})", verdict="no_stance")
     return min(options, key=lambda o: o[0])[1]
+
+
+# What a lethal cell is, in plain words, by the layer that makes it lethal (first wins).
+_BLOCKER_WORDS = (("static", "a wall or mapped furniture"), ("obstacles", "an obstacle"))
+_UNSEEN_WORDS = "floor not seen yet"
+
+
+def compass(yaw: float) -> str:
+    """The compass word for a world direction [rad] (x east, y north): ``north-east`` etc."""
+    names = ("east", "north-east", "north", "north-west", "west", "south-west", "south", "south-east")
+    return names[round(wrap_angle(yaw) / (math.pi / 4)) % 8]
+
+
+def dock_blocker(
+    costmap: LayeredCostmap,
+    box: BoxEstimate,
+    stance: GraspStance,
+    exempt: BoolGrid | None = None,
+    margin: float = 0.03,
+    step: float = 0.05,
+) -> str:
+    """What stops the straight dock of ``stance``, in plain words with the distance [m] of
+    the nearest blocking cell beyond the object's end, e.g. ``a wall or mapped furniture
+    0.21 m beyond the north end`` (the end named by the compass direction from the object's
+    centre to it)."""
+    end_dir = stance.base_pose.yaw + math.pi  # from the object's centre toward the docking end
+    where = f"the {compass(end_dir)} end"
+    points, layers = _swept_lethal(costmap, stance.approach_pose, stance.base_pose, exempt, margin, step)
+    if not len(points):
+        return f"nothing blocks {where}"
+    u = np.array([math.cos(end_dir), math.sin(end_dir)])
+    end_xy = np.asarray(box.center_xy, dtype=float) + 0.5 * box.length * u
+    beyond = np.maximum((points - end_xy) @ u, 0.0)
+    nearest = int(np.argmin(beyond))
+    distance = float(beyond[nearest])
+    what = layers[nearest]
+    return f"{what} {distance:.2f} m beyond {where}" if distance > 0.005 else f"{what} at {where}"
+
+
+def _swept_lethal(
+    costmap: LayeredCostmap, start: Pose2D, end: Pose2D, exempt: BoolGrid | None, margin: float, step: float
+) -> tuple[np.ndarray, list[str]]:
+    """The lethal cell centres (K, 2) [m] the base rectangle (grown by ``margin``) covers on
+    the straight move, and for each what it is (:data:`_BLOCKER_WORDS`)."""
+    lethal = costmap.lethal(True)
+    if exempt is not None:
+        lethal = lethal & ~exempt
+    rows, cols = np.nonzero(lethal)
+    xs, ys = costmap.grid.cell_centers()
+    cells = np.column_stack([xs[rows, cols], ys[rows, cols]])
+    hit = np.zeros(len(cells), dtype=bool)
+    steps = max(2, math.ceil(start.distance_to(end) / step) + 1)
+    for a in np.linspace(0.0, 1.0, steps):
+        p = Pose2D(start.x + a * (end.x - start.x), start.y + a * (end.y - start.y), end.yaw)
+        hit |= points_in_convex_polygon(cells, base_footprint_world(p, margin))
+    rows, cols = rows[hit], cols[hit]
+    words = []
+    for r, c in zip(rows.tolist(), cols.tolist(), strict=True):
+        layer = next((w for name, w in _BLOCKER_WORDS if getattr(costmap, name)[r, c]), _UNSEEN_WORDS)
+        words.append(layer)
+    return cells[hit], words
 
 
 def straight_move_clear(

@@ -119,20 +119,41 @@ def _reasons(
     length: float, width: float, obj: ObjectMeasurement, query: CandidateQuery, mass: float, cfg: EvaluationConfig
 ) -> tuple[Rejection, ...]:
     checks = (
-        (length < query.min_length, "too_short", f"length {length:.2f} m < min_length {query.min_length:.2f} m"),
-        (width < query.min_width, "too_narrow", f"width {width:.2f} m < min_width {query.min_width:.2f} m"),
+        (
+            length < query.min_length,
+            "too_short",
+            f"needs {query.min_length:.2f} m along the crossing, measures {length:.2f} m",
+        ),
+        (
+            width < query.min_width,
+            "too_narrow",
+            f"needs {query.min_width:.2f} m across the crossing, measures {width:.2f} m",
+        ),
         (
             obj.thickness > query.max_thickness,
             "too_thick",
-            f"thickness {obj.thickness:.3f} m > max_thickness {query.max_thickness:.3f} m",
+            f"at most {query.max_thickness:.3f} m thick to drive onto, measures {obj.thickness:.3f} m",
         ),
-        (length > query.max_length, "too_long", f"length {length:.2f} m > max_length {query.max_length:.2f} m"),
-        (width > query.max_width, "too_wide", f"width {width:.2f} m > max_width {query.max_width:.2f} m"),
-        (mass > query.max_mass, "too_heavy", f"estimated mass {mass:.1f} kg > max_mass {query.max_mass:.1f} kg"),
+        (
+            length > query.max_length,
+            "too_long",
+            f"at most {query.max_length:.2f} m along the crossing to carry, measures {length:.2f} m",
+        ),
+        (
+            width > query.max_width,
+            "too_wide",
+            f"at most {query.max_width:.2f} m across to carry, measures {width:.2f} m",
+        ),
+        (
+            mass > query.max_mass,
+            "too_heavy",
+            f"at most {query.max_mass:.1f} kg to carry, an estimated {mass:.1f} kg",
+        ),
         (
             query.require_flat_top and obj.flatness_rms > cfg.max_flatness_rms,
             "not_flat",
-            f"top residual {obj.flatness_rms * 1000:.1f} mm RMS > {cfg.max_flatness_rms * 1000:.1f} mm",
+            f"top residual {obj.flatness_rms * 1000:.1f} mm RMS, over the {cfg.max_flatness_rms * 1000:.1f} mm "
+            "a drivable top may have",
         ),
     )
     return tuple(Rejection(code, message) for failed, code, message in checks if failed)

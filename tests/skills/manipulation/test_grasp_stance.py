@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -57,6 +58,30 @@ def test_with_both_docks_clear_the_end_facing_the_crossing_is_chosen():
         assert stance.base_pose.yaw == pytest.approx(crossing_yaw)
 
 
-def test_with_both_docks_blocked_no_stance_is_chosen():
-    with pytest.raises(InvalidCandidate, match="neither end"):
-        choose_stance(_scanned_floor((3.5, 4.3), (3.5, 6.7)), BOARD, crossing_yaw=None)
+def _distance_said(message: str, what: str, end: str) -> float:
+    """The distance [m] the message gives for ``what`` beyond ``end``."""
+    found = re.search(rf"{what} ([0-9.]+) m beyond the {end} end", message)
+    assert found, message
+    return float(found.group(1))
+
+
+def test_with_both_docks_blocked_no_stance_is_chosen_and_the_message_says_what_blocks_each_end():
+    # The board spans y = 5.0 (south end) .. 6.0 (north end); obstacle cells centred at
+    # y = 4.275 and 6.725.
+    with pytest.raises(InvalidCandidate, match="both ends blocked") as caught:
+        choose_stance(_scanned_floor((3.525, 4.275), (3.525, 6.725)), BOARD, crossing_yaw=None)
+    message = str(caught.value)
+    assert _distance_said(message, "an obstacle", "south") == pytest.approx(0.725, abs=0.006)
+    assert _distance_said(message, "an obstacle", "north") == pytest.approx(0.725, abs=0.006)
+    assert caught.value.details["verdict"] == "no_stance"
+
+
+def test_a_wall_and_unseen_floor_are_named_as_such():
+    costmap = _scanned_floor()
+    costmap.static[GRID.world_to_cell(3.525, 4.525)] = True
+    costmap.scanned[GRID.world_to_cell(3.625, 6.275)] = False
+    with pytest.raises(InvalidCandidate) as caught:
+        choose_stance(costmap, BOARD, crossing_yaw=0.0)
+    message = str(caught.value)
+    assert _distance_said(message, "a wall or mapped furniture", "south") == pytest.approx(0.475, abs=0.006)
+    assert _distance_said(message, "floor not seen yet", "north") == pytest.approx(0.275, abs=0.006)

@@ -25,11 +25,11 @@ def test_query_rejects_with_reasons_and_ranks_the_rest() -> None:
     (rejected,) = fits.rejected
     # Every failed check is named: 0.35 m thick, and 0.35^3 m^3 * 300 kg/m^3 = 12.9 kg.
     assert rejected.item is crate and rejected.codes == ("too_thick", "too_heavy")
-    assert "thickness 0.350 m > max_thickness 0.100 m" in rejected.reason
+    assert "at most 0.100 m thick to drive onto, measures 0.350 m" in rejected.reason
 
     too_short = evaluate_candidates([board], Query(min_length=1.2))
     assert too_short.accepted == () and too_short.rejected[0].codes == ("too_short",)
-    assert "length 1.00 m < min_length 1.20 m" in too_short.rejected[0].reason
+    assert "needs 1.20 m along the crossing, measures 1.00 m" in too_short.rejected[0].reason
 
     heavy = evaluate_candidates([board], Query(max_mass=5.0))
     assert heavy.rejected[0].codes == ("too_heavy",)  # 1.0 * 0.8 * 0.03 m^3 * 300 kg/m^3 = 7.2 kg

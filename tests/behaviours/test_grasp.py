@@ -1,0 +1,56 @@
+"""Booking failed grasps: a candidate is given up after its failures, at once when the
+failure says it cannot be used, and the reason is published as its verdict."""
+
+from __future__ import annotations
+
+from py_trees.common import Status
+
+from bt_envtool.behaviours import keys
+from bt_envtool.behaviours.grasp import CountGraspFailure
+from bt_envtool.errors import ErrorCode
+from bt_envtool.geometry import Pose2D
+from tests.behaviours.fakes import FakeRobot, services_for, setup, writer
+
+
+def _fail_once(count: CountGraspFailure, error: keys.TaskError) -> None:
+    client = writer(keys.ERROR, keys.TARGET_CANDIDATE_ID, keys.OBSTRUCTION_ID, keys.TICK)
+    client.set(keys.TARGET_CANDIDATE_ID, 4)
+    client.set(keys.OBSTRUCTION_ID, 2)
+    client.set(keys.TICK, error.tick)
+    client.set(keys.ERROR, error)
+    count.tick_once()
+    assert count.status == Status.FAILURE
+
+
+def _state() -> tuple[frozenset[int], dict[int, keys.Verdict]]:
+    reader = writer(keys.EXCLUDED_CANDIDATES, keys.CANDIDATE_VERDICTS)
+    excluded = reader.get(keys.EXCLUDED_CANDIDATES) if reader.exists(keys.EXCLUDED_CANDIDATES) else frozenset()
+    verdicts = reader.get(keys.CANDIDATE_VERDICTS) if reader.exists(keys.CANDIDATE_VERDICTS) else {}
+    return excluded, verdicts
+
+
+def test_a_candidate_is_given_up_after_two_failed_grasps_with_the_last_failure_said() -> None:
+    count = CountGraspFailure(max_per_candidate=2)
+    setup(count, FakeRobot(Pose2D(1.0, 1.0, 0.0)), services_for())
+    _fail_once(count, keys.TaskError(ErrorCode.IK_FAILED, "no IK solution", "GraspObject", 10))
+    assert _state() == (frozenset(), {})
+    _fail_once(count, keys.TaskError(ErrorCode.GRASP_FAILED, "the left gripper closed on nothing", "GraspObject", 20))
+    excluded, verdicts = _state()
+    assert excluded == {4}
+    assert verdicts[4].code == "gave_up_after_2_failed_grasps"
+    assert verdicts[4].detail == "the last: grasp_failed: the left gripper closed on nothing"
+    assert verdicts[4].obstruction_id == 2 and verdicts[4].tick == 20
+
+
+def test_a_candidate_that_cannot_be_used_is_given_up_at_once_with_the_failures_verdict() -> None:
+    count = CountGraspFailure(max_per_candidate=2)
+    setup(count, FakeRobot(Pose2D(1.0, 1.0, 0.0)), services_for())
+    message = "candidate 4: both ends blocked (an obstacle 0.21 m beyond the north end; an obstacle at the south end)"
+    _fail_once(count, keys.TaskError(ErrorCode.INVALID_CANDIDATE, message, "PlanGraspApproach", 5, "no_stance"))
+    excluded, verdicts = _state()
+    assert excluded == {4}
+    assert verdicts[4].code == "no_stance"
+    assert (
+        verdicts[4].detail
+        == "both ends blocked (an obstacle 0.21 m beyond the north end; an obstacle at the south end)"
+    )
