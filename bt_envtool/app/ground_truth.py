@@ -25,8 +25,9 @@ if TYPE_CHECKING:
 
 def ground_truth(world: SapienWorld, scenario: Scenario, recorder: RunRecorder) -> dict[str, Any]:
     """The report's ``ground_truth``: the base's final pose and distance to the goal,
-    whether it stands supported, the obstructions a wheel entered, and the used object's
-    final pose (None when no object was used)."""
+    whether it stands supported, the obstructions a wheel entered, the last used object's
+    final pose (None when no object was used), and every placed object's
+    (``objects_placed``, in the order they were placed)."""
     pose = world.pr2.base_pose()
     goal = scenario.goal
     distance = math.hypot(goal.position[0] - pose.x, goal.position[1] - pose.y)
@@ -37,6 +38,7 @@ def ground_truth(world: SapienWorld, scenario: Scenario, recorder: RunRecorder) 
         "supported": bool(world.support().supported),
         "obstructions_crossed": crossed_obstructions(scenario, recorder.trajectory),
         "object": _object_truth(world, scenario, recorder),
+        "objects_placed": _placed_truth(world, scenario, recorder),
     }
 
 
@@ -44,7 +46,30 @@ def _object_truth(world: SapienWorld, scenario: Scenario, recorder: RunRecorder)
     """The scenario object nearest where the used candidate was first seen: its final pose
     (x, y, z, yaw) and whether it lies across an obstruction."""
     used_id = recorder.get(keys.OBJECT_USED)
-    target = recorder.targets.get(int(used_id)) if used_id is not None else None
+    return None if used_id is None else _candidate_truth(world, scenario, recorder, int(used_id))
+
+
+def _placed_truth(world: SapienWorld, scenario: Scenario, recorder: RunRecorder) -> list[dict[str, Any]]:
+    """Per placement (``/manipulation/placements``): the candidate and obstruction ids the
+    robot knew, and the scenario object's truth as :func:`_candidate_truth` gives it."""
+    out = []
+    for placement in tuple(recorder.get(keys.PLACEMENTS, ())):
+        if placement.candidate_id is None:
+            continue
+        truth = _candidate_truth(world, scenario, recorder, int(placement.candidate_id))
+        out.append(
+            {"candidate_id": placement.candidate_id, "obstruction_id": placement.obstruction_id, **(truth or {})}
+        )
+    return out
+
+
+def _candidate_truth(
+    world: SapienWorld, scenario: Scenario, recorder: RunRecorder, candidate_id: int
+) -> dict[str, Any] | None:
+    """The loose scenario object nearest where candidate ``candidate_id`` lay when it was
+    first targeted: its name, final pose (x, y, z, yaw), whether it lies across an
+    obstruction and which (``hole 0``, ``spill 1``; None when it lies across none)."""
+    target = recorder.targets.get(candidate_id)
     if target is None:
         return None
     movable = [o for o in scenario.unknown.objects if not o.static]
@@ -53,6 +78,7 @@ def _object_truth(world: SapienWorld, scenario: Scenario, recorder: RunRecorder)
     obj = min(movable, key=lambda o: math.hypot(o.pose[0] - target.center_xy[0], o.pose[1] - target.center_xy[1]))
     pose = world.object_pose(obj.name)
     yaw = math.atan2(pose[1, 0], pose[0, 0])
+    under = obstruction_under(scenario, pose, obj.size)
     return {
         "name": obj.name,
         "final_pose": [
@@ -61,7 +87,8 @@ def _object_truth(world: SapienWorld, scenario: Scenario, recorder: RunRecorder)
             round(float(pose[2, 3]), 4),
             round(yaw, 4),
         ],
-        "across_obstruction": object_across_obstruction(scenario, pose, obj.size),
+        "across_obstruction": under is not None,
+        "lies_across": under,
     }
 
 
@@ -84,19 +111,22 @@ def crossed_obstructions(scenario: Scenario, trajectory: list[tuple[float, float
     return out
 
 
-def object_across_obstruction(scenario: Scenario, pose: np.ndarray, size: tuple[float, float, float]) -> bool:
-    """Whether a box lying at ``pose`` (4x4) spans a hole or spill along its own long axis,
-    across a strip as wide as the base's wheel track (ground truth)."""
+def obstruction_under(scenario: Scenario, pose: np.ndarray, size: tuple[float, float, float]) -> str | None:
+    """The hole or spill (``hole 0``, ``spill 1``) a box lying flat at ``pose`` (4x4) spans
+    along its own long axis, across a strip as wide as the base's wheel track, or None
+    (ground truth)."""
     length_axis = 0 if size[0] >= size[1] else 1
     length, width = max(size[0], size[1]), min(size[0], size[1])
     axis = np.asarray(pose[:2, length_axis], dtype=float)
     axis /= max(float(np.hypot(*axis)), 1e-9)
     centre = np.asarray(pose[:2, 3], dtype=float)
     if abs(float(pose[2, 2])) < 0.95:  # not lying flat
-        return False
+        return None
     half = 0.5 * min(width, PR2_BASE.wheel_track)
-    for polygon in [h.polygon for h in scenario.unknown.holes] + [s.polygon for s in scenario.unknown.spills]:
+    named = [(f"hole {i}", h.polygon) for i, h in enumerate(scenario.unknown.holes)]
+    named += [(f"spill {i}", s.polygon) for i, s in enumerate(scenario.unknown.spills)]
+    for name, polygon in named:
         s_min, s_max = lane_extent(np.asarray(polygon, dtype=float), centre, axis, half)
         if s_min <= s_max and s_min >= -0.5 * length and s_max <= 0.5 * length:
-            return True
-    return False
+            return name
+    return None

@@ -3,7 +3,9 @@ post-tick observer: it changes nothing), the run report (``report.json``) and a 
 summary for a person.
 
 Everything in the report comes from what the robot knew, except the ``ground_truth``
-section, which the runner fills from the simulator to score the run.
+section, which the runner fills from the simulator to score the run. The ``candidates``
+and ``attempts`` sections (what the robot decided, and why) are collected by
+:mod:`~bt_envtool.app.decisions`.
 """
 
 from __future__ import annotations
@@ -15,8 +17,11 @@ from typing import Any
 
 import numpy as np
 import py_trees
+from py_trees.behaviour import Behaviour
 from py_trees.common import Access
+from py_trees.visitors import SnapshotVisitor
 
+from bt_envtool.app.decisions import AttemptLog, CandidateLog, rejected_lines
 from bt_envtool.behaviours import keys
 from bt_envtool.geometry import Pose2D, polygon_area
 from bt_envtool.robot import CameraFrame
@@ -59,6 +64,13 @@ _RECORDED_KEYS = (
     keys.OBJECT_USED,
     keys.OUTCOME,
     keys.REASON,
+    keys.TICK,
+    keys.ERROR,
+    keys.QUERY,
+    keys.OBSTRUCTION_ID,
+    keys.TARGET_CANDIDATE_ID,
+    keys.CANDIDATE_VERDICTS,
+    keys.PLACEMENTS,
     *keys.COUNTERS,
 )
 
@@ -92,14 +104,24 @@ class RunRecorder:
     last_plan: PlanSnapshot | None = None
     targets: dict[int, Candidate] = field(default_factory=dict)
     video_frames: list[np.ndarray] = field(default_factory=list)
+    candidate_log: CandidateLog = field(default_factory=CandidateLog)
+    attempt_log: AttemptLog = field(default_factory=AttemptLog)
+    visitor: SnapshotVisitor = field(default_factory=SnapshotVisitor)
     _client: py_trees.blackboard.Client | None = None
     _plan_version: int = -1
     _candidates_version: int = -1
+    _behaviours: dict[Any, Behaviour] = field(default_factory=dict)
 
-    def attach(self) -> None:
+    def attach(self, tree: py_trees.trees.BehaviourTree | None = None) -> None:
+        """Register the blackboard keys read after every tick; with ``tree``, also watch
+        which behaviours each tick reaches (a snapshot visitor, for the attempts' steps)."""
         self._client = py_trees.blackboard.Client(name="RunRecorder")
         for key in _RECORDED_KEYS:
             self._client.register_key(key=key, access=Access.READ)
+        if tree is not None:
+            tree.add_visitor(self.visitor)
+            self._behaviours = {b.id: b for b in tree.root.iterate()}
+            self.attempt_log.watch(tree.root)
 
     def get(self, key: str, default: Any = None) -> Any:
         assert self._client is not None, "attach() first"
@@ -117,9 +139,12 @@ class RunRecorder:
             self._candidates_version = version
             for c in self.get(keys.CANDIDATES, []):
                 self.candidate_track.append((stamp, c.candidate_id, c.center_xy[0], c.center_xy[1]))
+            self.candidate_log.update(stamp, list(self.get(keys.CANDIDATES, [])), pose)
         target: Candidate | None = self.get(keys.TARGET)
         if target is not None:
             self.targets.setdefault(target.candidate_id, target)
+        visited = [(self._behaviours[i], s) for i, s in self.visitor.visited.items() if i in self._behaviours]
+        self.attempt_log.update(stamp, self.get, visited)
         plan_version = int(self.get(keys.PLAN_VERSION, -1))
         plan: RelaxedPath | None = self.get(keys.PLAN)
         if plan is not None and plan_version != self._plan_version:
@@ -199,6 +224,10 @@ def build_report(
         raise ValueError(f"unknown outcome {outcome!r}")
     used_id = recorder.get(keys.OBJECT_USED)
     used = recorder.targets.get(int(used_id)) if used_id is not None else None
+    reported: list[TrackedObstruction] = list(recorder.get(keys.OBSTRUCTIONS, []))
+    kinds: dict[int, str] = {int(t.report_id): str(t.kind) for t in reported if t.report_id is not None}
+    placements: tuple[keys.Placement, ...] = tuple(recorder.get(keys.PLACEMENTS, ()))
+    verdicts: dict[int, keys.Verdict] = dict(recorder.get(keys.CANDIDATE_VERDICTS, {}))
     counts = recorder.counters()
     counts["frames"] = frames
     counts["ticks"] = ticks
@@ -216,8 +245,15 @@ def build_report(
         "camera_hz": _round(frames / sim_time_s, 2) if sim_time_s > 0 else None,
         "timings": timings_section(timings),
         "counts": counts,
-        "obstructions": obstructions_section(list(recorder.get(keys.OBSTRUCTIONS, []))),
+        "obstructions": obstructions_section(reported),
         "object_used": object_section(used),
+        "objects_used": [
+            {**(object_section(recorder.targets.get(int(p.candidate_id))) or {}), "obstruction_id": p.obstruction_id}
+            for p in placements
+            if p.candidate_id is not None
+        ],
+        "candidates": recorder.candidate_log.section(verdicts, placements, kinds),
+        "attempts": recorder.attempt_log.section(kinds, sim_time_s, outcome),
         "pictures": pictures,
         "ground_truth": ground_truth,
     }
@@ -248,12 +284,26 @@ def summary_text(report: dict[str, Any], report_path: Path | None) -> str:
         f"  exploration poses {counts['exploration_poses']}, grasp attempts {counts['grasp_attempts']}, "
         f"slips {counts['slips']}, drops {counts['drops']}, frames {counts['frames']}"
     )
-    used = report["object_used"]
+    used = report.get("objects_used") or ([] if report["object_used"] is None else [report["object_used"]])
     lines.append(
         "  object used: none"
-        if used is None
-        else f"  object used: candidate {used['candidate_id']} ({used['length_m']:.2f} x {used['width_m']:.2f} m)"
+        if not used
+        else "  object used: "
+        + ", ".join(f"candidate {u['candidate_id']} ({u['length_m']:.2f} x {u['width_m']:.2f} m)" for u in used)
     )
+    attempts = report.get("attempts", [])
+    for a in attempts:
+        ended = a["ended"]
+        how = ended["result"] + (f" ({ended['code']}: {ended['message']})" if "code" in ended else "")
+        obstruction = a["obstruction"]
+        lines.append(
+            f"  attempt {a['number']} at {obstruction['kind'] or 'obstruction'} {obstruction['id']}, "
+            f"candidate(s) {a['objects'] or 'none'}: {how}"
+        )
+    rejected = rejected_lines(report.get("candidates", []))
+    if rejected:
+        lines.append("  rejected candidates:")
+        lines.extend(rejected)
     gt = report["ground_truth"]
     if gt:
         lines.append(

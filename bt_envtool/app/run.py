@@ -175,7 +175,7 @@ class _Episode:
             return "error", _describe_exception(exc, self.tree, "setting the tree up")
         self.tree.add_visitor(self.snapshots.visitor)
         self.tree.add_post_tick_handler(self.snapshots)
-        self.recorder.attach()
+        self.recorder.attach(self.tree)
         try:
             return self._loop()
         except KeyboardInterrupt:
