@@ -18,7 +18,11 @@ from bt_envtool.errors import ScenarioError, UserInputError
 from bt_envtool.scenario import Hole, SceneObject, Spill
 from bt_envtool.scenario_loader import load_scenario, parse_scenario, resolve_scenario, shipped_scenarios
 
-SHIPPED = ["damaged_building", "detour", "no_tool", "oil_spill", "open_corridor"]
+# The first five share the damaged building's shell; issue 12 added five more layouts.
+DAMAGED_BUILDING_FAMILY = ["damaged_building", "detour", "no_tool", "oil_spill", "open_corridor"]
+SHIPPED = sorted(
+    [*DAMAGED_BUILDING_FAMILY, "board_near_wall", "corridor_north", "goal_near_wall", "narrow_door", "spill_then_hole"]
+)
 
 # A valid scenario that uses every section; each malformed case mutates one field of it.
 VALID: dict[str, Any] = {
@@ -83,16 +87,22 @@ def _pentagram(cx: float, cy: float, r: float) -> list[list[float]]:
 
 
 # --- shipped scenarios --------------------------------------------------------------
-def test_shipped_scenarios_are_the_five_assets() -> None:
+def test_shipped_scenarios_are_the_ten_assets() -> None:
     assert list(shipped_scenarios()) == SHIPPED
 
 
 @pytest.mark.parametrize("name", SHIPPED)
-def test_every_shipped_scenario_loads(name: str) -> None:
+def test_every_shipped_scenario_loads_under_its_own_name(name: str) -> None:
     path = resolve_scenario(name)
     scenario = load_scenario(path)
     assert scenario.name == name
     assert scenario.source == str(path)
+    assert scenario.description
+
+
+@pytest.mark.parametrize("name", DAMAGED_BUILDING_FAMILY)
+def test_the_damaged_building_family_shares_its_shell(name: str) -> None:
+    scenario = load_scenario(resolve_scenario(name))
     assert scenario.map.size == (12.0, 8.0)
     assert len(scenario.map.walls) == 8
     assert (scenario.robot.x, scenario.robot.y, scenario.robot.yaw) == (1.5, 2.0, 0.0)
