@@ -7,7 +7,9 @@ a simple time parameterisation for streaming joint targets.
 
 1. Continuous joints are bounded to ``start +- pi`` and the goal is moved onto that branch,
    so the path never wraps and joint interpolation between waypoints is safe.
-2. A straight joint-space segment is tried first; then RRT-Connect within the time budget.
+2. A straight joint-space segment is tried first; then RRT-Connect within its budget of
+   validity checks (``max_checks``: the same plan whatever the CPU load), with a generous
+   wall-clock cap (``time_budget_s``) as a safety net only.
 3. The path is shortened (``reduceVertices``, ``partialShortcutPath``) and smoothed with a
    B-spline; the smoothed path is re-checked and dropped for the unsmoothed one when any
    state on it is invalid (OMPL's own ``check()`` is not trusted after smoothing).
@@ -21,7 +23,7 @@ and ends at rest; :func:`sample_trajectory` gives the joint target at any time.
 
 OMPL's random generator is global: with ``ArmPlannerConfig.seed`` set, it is re-seeded
 before each plan and a plan is reproducible (same inputs, seed and validity function) as
-long as no time budget is hit and no other OMPL planning runs concurrently.
+long as the wall-clock cap is not hit and no other OMPL planning runs concurrently.
 
 Units: radians, seconds.
 """
@@ -55,7 +57,11 @@ class ArmPlannerConfig:
     """Parameters of :func:`plan_arm_motion`.
 
     Attributes:
-        time_budget_s: RRT-Connect solve time limit [s].
+        max_checks: RRT-Connect stops after this many validity checks [count] (an
+            expansion budget: a deterministic run plans the same on a loaded machine; a
+            free arm needs a few hundred, the tuck from a low grasp a few thousand).
+        time_budget_s: RRT-Connect wall-clock cap [s], a safety net well above what
+            ``max_checks`` takes (about 4 s at 5000 checks/s on a loaded core).
         simplify_s: time limit for shortening and smoothing [s] (a safety cap: a fixed
             number of rounds normally ends much earlier).
         range: RRT-Connect extension step [rad, joint-space L2]; 0 lets OMPL choose (20% of
@@ -69,7 +75,8 @@ class ArmPlannerConfig:
         seed: OMPL's random seed (> 0), set before every plan; None: not re-seeded.
     """
 
-    time_budget_s: float = 1.0
+    max_checks: int = 20_000
+    time_budget_s: float = 30.0
     simplify_s: float = 0.1
     range: float = 0.0
     check_resolution: float = 0.03
@@ -86,6 +93,8 @@ class ArmPlannerConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f"ArmPlannerConfig.{name} must be >= 0, got {value!r}")
+        if isinstance(self.max_checks, bool) or not isinstance(self.max_checks, int) or self.max_checks < 1:
+            raise ValueError(f"ArmPlannerConfig.max_checks must be a positive int, got {self.max_checks!r}")
         if self.seed is not None and (isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed <= 0):
             raise ValueError(f"ArmPlannerConfig.seed must be a positive int or None, got {self.seed!r}")
 
@@ -210,14 +219,20 @@ def _solve_rrt_connect(
     ss.setup()
     t0 = time.perf_counter()
     solve_deadline = t0 + config.time_budget_s
-    # Stop at the budget, or at once when the validity function has raised.
-    stop = ob.PlannerTerminationCondition(lambda: checker.error is not None or time.perf_counter() >= solve_deadline)
+    # Stop at the check budget (or the wall-clock cap), or at once when the validity function has raised.
+    stop = ob.PlannerTerminationCondition(
+        lambda: checker.error is not None or checker.calls >= config.max_checks or time.perf_counter() >= solve_deadline
+    )
     status = ss.solve(stop)
     solve_s = time.perf_counter() - t0
     if checker.error is not None:
         return [], checker.take_error()
     if not ss.haveExactSolutionPath():
-        message = f"RRT-Connect found no path within {config.time_budget_s:.2f} s ({status}, {checker.calls} checks)"
+        if checker.calls >= config.max_checks:
+            limit = f"its budget of {config.max_checks} validity checks ({checker.calls} checks, {solve_s:.2f} s"
+        else:
+            limit = f"its {config.time_budget_s:.2f} s wall-clock cap ({checker.calls} checks"
+        message = f"RRT-Connect found no path within {limit}; {status})"
         return [], ArmPlanningFailed(message, reason="no_path")
     path = ss.getSolutionPath()
     n_raw = path.getStateCount()

@@ -69,17 +69,36 @@ def test_plan_arm_motion_names_an_invalid_start_or_goal():
         plan_arm_motion([0.1, 0.1], [0.9, 1.5], [0.0, 0.0], [1.0, 1.0], _wall_with_gap)
 
 
-def test_plan_arm_motion_gives_up_within_its_budget_when_there_is_no_path():
+def test_plan_arm_motion_gives_up_at_its_wall_clock_cap_when_there_is_no_path():
     def closed_wall(q: np.ndarray) -> bool:
         return not (WALL_X[0] <= q[0] <= WALL_X[1])
 
     t0 = time.perf_counter()
-    with pytest.raises(ArmPlanningFailed, match=r"no path within 0\.20 s") as err:
+    with pytest.raises(ArmPlanningFailed, match=r"no path within its 0\.20 s wall-clock cap") as err:
         plan_arm_motion(
-            [0.1, 0.1], [0.9, 0.1], [0.0, 0.0], [1.0, 1.0], closed_wall, ArmPlannerConfig(time_budget_s=0.2)
+            [0.1, 0.1],
+            [0.9, 0.1],
+            [0.0, 0.0],
+            [1.0, 1.0],
+            closed_wall,
+            ArmPlannerConfig(time_budget_s=0.2, max_checks=10**9),
         )
     assert time.perf_counter() - t0 < 2.0
     assert err.value.details["reason"] == "no_path"
+
+
+def test_plan_arm_motion_stops_at_its_budget_of_validity_checks_whatever_the_clock():
+    calls = 0
+
+    def closed_wall(q: np.ndarray) -> bool:
+        nonlocal calls
+        calls += 1
+        return not (WALL_X[0] <= q[0] <= WALL_X[1])
+
+    config = ArmPlannerConfig(max_checks=300, time_budget_s=60.0)
+    with pytest.raises(ArmPlanningFailed, match=r"no path within its budget of 300 validity checks"):
+        plan_arm_motion([0.1, 0.1], [0.9, 0.1], [0.0, 0.0], [1.0, 1.0], closed_wall, config)
+    assert 300 <= calls < 400  # one RRT-Connect iteration past the budget at most
 
 
 def test_plan_arm_motion_keeps_a_continuous_joint_on_the_start_branch():
@@ -104,6 +123,8 @@ def test_plan_arm_motion_reraises_errors_of_the_validity_function():
 def test_planner_config_rejects_bad_values():
     with pytest.raises(ValueError, match="time_budget_s"):
         ArmPlannerConfig(time_budget_s=0.0)
+    with pytest.raises(ValueError, match="max_checks"):
+        ArmPlannerConfig(max_checks=0)
     with pytest.raises(ValueError, match="seed"):
         ArmPlannerConfig(seed=0)
     with pytest.raises(ValueError, match="waypoint_step"):
