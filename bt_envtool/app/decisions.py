@@ -16,7 +16,8 @@ Report entries (JSON-ready; lengths [m], angles [rad], times [s] of simulated ti
   yaw]}; ``verdict`` and ``verdict_detail`` (:data:`NOT_JUDGED` when no object search
   needed it; ``used`` for a placed one); ``judged_for`` (the obstruction id or null).
 * an attempt: ``number``; ``obstruction`` {``id``, ``kind``}; ``needed`` {``min_length_m``,
-  ``min_width_m``}; ``objects`` (candidate ids targeted, in order) and ``object`` (the last);
+  ``min_width_m``}; ``objects`` (candidate ids SuitableCandidateKnown? chose, in order) and
+  ``object`` (the last);
   ``started_t``; ``steps`` [{``t``, ``behaviour``, ``status``}]: the leaves of the tool-use
   loop it reached, in order (a leaf ticked on consecutive ticks is one step with its latest
   status); ``ended`` {``t``, ``result``: ``success`` | ``failed`` | ``interrupted`` |
@@ -33,7 +34,7 @@ from py_trees.behaviour import Behaviour
 from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
-from bt_envtool.behaviours.tool_use import DeclareInfeasible, RecoverableFailure
+from bt_envtool.behaviours.tool_use import DeclareInfeasible, RecoverableFailure, SuitableCandidateKnown
 from bt_envtool.geometry import Pose2D
 from bt_envtool.skills.affordance.inverse_affordance import AffordanceQuery
 from bt_envtool.skills.perception.observations import Candidate
@@ -186,7 +187,8 @@ class AttemptLog:
         if not self.attempts:
             return
         current = self.attempts[-1]
-        target = get(keys.TARGET_CANDIDATE_ID)
+        chose = any(isinstance(b, SuitableCandidateKnown) for b, _ in visited)  # the target is this tick's
+        target = get(keys.TARGET_CANDIDATE_ID) if chose else None
         if current.ended is None and target is not None and (not current.objects or current.objects[-1] != target):
             current.objects.append(int(target))
         current.record_steps(stamp, [(b, s) for b, s in visited if b.id in self.loop_leaves])

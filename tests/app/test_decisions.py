@@ -18,7 +18,7 @@ from py_trees.composites import Sequence
 from bt_envtool.app.decisions import AttemptLog, CandidateLog, rejected_lines
 from bt_envtool.app.report import RunRecorder, build_report, summary_text
 from bt_envtool.behaviours import keys
-from bt_envtool.behaviours.tool_use import RecoverableFailure
+from bt_envtool.behaviours.tool_use import RecoverableFailure, SuitableCandidateKnown
 from bt_envtool.errors import ErrorCode
 from bt_envtool.geometry import Pose2D, rectangle_corners
 from bt_envtool.skills.affordance.inverse_affordance import AffordanceQuery
@@ -52,6 +52,7 @@ def _loop() -> tuple[Behaviour, dict[str, Behaviour]]:
         n: Success(name=n) for n in ("InverseAffordance", "PlanGraspApproach", "FollowApproachPath", "GraspObject")
     }
     leaves["RecoverableFailure?"] = RecoverableFailure()
+    leaves["SuitableCandidateKnown?"] = SuitableCandidateKnown()
     loop = Sequence("ToolUseLoop", memory=False, children=list(leaves.values()))
     root = Sequence("Escape", memory=False, children=[Success(name="ReadOdometry"), loop])
     return root, leaves
@@ -66,7 +67,8 @@ def test_an_attempt_lists_its_steps_and_ends_with_the_failure_that_ended_it() ->
     log.update(5.0, board.get, [(odometry, S), (leaf["InverseAffordance"], S), (leaf["PlanGraspApproach"], R)])
     board.values[keys.TARGET_CANDIDATE_ID] = 3
     board.values[keys.TICK] = 11
-    log.update(5.05, board.get, [(leaf["PlanGraspApproach"], S), (leaf["FollowApproachPath"], R)])
+    known = leaf["SuitableCandidateKnown?"]
+    log.update(5.05, board.get, [(known, S), (leaf["PlanGraspApproach"], S), (leaf["FollowApproachPath"], R)])
     board.values[keys.TICK] = 12
     log.update(5.1, board.get, [(leaf["FollowApproachPath"], R)])  # still driving: the same step
     board.values[keys.TICK] = 13
@@ -80,6 +82,7 @@ def test_an_attempt_lists_its_steps_and_ends_with_the_failure_that_ended_it() ->
     assert steps == [
         ("InverseAffordance", "SUCCESS", 5.0),
         ("PlanGraspApproach", "SUCCESS", 5.0),
+        ("SuitableCandidateKnown?", "SUCCESS", 5.05),
         ("FollowApproachPath", "RUNNING", 5.05),
         ("GraspObject", "FAILURE", 9.0),
         ("RecoverableFailure?", "SUCCESS", 9.0),
@@ -98,10 +101,11 @@ def test_a_placement_ends_an_attempt_in_success_and_an_open_one_is_unfinished() 
     board.values[keys.PLACEMENTS] = (keys.Placement(3, 1, ((0.0, 0.0), (1.0, 0.0), (1.0, 1.0)), 40),)
     log.update(60.0, board.get, [])
     board.values.update({keys.TOOL_USE_ATTEMPTS: 2, keys.OBSTRUCTION_ID: 2, keys.TICK: 50})
+    board.values[keys.TARGET_CANDIDATE_ID] = 3  # the last attempt's, stale: nobody chose it for this one
     log.update(61.0, board.get, [(leaf["InverseAffordance"], S)])
     first, second = log.section({1: "spill", 2: "hole"}, 90.0, "timeout")
     assert first["ended"] == {"t": 60.0, "result": "success"}
-    assert second["obstruction"] == {"id": 2, "kind": "hole"}
+    assert second["obstruction"] == {"id": 2, "kind": "hole"} and second["objects"] == []
     assert second["ended"] == {"t": 90.0, "result": "unfinished", "run_outcome": "timeout"}
 
 
