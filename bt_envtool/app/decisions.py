@@ -14,7 +14,8 @@ Report entries (JSON-ready; lengths [m], angles [rad], times [s] of simulated ti
   top face's centre (the latest estimate while it was present); ``top_height_m``;
   ``rests_on``; ``views``; ``first_seen`` {``t``, ``xy`` where it was, ``robot`` [x, y,
   yaw]}; ``verdict`` and ``verdict_detail`` (:data:`NOT_JUDGED` when no object search
-  needed it; ``used`` for a placed one); ``judged_for`` (the obstruction id or null).
+  needed it; ``used`` for a placed one); ``judged_for`` (the obstruction id or null);
+  ``placed_at`` (a used one's drivable region where it was placed, [[x, y], ...], else null).
 * an attempt: ``number``; ``obstruction`` {``id``, ``kind``}; ``needed`` {``min_length_m``,
   ``min_width_m``}; ``objects`` (candidate ids SuitableCandidateKnown? chose, in order) and
   ``object`` (the last);
@@ -87,10 +88,12 @@ class CandidateLog:
             s = self.seen[cid]
             c = s.latest
             verdict, detail, judged_for = NOT_JUDGED, "no object search needed it while it was known", None
+            placed_at = None
             if cid in placed:
                 p = placed[cid]
                 verdict, judged_for = USED, p.obstruction_id
                 detail = f"placed across {kinds.get(p.obstruction_id or -1, 'obstruction')} {p.obstruction_id}"
+                placed_at = [[_r(px), _r(py)] for px, py in p.polygon]
             elif cid in verdicts:
                 v = verdicts[cid]
                 verdict, detail, judged_for = v.code, v.detail, v.obstruction_id
@@ -110,6 +113,7 @@ class CandidateLog:
                     "verdict": verdict,
                     "verdict_detail": detail,
                     "judged_for": judged_for,
+                    "placed_at": placed_at,
                 }
             )
         return out
@@ -229,8 +233,8 @@ def rejected_lines(candidates: list[dict[str, Any]]) -> list[str]:
             continue
         length, width, _ = c["size"]
         x, y, _ = c["pose"]
-        lines.append(
-            f"    candidate {c['id']} ({length:.2f} x {width:.2f} m at ({x:.2f}, {y:.2f})): "
-            f"{c['verdict']}: {c['verdict_detail']}"
-        )
+        first, *more = str(c["verdict_detail"]).split("; also ")
+        also = f" (also {', '.join(m.split(':', 1)[0] for m in more)})" if more else ""
+        what = f"candidate {c['id']} ({length:.2f} x {width:.2f} m at ({x:.2f}, {y:.2f}))"
+        lines.append(f"    {what}: {c['verdict']}: {first}{also}")
     return lines

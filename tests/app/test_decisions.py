@@ -115,7 +115,7 @@ def test_every_candidate_has_a_verdict_and_the_rejected_ones_are_listed() -> Non
     log.update(4.0, [_candidate(1, 1.0, 0.8, (3.5, 5.5)), _candidate(2, 0.6, 0.45, (2.0, 5.0))], robot)
     log.update(9.0, [_candidate(1, 1.0, 0.8, (8.4, 6.0)), _candidate(5, 1.1, 0.8, (5.5, 3.0))], None)
     verdicts = {
-        2: keys.Verdict("too_short", "needs 0.85 m along the crossing, measures 0.60 m", 1, 30),
+        2: keys.Verdict("too_short", "needs 0.85 m along the crossing, measures 0.60 m; also too_narrow: ...", 1, 30),
         1: keys.Verdict("chosen", "the best fit (cost 0.12)", 1, 30),
     }
     placements = (keys.Placement(1, 1, ((0.0, 0.0), (1.0, 0.0), (1.0, 1.0)), 40),)
@@ -125,11 +125,12 @@ def test_every_candidate_has_a_verdict_and_the_rejected_ones_are_listed() -> Non
     assert used["verdict"] == "used" and used["verdict_detail"] == "placed across spill 1"
     assert used["pose"] == [8.4, 6.0, 0.0]  # where it is now; first seen where it lay
     assert used["first_seen"] == {"t": 4.0, "xy": [3.5, 5.5], "robot": [1.5, 2.0, 0.3]}
-    assert used["size"] == [1.0, 0.8, 0.03]
+    assert used["size"] == [1.0, 0.8, 0.03] and used["placed_at"] == [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]
     assert short["verdict"] == "too_short" and short["judged_for"] == 1
     assert unjudged["verdict"] == "not_judged"
     (line,) = rejected_lines(section)
-    assert "candidate 2 (0.60 x 0.45 m at (2.00, 5.00)): too_short: needs 0.85 m along the crossing" in line
+    what = "candidate 2 (0.60 x 0.45 m at (2.00, 5.00))"
+    assert line.endswith(f"{what}: too_short: needs 0.85 m along the crossing, measures 0.60 m (also too_narrow)")
     json.dumps(section, allow_nan=False)  # plain JSON
 
 
