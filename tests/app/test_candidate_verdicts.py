@@ -21,7 +21,7 @@ def test_each_candidate_gets_the_verdict_the_tree_would_give() -> None:
         5: "suitable",
     }
     assert verdicts[2].reasons == ("too_short", "too_narrow", "too_thick", "too_heavy")
-    assert "top residual 20.0 mm RMS > 10.0 mm" in verdicts[3].detail
+    assert "top residual 20.0 mm RMS, over the 10.0 mm" in verdicts[3].detail
     assert verdicts[5].label == "#5 suitable" and verdicts[5].detail.startswith("cost ")
 
 
