@@ -13,14 +13,12 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from bt_envtool.app.defaults import DEFAULT_SCENARIO, DEFAULT_TIME_LIMIT_S, DEFAULT_TREE
 from bt_envtool.errors import UserInputError
 
 _log = logging.getLogger("bt_envtool")
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
-DEFAULT_SCENARIO = "damaged_building"
-DEFAULT_TREE = "trees.escape:create_root"
-DEFAULT_TIME_LIMIT_S = 900.0
 TREE_FORMATS = ("ascii", "unicode", "dot", "png", "svg")
 
 

@@ -18,10 +18,10 @@ import io
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
+from bt_envtool.app.defaults import DEFAULT_TIME_LIMIT_S
+
 if TYPE_CHECKING:
     from bt_envtool.scenario import Scenario
-
-DEFAULT_TIME_LIMIT_S = 900.0
 
 
 def load_any_scenario(scenario: Scenario | str | Path) -> Scenario:

@@ -6,7 +6,7 @@ Units: metres and radians. Frame: world, x/y on the floor, z up (REP-103).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,6 +16,7 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 BoolArray = NDArray[np.bool_]
 BoolGrid = NDArray[np.bool_]  # a layer on a GridSpec, indexed [row, col]
+Validity = Callable[[FloatArray], bool]  # is a configuration (e.g. an arm's joints) valid
 
 
 def wrap_angle(angle: float) -> float:

@@ -34,10 +34,11 @@ import py_trees
 from py_trees.behaviour import Behaviour
 from py_trees.common import Access, Status
 
+from bt_envtool.app.defaults import DEFAULT_TIME_LIMIT_S, DEFAULT_TREE
 from bt_envtool.app.ground_truth import ground_truth
 from bt_envtool.app.report import RunRecorder, build_report, summary_text, write_report
 from bt_envtool.app.run_pictures import write_pictures
-from bt_envtool.app.tree_loading import DEFAULT_TREE, build_tree
+from bt_envtool.app.tree_loading import build_tree
 from bt_envtool.app.video import RunVideo, VideoFormat
 from bt_envtool.app.views import ProgressDisplay, TreeSnapshots, ViewStyle, leaf_description
 from bt_envtool.behaviours import keys
@@ -50,8 +51,6 @@ if TYPE_CHECKING:
     from bt_envtool.app.recording import RunRecording
 
 _log = logging.getLogger(__name__)
-
-DEFAULT_TIME_LIMIT_S = 900.0
 
 
 @dataclass(frozen=True)

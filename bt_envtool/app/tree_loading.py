@@ -14,9 +14,8 @@ from typing import Any
 
 from py_trees.behaviour import Behaviour
 
+from bt_envtool.app.defaults import DEFAULT_TREE
 from bt_envtool.errors import UserInputError
-
-DEFAULT_TREE = "trees.escape:create_root"
 
 
 def load_tree_factory(spec: str) -> Callable[..., Behaviour]:

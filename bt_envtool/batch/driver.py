@@ -31,6 +31,7 @@ from typing import Any
 
 import yaml
 
+from bt_envtool.app.defaults import DEFAULT_TIME_LIMIT_S
 from bt_envtool.batch.episodes import EpisodeSpec, discover_episodes
 from bt_envtool.batch.ray_session import RaySession, start_ray
 from bt_envtool.batch.results import ResultsWriter, batch_report, make_record, read_results, write_run_files
@@ -40,7 +41,6 @@ from bt_envtool.scenario_loader import parse_scenario
 
 _log = logging.getLogger(__name__)
 
-DEFAULT_TIME_LIMIT_S = 900.0
 MAX_CALLS_PER_WORKER = 10  # episodes per worker process before Ray replaces it
 POLL_S = 1.0  # longest wait between progress updates and timeout checks [s]
 

@@ -35,11 +35,11 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
-from bt_envtool.geometry import BoolArray, FloatArray, IntArray
+from bt_envtool.geometry import BoolArray, FloatArray, IntArray, Validity
 from bt_envtool.robot import ArmKinematics, JointGroup
 from bt_envtool.skills.manipulation.arm_pair_filter import (
     SWEEP_STEP,
@@ -62,8 +62,6 @@ from bt_envtool.skills.manipulation.kinematics_cache import cache_get, cache_put
 from bt_envtool.skills.perception.boxes import OrientedBox
 
 _log = logging.getLogger(__name__)
-
-Validity = Callable[[FloatArray], bool]
 
 
 class ArmCollisionChecker:

@@ -33,18 +33,16 @@ import logging
 import math
 import time
 import traceback
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from bt_envtool.errors import ArmPlanningFailed
-from bt_envtool.geometry import FloatArray
+from bt_envtool.geometry import FloatArray, Validity
 
 _log = logging.getLogger(__name__)
 
-Validity = Callable[[FloatArray], bool]
 
 _LIMIT_SLACK = 0.02  # [rad] a start this far outside a limit (sensor noise) is clipped onto it
 _SIMPLIFY_ROUNDS = 3

@@ -18,18 +18,16 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable
 
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from bt_envtool.errors import IKFailed
-from bt_envtool.geometry import FloatArray
+from bt_envtool.geometry import FloatArray, Validity
 from bt_envtool.robot import ArmKinematics, JointGroup
 
 _log = logging.getLogger(__name__)
 
-Validity = Callable[[FloatArray], bool]
 
 TWO_PI = 2.0 * math.pi
 _LIMIT_SLACK = 1e-6  # [rad] results this far outside a limit are clipped onto it
