@@ -197,7 +197,8 @@ class MoveArmsTo(ScriptBehaviour):
     out, pads forward: docking can bring an object between them) or ``tucked`` (inside the
     base footprint, out of the camera's view: for driving). Planned by
     :func:`~bt_envtool.skills.manipulation.grasp_planning.plan_posture_motion` against the
-    robot's own body only (no world obstacles), executed one arm at a time in ``ARMS`` order.
+    robot's own body only (no world obstacles), executed one arm at a time in the order it was
+    planned (each arm's path assumes the one before it has arrived).
 
     Inputs: none from the blackboard (the arms' and torso's joint state from the robot).
     Failure codes: ``ik_failed``, ``arm_planning_failed``.
@@ -220,6 +221,6 @@ class MoveArmsTo(ScriptBehaviour):
 
     def _sequential(self, trajectories: dict) -> Script:  # type: ignore[type-arg]
         yield MotionCommand(phase=f"arms to {self.posture}")
-        for arm in ARMS:
-            yield from follow_trajectories({arm: trajectories[arm]}, self.execution, f"{arm.value} to {self.posture}")
+        for arm, trajectory in trajectories.items():  # the planning order
+            yield from follow_trajectories({arm: trajectory}, self.execution, f"{arm.value} to {self.posture}")
         return None

@@ -270,7 +270,8 @@ def plan_posture_motion(
     config: GraspPlanningConfig | None = None,
 ) -> dict[JointGroup, Trajectory]:
     """Collision-free timed paths (RRT-Connect) of both arms to joint ``goals``, one arm
-    after the other (the second planned around the first at its goal).
+    after the other (the second planned around the first at its goal), in the order they
+    must be executed (the returned dict's order).
 
     The PR2's tuck folds the arms close to each other and to the body: near its start an arm
     may touch the conservative hulls (``ArmCollisionChecker.escaping``), and when its goal
