@@ -1,7 +1,8 @@
 """The PR2's own kinematic model (SAPIEN's bundled Pinocchio), as :class:`bt_envtool.robot.ArmKinematics`.
 
-Poses are in the base frame: the model is evaluated with the virtual base joints at zero,
-so the articulation root coincides with ``base_footprint``. No world state is involved.
+Poses are in the base frame: the model is evaluated with the virtual base joints (x, y,
+yaw, z, roll, pitch) at zero, so the articulation root coincides with ``base_footprint``.
+No world state is involved.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import sapien
 from bt_envtool.geometry import FloatArray
 from bt_envtool.robot import JointGroup
 from sim_sapien.pr2 import GROUP_JOINTS, PR2
+from sim_sapien.pr2_description import SUSPENSION_JOINTS, VIRTUAL_JOINTS
 
 TOOL_LINKS = {JointGroup.LEFT_ARM: "l_gripper_tool_frame", JointGroup.RIGHT_ARM: "r_gripper_tool_frame"}
 
@@ -42,7 +44,7 @@ class PinocchioKinematics:
         self._rest = np.zeros(self._dof)
         # Stay near the tucked posture for joints outside the solved group.
         self._rest[:] = pr2.qpos()
-        self._rest[[pr2.joint_index[n] for n in ("base_x_joint", "base_y_joint", "base_yaw_joint")]] = 0.0
+        self._rest[[pr2.joint_index[n] for n in VIRTUAL_JOINTS + SUSPENSION_JOINTS]] = 0.0
 
     def joint_limits(self, group: JointGroup) -> tuple[FloatArray, FloatArray]:
         idx = [self._pr2.joint_index[n] for n in GROUP_JOINTS[group]]

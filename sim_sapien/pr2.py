@@ -5,9 +5,13 @@ Declarative configuration (joint groups, drive gains, keyframes) lives in :class
 runs the controllers every physics step:
 
 * the holonomic base tracks a commanded twist through stiff PD drives on the virtual
-  x / y / yaw joints with velocity feed-forward;
+  x / y / yaw joints with velocity feed-forward; below them the undriven z / roll / pitch
+  joints let gravity press the base onto its wheels, and the casters are steered and
+  their wheels spun with the motion (:mod:`sim_sapien.base_wheels`), so the floor, or a
+  board, carries the robot;
 * torso, head and arms track position targets (linearly interpolated over each
-  :meth:`PR2.step_control` call) under PD control with gravity compensation;
+  :meth:`PR2.step_control` call) under PD control with gravity compensation (which
+  leaves the z / roll / pitch joints out: the wheels hold the base up);
 * each gripper's finger joints track one opening target; the finger tips and parallel
   links are driven to the measured finger angle every step (emulating the real
   gripper's mimic coupling, which SAPIEN builds incompletely), so the pads stay parallel.
@@ -27,7 +31,8 @@ import sapien
 from bt_envtool.geometry import FloatArray, Pose2D, wrap_angle
 from bt_envtool.robot import JointGroup
 from bt_envtool.robot_model import ARM_TUCKED_LEFT, ARM_TUCKED_RIGHT
-from sim_sapien.pr2_description import VIRTUAL_JOINTS, write_prepared_urdf
+from sim_sapien.base_wheels import CasterSteering, WheelConfig
+from sim_sapien.pr2_description import SUSPENSION_JOINTS, VIRTUAL_JOINTS, write_prepared_urdf
 
 _log = logging.getLogger(__name__)
 
@@ -83,9 +88,13 @@ class DriveGains:
 class PR2Config:
     """Declarative PR2 set-up (gains measured in ``shared/notes/sapien-pr2.md``)."""
 
-    # Force limit [N, N m]: ample for 0.5 m/s^2 with 140 kg, but a real motor's, so the base
-    # stalls against a wall instead of being driven through it.
-    base: DriveGains = DriveGains(1e6, 5e4, 5e3)
+    # Force limit [N, N m]: about 0.3 g for the 140 kg robot, what its wheels' traction
+    # could give (the follower asks 0.5 m/s^2, 70 N), and less than the ~630 N that would
+    # tip it over its wheels. Little enough that a wheel meeting a board's edge climbs it
+    # (the wheel drives do the work) instead of being rammed into it: crossing a board at
+    # 0.05-0.45 m/s and headings +-3 deg, the board moved up to 4.9 cm at 5 kN, 2.9 cm at
+    # 400 N. The base stalls against a wall.
+    base: DriveGains = DriveGains(1e6, 5e4, 400.0)
     torso: DriveGains = DriveGains(1e6, 1e4, 1e5)
     head: DriveGains = DriveGains(200.0, 20.0, 50.0)
     arm: DriveGains = DriveGains(2e3, 2e2, 500.0)
@@ -97,6 +106,12 @@ class PR2Config:
     finger_tip: DriveGains = DriveGains(1000.0, 10.0, 100.0)
     parallel_link: DriveGains = DriveGains(10.0, 0.5, 5.0)
     laser_tilt: DriveGains = DriveGains(50.0, 5.0, 10.0)
+    # The base's undriven z / roll / pitch: damping only [N s/m, N m s/rad], no stiffness
+    # (the tyres' and frame's losses). At 50 N m s/rad in roll and pitch the base bounced to
+    # 7.5 deg climbing a 3 cm board at 0.45 m/s (and pushed it 3.7 cm); at 500, 5.3 deg
+    # (3.8 deg is one axle up 3 cm). It still tips into an open hole past 10 deg.
+    suspension_damping: tuple[float, float, float] = (200.0, 500.0, 500.0)
+    wheels: WheelConfig = field(default_factory=WheelConfig)
     # Keyframes: arm joint positions [rad] in ARM_JOINTS order (left arm; the right arm mirrors).
     arm_tucked_left: tuple[float, ...] = ARM_TUCKED_LEFT
     arm_tucked_right: tuple[float, ...] = ARM_TUCKED_RIGHT
@@ -129,6 +144,8 @@ class PR2:
         self.links = {link.name: link for link in self.articulation.links}
         self._disable_self_collision()
         self._set_drives()
+        self.wheels = CasterSteering(self.joints, self.joint_index, self.config.wheels)
+        self._suspension_index = np.array([self.joint_index[n] for n in SUSPENSION_JOINTS])
         self._base_target = np.zeros(3)
         self._twist_world = np.zeros(3)
         self._twist_cmd = np.zeros(3)  # vx, vy (base frame), wz
@@ -181,7 +198,14 @@ class PR2:
         return c.arm
 
     def _set_drives(self) -> None:
+        """Drive gains for every joint but the casters and wheels (their own controller's)."""
+        suspension = dict(zip(SUSPENSION_JOINTS, self.config.suspension_damping, strict=True))
         for name, joint in self.joints.items():
+            if name in CasterSteering.joint_names():
+                continue
+            if name in suspension:
+                joint.set_drive_properties(0.0, suspension[name], 1e7, "force")
+                continue
             g = self._gains_for(name)
             joint.set_drive_properties(g.stiffness, g.damping, g.force_limit, "force")
 
@@ -211,10 +235,12 @@ class PR2:
         return np.array([c * vx + s * vy, -s * vx + c * vy, wz])
 
     # --- reset ----------------------------------------------------------------------
-    def reset(self, start: Pose2D, torso: float = 0.0) -> None:
-        """Place the robot at ``start`` with the arms tucked, grippers open, head tilted down."""
+    def reset(self, start: Pose2D, torso: float = 0.0, height: float = 0.0) -> None:
+        """Place the robot at ``start`` with the arms tucked, grippers open, head tilted down,
+        the base upright and its wheels ``height`` [m] above the floor (0.03: on a 3 cm board)."""
         q = np.zeros(self.articulation.dof)
         values = dict(zip(VIRTUAL_JOINTS, (start.x, start.y, start.yaw), strict=True))
+        values[SUSPENSION_JOINTS[0]] = height
         values["torso_lift_joint"] = torso
         values.update(zip(GROUP_JOINTS[JointGroup.HEAD], self.config.head_start, strict=True))
         values.update(zip(GROUP_JOINTS[JointGroup.LEFT_ARM], self.config.arm_tucked_left, strict=True))
@@ -227,10 +253,11 @@ class PR2:
             q[self.joint_index[name]] = v
         self.articulation.set_qpos(q)
         self.articulation.set_qvel(np.zeros(self.articulation.dof))
+        self.wheels.reset()
         self._base_target = np.array([start.x, start.y, start.yaw])
         self._twist_cmd[:] = 0.0
         self._twist_world[:] = 0.0
-        self._targets = {n: float(v) for n, v in values.items() if n not in VIRTUAL_JOINTS}
+        self._targets = {n: float(v) for n, v in values.items() if n not in VIRTUAL_JOINTS + SUSPENSION_JOINTS}
         self._targets_from = dict(self._targets)
         self._interp_t, self._interp_T = 1.0, 0.0
         for side in self._gripper_target:
@@ -300,7 +327,8 @@ class PR2:
         self._base_target[2] = wrap_angle(float(self._base_target[2]))
         # PhysX wraps a continuous joint's position (by 4 pi at +-2 pi): give the yaw drive
         # its target next to the position it reads now, or the PD error jumps by turns.
-        yaw_now = float(self.articulation.get_qpos()[self.joint_index[VIRTUAL_JOINTS[2]]])
+        q = self.qpos()
+        yaw_now = float(q[self.joint_index[VIRTUAL_JOINTS[2]]])
         drive_targets = (
             self._base_target[0],
             self._base_target[1],
@@ -314,14 +342,16 @@ class PR2:
         for name, v in targets.items():
             if name in self.joints and name not in self._gripper_joint_names():
                 self.joints[name].set_drive_target(v)
-        q = self.qpos()
+        self.wheels.apply(self._twist_cmd, q, self.qvel())
         for side, opening in self._gripper_target.items():
             finger = GROUP_JOINTS[side][0]
             self.joints[finger].set_drive_target(opening)
             measured = q[self.joint_index[finger]]
             for name, sign in GRIPPER_FOLLOWERS[side]:
                 self.joints[name].set_drive_target(float(sign * measured))
-        self.articulation.set_qf(self.articulation.compute_passive_force(gravity=True, coriolis_and_centrifugal=True))
+        qf = self.articulation.compute_passive_force(gravity=True, coriolis_and_centrifugal=True)
+        qf[self._suspension_index] = 0.0  # the wheels carry the base, not the compensation
+        self.articulation.set_qf(qf)
 
     def _gripper_joint_names(self) -> set[str]:
         names = {GROUP_JOINTS[s][0] for s in self._gripper_target}

@@ -7,7 +7,13 @@ SAPIEN's URDF loader needs a few changes to the upstream file (measured, see
 * ``<gazebo>`` blocks would add dozens of sensor cameras: stripped.
 * ``package://`` URIs are resolved against the installed share prefix (found at run time).
 * The base is made holonomic: a fixed world root with virtual prismatic x, prismatic y
-  and continuous yaw joints above ``base_footprint``.
+  and continuous yaw joints (driven), then prismatic z, revolute roll and revolute pitch
+  (no drives, only damping) above ``base_footprint``: the planar drives move the base as
+  ManiSkill moves its mobile bases, and gravity presses the base onto its wheels.
+* The casters and wheels carry the base: upstream they are ``fixed`` and have no
+  collision; here the four caster rotation joints and the eight wheel joints are
+  ``continuous`` and each wheel collides as a sphere of radius :data:`WHEEL_RADIUS`
+  (centred on the wheel's axle, so the base keeps its height and clearance).
 * The finger tips collide as flat boxes (their hulls' bounding boxes): flat pads hold a
   pinched board without pivoting, where the rounded hulls touch at a few points.
 * The single convex hull SAPIEN makes of ``base.stl`` is a 0.67 m cube that swallows a
@@ -25,7 +31,20 @@ from lxml import etree
 
 _log = logging.getLogger(__name__)
 
+# The driven planar joints: odometry is their position (what the PR2's wheel odometry gives).
 VIRTUAL_JOINTS = ("base_x_joint", "base_y_joint", "base_yaw_joint")
+# Undriven: the base's height above the floor [m] and its roll and pitch [rad] (yaw frame).
+SUSPENSION_JOINTS = ("base_z_joint", "base_roll_joint", "base_pitch_joint")
+SUSPENSION_LIMITS = ((-1.5, 0.5), (-1.2, 1.2), (-1.2, 1.2))  # [m], [rad], [rad]
+
+CASTERS = ("fl", "fr", "bl", "br")
+CASTER_JOINTS = tuple(f"{c}_caster_rotation_joint" for c in CASTERS)
+# Per caster: (left wheel, right wheel); the left wheel sits at +y of its caster's frame.
+WHEEL_JOINTS = tuple((f"{c}_caster_l_wheel_joint", f"{c}_caster_r_wheel_joint") for c in CASTERS)
+# The wheel collision sphere [m]: the axle's height above the floor (base_link at 0.051 m,
+# the caster joint 0.0282 m above it). The real wheel is 0.074 m; the sphere keeps the
+# upstream base height and its 0.051 m clearance.
+WHEEL_RADIUS = 0.0792
 
 # Base collision replacing the convex hull of base.stl: (size xyz, centre xyz) in base_link.
 BASE_COLLISION_BOXES = (
@@ -59,28 +78,55 @@ def upstream_urdf() -> Path:
     return share_prefix() / "robots" / "pr2_description" / "urdf" / "pr2.urdf"
 
 
+def _add_link(root: etree._Element, name: str, mass: str = "0.01") -> None:
+    link = etree.SubElement(root, "link", name=name)
+    inertial = etree.SubElement(link, "inertial")
+    etree.SubElement(inertial, "mass", value=mass)
+    etree.SubElement(inertial, "inertia", ixx="1e-4", iyy="1e-4", izz="1e-4", ixy="0", ixz="0", iyz="0")
+
+
 def _virtual_base(root: etree._Element) -> None:
-    """Insert world -> x -> y -> yaw -> base_footprint."""
-    links = ["world", "base_x_link", "base_y_link"]
-    for name in links:
-        link = etree.SubElement(root, "link", name=name)
-        if name != "world":
-            inertial = etree.SubElement(link, "inertial")
-            etree.SubElement(inertial, "mass", value="0.01")
-            etree.SubElement(inertial, "inertia", ixx="1e-4", iyy="1e-4", izz="1e-4", ixy="0", ixz="0", iyz="0")
+    """Insert world -> x -> y -> yaw -> z -> roll -> pitch -> base_footprint."""
+    etree.SubElement(root, "link", name="world")
+    for name in ("base_x_link", "base_y_link", "base_yaw_link", "base_z_link", "base_roll_link"):
+        _add_link(root, name)
+    z_lim, roll_lim, pitch_lim = SUSPENSION_LIMITS
     chain = [
-        ("base_x_joint", "prismatic", "world", "base_x_link", "1 0 0"),
-        ("base_y_joint", "prismatic", "base_x_link", "base_y_link", "0 1 0"),
-        ("base_yaw_joint", "continuous", "base_y_link", "base_footprint", "0 0 1"),
+        ("base_x_joint", "prismatic", "world", "base_x_link", "1 0 0", (-1000.0, 1000.0)),
+        ("base_y_joint", "prismatic", "base_x_link", "base_y_link", "0 1 0", (-1000.0, 1000.0)),
+        ("base_yaw_joint", "continuous", "base_y_link", "base_yaw_link", "0 0 1", None),
+        ("base_z_joint", "prismatic", "base_yaw_link", "base_z_link", "0 0 1", z_lim),
+        ("base_roll_joint", "revolute", "base_z_link", "base_roll_link", "1 0 0", roll_lim),
+        ("base_pitch_joint", "revolute", "base_roll_link", "base_footprint", "0 1 0", pitch_lim),
     ]
-    for name, kind, parent, child, axis in chain:
+    for name, kind, parent, child, axis, limits in chain:
         joint = etree.SubElement(root, "joint", name=name, type=kind)
         etree.SubElement(joint, "parent", link=parent)
         etree.SubElement(joint, "child", link=child)
         etree.SubElement(joint, "axis", xyz=axis)
         etree.SubElement(joint, "origin", xyz="0 0 0", rpy="0 0 0")
-        if kind == "prismatic":
-            etree.SubElement(joint, "limit", lower="-1000", upper="1000", effort="1e7", velocity="10")
+        if limits is not None:
+            etree.SubElement(joint, "limit", lower=str(limits[0]), upper=str(limits[1]), effort="1e7", velocity="10")
+
+
+def _wheels_on_the_floor(root: etree._Element) -> None:
+    """Casters turn, wheels roll, and each wheel collides as a sphere of WHEEL_RADIUS."""
+    movable = set(CASTER_JOINTS) | {w for pair in WHEEL_JOINTS for w in pair}
+    for joint in root.findall("joint"):
+        if joint.get("name") in movable:
+            joint.set("type", "continuous")
+    for pair in WHEEL_JOINTS:
+        for wheel_joint in pair:
+            joint = root.find(f"joint[@name='{wheel_joint}']")
+            child = joint.find("child") if joint is not None else None
+            link = root.find(f"link[@name='{child.get('link')}']") if child is not None else None
+            if link is None:
+                raise DescriptionNotFound(f"pr2.urdf has no wheel link for {wheel_joint}")
+            for col in link.findall("collision"):
+                link.remove(col)
+            col = etree.SubElement(link, "collision")
+            etree.SubElement(col, "origin", xyz="0 0 0", rpy="0 0 0")
+            etree.SubElement(etree.SubElement(col, "geometry"), "sphere", radius=str(WHEEL_RADIUS))
 
 
 def _replace_base_collision(root: etree._Element) -> None:
@@ -138,6 +184,7 @@ def prepared_urdf_text() -> str:
             root.remove(el)
     _replace_base_collision(root)
     _box_finger_pads(root)
+    _wheels_on_the_floor(root)
     _virtual_base(root)
     return etree.tostring(root, encoding="unicode")
 

@@ -2,8 +2,9 @@
 loose objects, lighting, the PR2 and its cameras.
 
 Build once (:class:`SapienWorld`), reset per episode (:meth:`SapienWorld.reset`). The
-ground-truth accessors at the bottom (object poses, support) are for scoring a run and for
-tests; the executive never sees them (it gets :class:`sim_sapien.robot.SapienRobot`).
+ground-truth accessors at the bottom (object poses, support, the base's height and tilt)
+are for scoring a run and for tests; the executive never sees them (it gets
+:class:`sim_sapien.robot.SapienRobot`).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from bt_envtool.scenario import Scenario, SceneObject
 from sim_sapien.camera import CameraConfig, HeadCamera, ThirdPersonCamera
 from sim_sapien.floor import floor_pieces, prism_mesh
 from sim_sapien.pr2 import PR2, PR2Config
-from sim_sapien.support import SupportState, check_support
+from sim_sapien.support import BaseAttitude, SupportState, base_attitude, check_support
 
 _log = logging.getLogger(__name__)
 
@@ -41,6 +42,11 @@ class WorldConfig:
     floor_thickness: float = 0.10
     floor_friction: float = 0.9
     pit_wall_thickness: float = 0.05
+    # Solver iterations (position, velocity) of loose objects; PhysX solves a contact island
+    # with its members' largest counts. A 2.5 kg board under the 140 kg robot's wheels needs
+    # them: at PhysX's 10 / 1 the solver let a wheel at the board's edge shove the board
+    # (10-28 cm at 0.05-0.1 m/s, the wheels never climbing); at 20 / 4 it moved < 0.4 cm.
+    object_solver_iterations: tuple[int, int] = (20, 4)
     floor_color: RGB = (0.62, 0.62, 0.60)
     wall_color: RGB = (0.85, 0.84, 0.80)
     furniture_color: RGB = (0.40, 0.33, 0.28)
@@ -195,7 +201,10 @@ class SapienWorld:
         entity = builder.build(name=obj.name)
         # Resting bodies fall asleep and then report no contacts; the grippers' touch
         # sensing (fingertip pressure sensors on the real PR2) needs them, so never sleep.
-        entity.find_component_by_type(sapien.physx.PhysxRigidDynamicComponent).set_sleep_threshold(0.0)
+        body = entity.find_component_by_type(sapien.physx.PhysxRigidDynamicComponent)
+        body.set_sleep_threshold(0.0)
+        body.set_solver_position_iterations(self.config.object_solver_iterations[0])
+        body.set_solver_velocity_iterations(self.config.object_solver_iterations[1])
         return entity
 
     @staticmethod
@@ -234,8 +243,12 @@ class SapienWorld:
         return np.asarray(self.objects[name].pose.to_transformation_matrix(), dtype=float)
 
     def support(self) -> SupportState:
-        """Whether the robot stands on something (the fall check)."""
+        """Whether a caster ray-cast finds ground under the robot (the fall check's second opinion)."""
         return check_support(self.scene, self.pr2)
+
+    def base_attitude(self) -> BaseAttitude:
+        """The base's true height and tilt; its :meth:`~BaseAttitude.fall` is the fall check."""
+        return base_attitude(self.pr2)
 
     def render_third_person(self) -> np.ndarray:
         self.scene.update_render()

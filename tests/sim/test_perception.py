@@ -379,9 +379,12 @@ def test_scanned_layer_never_marks_unseen_floor_free(world_factory: WorldFactory
     assert not (scanned & _cells_overlapping(grid, CORRIDOR_HOLE)).any()
     for name in ("pedestal", "crate"):
         box = objects[name]
-        footprint = rectangle_corners(box.center[:2], box.size[:2], box.yaw)
-        assert not (scanned & _cells_overlapping(grid, footprint)).any(), name
-        inside = _cells_overlapping(grid, footprint, fully_inside=True)
+        # The footprint less 1 cm all round: whether a cell that shares only a sliver with
+        # the object's edge holds a floor point or a side-face point depends on where the
+        # object settled to the sub-millimetre (the solver's iterations change that).
+        core = rectangle_corners(box.center[:2], (box.size[0] - 0.02, box.size[1] - 0.02), box.yaw)
+        assert not (scanned & _cells_overlapping(grid, core)).any(), name
+        inside = _cells_overlapping(grid, core, fully_inside=True)
         assert inside.any() and costmap.obstacles[inside].all(), f"{name} cells must be obstacles"
     # The check above covered real shadows, not only space far outside every view.
     gx, gy = grid.cell_centers()

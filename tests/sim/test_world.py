@@ -107,7 +107,7 @@ def test_fall_check_floor_open_hole_and_bridged_hole(world_factory):
     import sapien
 
     board.set_pose(sapien.Pose([9.25, 6.0, 0.015]))
-    world.pr2.reset(Pose2D(9.25, 6.0, 0.0))
+    world.pr2.reset(Pose2D(9.25, 6.0, 0.0), height=0.03)  # the wheels on the board's top
     world.step(0.2)
     state = world.support()
     assert state.supported and all(state.casters_supported)
