@@ -8,6 +8,7 @@ Units: metres, radians.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -23,10 +24,54 @@ if TYPE_CHECKING:
     from sim_sapien.world import SapienWorld
 
 
-def ground_truth(world: SapienWorld, scenario: Scenario, recorder: RunRecorder) -> dict[str, Any]:
+BASE_MOTION_PERIOD_S = 0.5  # [s] between the samples of the base's height and tilt (2 Hz)
+
+
+@dataclass
+class BaseMotionLog:
+    """The base's true height and tilt over a run: fed after every world step, sampled
+    every :data:`BASE_MOTION_PERIOD_S` (extremes over every step fed), plus the first time
+    the caster ray-cast (the fall check's second opinion) found no support."""
+
+    samples: list[tuple[float, float, float]] = field(default_factory=list)  # t [s], z [m], tilt [deg]
+    max_tilt_deg: float = 0.0
+    min_z: float = math.inf
+    max_z: float = -math.inf
+    caster_support_lost_s: float | None = None
+    _next_sample: float = 0.0
+
+    def record(self, world: SapienWorld, t: float) -> str | None:
+        """Log the base at time ``t`` [s]; why it has fallen (a phrase), or None."""
+        attitude = world.base_attitude()
+        self.max_tilt_deg = max(self.max_tilt_deg, attitude.tilt_deg)
+        self.min_z, self.max_z = min(self.min_z, attitude.z), max(self.max_z, attitude.z)
+        if t >= self._next_sample - 1e-9:
+            self.samples.append((round(t, 3), round(attitude.z, 4), round(attitude.tilt_deg, 2)))
+            self._next_sample = t + BASE_MOTION_PERIOD_S
+        if self.caster_support_lost_s is None and not world.support().supported:
+            self.caster_support_lost_s = round(t, 3)
+        return attitude.fall()
+
+    def section(self) -> dict[str, Any]:
+        """The report's ``ground_truth.base_motion``."""
+        seen = bool(self.samples)
+        return {
+            "period_s": BASE_MOTION_PERIOD_S,
+            "samples": [list(s) for s in self.samples],  # [t s, z m, tilt deg]
+            "max_tilt_deg": round(self.max_tilt_deg, 2),
+            "min_z_m": round(self.min_z, 4) if seen else None,
+            "max_z_m": round(self.max_z, 4) if seen else None,
+            "caster_support_lost_s": self.caster_support_lost_s,
+        }
+
+
+def ground_truth(
+    world: SapienWorld, scenario: Scenario, recorder: RunRecorder, motion: BaseMotionLog | None = None
+) -> dict[str, Any]:
     """The report's ``ground_truth``: the base's final pose and distance to the goal,
-    whether it stands supported, the obstructions a wheel entered, and the used object's
-    final pose (None when no object was used)."""
+    whether the caster ray-cast finds it supported, the obstructions a wheel entered, the
+    used object's final pose (None when no object was used) and the base's height and
+    tilt over the run (``base_motion``, when a log is given)."""
     pose = world.pr2.base_pose()
     goal = scenario.goal
     distance = math.hypot(goal.position[0] - pose.x, goal.position[1] - pose.y)
@@ -37,6 +82,7 @@ def ground_truth(world: SapienWorld, scenario: Scenario, recorder: RunRecorder) 
         "supported": bool(world.support().supported),
         "obstructions_crossed": crossed_obstructions(scenario, recorder.trajectory),
         "object": _object_truth(world, scenario, recorder),
+        **({"base_motion": motion.section()} if motion is not None else {}),
     }
 
 

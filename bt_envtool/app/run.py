@@ -9,8 +9,9 @@ The loop, one tick per control period (``CONTROL_DT`` = 0.05 s, 20 Hz):
    while the robot thinks, so the same seed gives the same run;
 3. stop when the root succeeded (``reached_goal``) or failed (the outcome the tree wrote,
    e.g. ``infeasible_no_object``);
-4. step the world by ``CONTROL_DT``; stop when the robot fell (the simulator's support
-   check, ground truth used only to end and score the run) or the time limit passed.
+4. step the world by ``CONTROL_DT``; stop when the robot fell (the base, standing on its
+   wheels in the physics, tilted over 10 degrees or sank 5 cm below the floor: ground
+   truth used only to end and score the run) or the time limit passed.
 
 An exception inside a behaviour ends the run with outcome ``error``, its message and the
 behaviour's name; Ctrl-C ends it with ``error`` too; the report is written either way and
@@ -34,7 +35,7 @@ import py_trees
 from py_trees.behaviour import Behaviour
 from py_trees.common import Access, Status
 
-from bt_envtool.app.ground_truth import ground_truth
+from bt_envtool.app.ground_truth import BaseMotionLog, ground_truth
 from bt_envtool.app.report import RunRecorder, build_report, summary_text, write_report
 from bt_envtool.app.run_pictures import write_pictures
 from bt_envtool.app.tree_loading import DEFAULT_TREE, build_tree
@@ -138,6 +139,7 @@ class _Episode:
         self.services: Services = create_services(scenario.map, self.seed, options.deterministic)
         self.tree = py_trees.trees.BehaviourTree(self.root)
         self.recorder = RunRecorder()
+        self.motion = BaseMotionLog()
         self.snapshots = TreeSnapshots(stdout, options.view, lambda: self.robot.time)
         self.progress = ProgressDisplay(stderr, enabled=options.progress)
         self.ticks = 0
@@ -176,6 +178,7 @@ class _Episode:
         self.tree.add_visitor(self.snapshots.visitor)
         self.tree.add_post_tick_handler(self.snapshots)
         self.recorder.attach()
+        self.motion.record(self.world, self.robot.time)
         try:
             return self._loop()
         except KeyboardInterrupt:
@@ -207,8 +210,9 @@ class _Episode:
                 return self._tree_outcome()
             self.robot.step(self.services.control_dt)
             self._record_video()
-            if not self.world.support().supported:
-                return "fell", f"the robot lost its support at t = {self.robot.time:.2f} s"
+            fall = self.motion.record(self.world, self.robot.time)
+            if fall is not None:
+                return "fell", f"{fall} at t = {self.robot.time:.2f} s"
             hit = self._base_in_static_map()
             if hit is not None:
                 return "error", (
@@ -286,7 +290,7 @@ def run_episode(
         deterministic=options.deterministic,
         recorder=episode.recorder,
         timings=episode.services.timings.summary(),
-        ground_truth=ground_truth(episode.world, scenario, episode.recorder),
+        ground_truth=ground_truth(episode.world, scenario, episode.recorder, episode.motion),
         pictures=pictures,
     )
     report_path = None
