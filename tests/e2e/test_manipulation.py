@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import math
 from pathlib import Path
 from typing import Any
 
@@ -40,17 +41,25 @@ def _stop_on_error(code: str, limit_s: float = 400.0) -> Any:
 
 
 class BoardWatch:
-    """Records the highest the board rose (ground truth, scoring only)."""
+    """Records the highest the board rose, and where it lay when the robot judged it placed
+    (its footprint handed over as traversable), before driving over it (ground truth,
+    scoring only)."""
 
     def __init__(self, name: str = "board_a") -> None:
         self.name = name
         self.start_z: float | None = None
         self.max_z = -1.0
+        self.placed_xy: tuple[float, float] | None = None
 
     def __call__(self, episode: Any) -> None:
-        z = float(episode.world.object_pose(self.name)[2, 3])
+        pose = episode.world.object_pose(self.name)
+        z = float(pose[2, 3])
         self.start_z = z if self.start_z is None else self.start_z
         self.max_z = max(self.max_z, z)
+        bb = py_trees.blackboard.Blackboard
+        placed = bb.get(keys.TRAVERSABLE_POLYGON) if bb.exists(keys.TRAVERSABLE_POLYGON) else None
+        if self.placed_xy is None and placed is not None:
+            self.placed_xy = (float(pose[0, 3]), float(pose[1, 3]))
 
 
 def _run(scenario: Scenario | str, out: Path | None = None, **options: Any) -> RunResult:
@@ -93,6 +102,20 @@ def test_the_robot_drove_over_the_board_without_falling(damaged: tuple[RunResult
     assert report["outcome"] == "reached_goal" and report["ground_truth"]["supported"]
     final = report["ground_truth"]["final_pose"]
     assert final[0] > 9.5  # beyond the hole (x 9.0 .. 9.5): it crossed, over the board
+
+
+def test_the_board_bears_the_robot_and_stays_put(damaged: tuple[RunResult, BoardWatch]) -> None:
+    """The base rides on its wheels: over the board it rises by the board's 3 cm, never
+    sinks below the floor, and is back at the floor's height at the goal; the board moves
+    less than 3 cm under the wheels."""
+    result, board = damaged
+    assert board.placed_xy is not None, "the drop was never judged placed"
+    final = result.report["ground_truth"]["object"]["final_pose"]
+    assert math.hypot(final[0] - board.placed_xy[0], final[1] - board.placed_xy[1]) < 0.03
+    motion = result.report["ground_truth"]["base_motion"]
+    assert motion["min_z_m"] > -0.01 and 0.025 < motion["max_z_m"] < 0.04
+    assert motion["max_tilt_deg"] < 10.0
+    assert abs(motion["samples"][-1][1]) < 0.01
 
 
 def test_grasp_planning_is_recorded_against_the_paper(damaged: tuple[RunResult, BoardWatch]) -> None:
