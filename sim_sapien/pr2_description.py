@@ -23,8 +23,10 @@ SAPIEN's URDF loader needs a few changes to the upstream file (measured, see
 from __future__ import annotations
 
 import functools
+import hashlib
 import importlib.metadata
 import logging
+import os
 from pathlib import Path
 
 from lxml import etree
@@ -190,11 +192,19 @@ def prepared_urdf_text() -> str:
 
 
 def write_prepared_urdf(directory: Path) -> Path:
-    """Write the prepared URDF into ``directory`` (meshes are referenced by absolute path)."""
+    """Write the prepared URDF into ``directory`` (meshes are referenced by absolute path).
+
+    The file is named by a hash of its text and written atomically (a temporary file,
+    then rename): processes sharing the directory (other checkouts, parallel runs) never
+    load each other's, or a half-written, description.
+    """
     directory.mkdir(parents=True, exist_ok=True)
-    path = directory / "pr2_sapien.urdf"
     text = prepared_urdf_text()
-    if not path.exists() or path.read_text() != text:
-        path.write_text(text)
+    digest = hashlib.sha256(text.encode()).hexdigest()[:12]
+    path = directory / f"pr2_sapien_{digest}.urdf"
+    if not path.exists():
+        tmp = directory / f".{path.name}.{os.getpid()}.tmp"
+        tmp.write_text(text)
+        tmp.replace(path)
         _log.debug("wrote %s", path)
     return path
