@@ -32,8 +32,7 @@ from sim_sapien.pr2_description import CASTER_JOINTS, CASTERS, WHEEL_JOINTS, WHE
 
 # Each caster's axis in the base frame [m], in CASTERS order (fl, fr, bl, br).
 _SIGNS = {"fl": (1.0, 1.0), "fr": (1.0, -1.0), "bl": (-1.0, 1.0), "br": (-1.0, -1.0)}
-CASTER_POSITIONS = np.array([[PR2_BASE.caster_offset * sx, PR2_BASE.caster_offset * sy] for sx, sy in _SIGNS.values()])
-assert tuple(_SIGNS) == CASTERS
+CASTER_POSITIONS = PR2_BASE.caster_offset * np.array([_SIGNS[c] for c in CASTERS])
 
 
 @dataclass(frozen=True)
