@@ -13,14 +13,12 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from bt_envtool.app.defaults import DEFAULT_SCENARIO, DEFAULT_TIME_LIMIT_S, DEFAULT_TREE
 from bt_envtool.errors import UserInputError
 
 _log = logging.getLogger("bt_envtool")
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
-DEFAULT_SCENARIO = "damaged_building"
-DEFAULT_TREE = "trees.escape:create_root"
-DEFAULT_TIME_LIMIT_S = 900.0
 TREE_FORMATS = ("ascii", "unicode", "dot", "png", "svg")
 
 
@@ -57,9 +55,9 @@ def _build_parser() -> argparse.ArgumentParser:
         "--view",
         choices=("ascii", "unicode", "none"),
         default="unicode",
-        help="live tree snapshots on stdout (default: unicode)",
+        help="live tree snapshots on stdout (default: unicode); every snapshot also goes to OUT/tree.log",
     )
-    run.add_argument("--video", action="store_true", help="also write run.gif (third-person view every 0.5 s)")
+    _add_recording_options(run)
     run.add_argument(
         "--time-limit",
         type=_positive_float,
@@ -101,7 +99,35 @@ def _build_parser() -> argparse.ArgumentParser:
         default=None,
         help="only these families, dealt round-robin (default: all)",
     )
+
+    _add_batch_commands(sub)
     return parser
+
+
+def _add_recording_options(parser: argparse.ArgumentParser) -> None:
+    """--video, --record and --record-every (what a run records besides its report)."""
+    parser.add_argument(
+        "--video",
+        nargs="?",
+        const="mp4",
+        choices=("mp4", "gif"),
+        default=None,
+        help="also write run.mp4 (or run.gif with --video gif): third-person view and head camera every 0.5 s",
+    )
+    parser.add_argument(
+        "--record",
+        type=Path,
+        default=None,
+        metavar="FILE.rrd",
+        help="write a Rerun recording of the run (open it with `rerun FILE.rrd`)",
+    )
+    parser.add_argument(
+        "--record-every",
+        type=_positive_int,
+        default=1,
+        metavar="N",
+        help="log every N-th head camera frame's images into the recording (default: 1, every frame)",
+    )
 
 
 def _version() -> str:
@@ -112,6 +138,16 @@ def _version() -> str:
         return version("bt-envtool")
     except PackageNotFoundError:
         return "(not installed: run scripts/setup.sh)"
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
+    return value
 
 
 def _positive_float(text: str) -> float:
@@ -163,6 +199,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         out_dir=args.out,
         view=args.view,
         video=args.video,
+        record=args.record,
+        record_every=args.record_every,
         time_limit_s=args.time_limit,
         progress=not args.no_progress,
         deterministic=not args.async_compute,
@@ -210,6 +248,90 @@ _COMMANDS = {
     "tree": _cmd_tree,
     "generate": _cmd_generate,
 }
+
+
+# --- batch evaluation: `batch` and `summarize` ----------------------------------------------
+EXIT_INTERRUPTED = 130
+
+
+def _add_batch_commands(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    batch = sub.add_parser("batch", help="run every scenario of a folder as one episode on Ray, then summarise")
+    batch.add_argument("dir", type=Path, metavar="DIR", help="folder of scenario files (and manifest.jsonl)")
+    batch.add_argument(
+        "--workers", type=_positive_int, default=None, metavar="N", help="episodes at once (default: the cores)"
+    )
+    batch.add_argument(
+        "--address", default=None, metavar="ADDR", help="join this Ray cluster (HOST:PORT or auto; default: local Ray)"
+    )
+    batch.add_argument("--out", type=Path, default=Path("batch_out"), help="results go here (default: batch_out)")
+    batch.add_argument("--resume", action="store_true", help="skip the episodes already in OUT/results.jsonl")
+    batch.add_argument(
+        "--episode-timeout",
+        type=_positive_float,
+        default=None,
+        metavar="S",
+        help="end an episode after S wall seconds as outcome timeout (default: no limit)",
+    )
+    batch.add_argument(
+        "--time-limit",
+        type=_positive_float,
+        default=DEFAULT_TIME_LIMIT_S,
+        metavar="S",
+        help=f"each episode's simulated-time limit [s] (default: {DEFAULT_TIME_LIMIT_S:.0f})",
+    )
+    batch.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    batch.add_argument("--record", action="store_true", help="each episode also writes OUT/runs/NAME/run.rrd (Rerun)")
+    batch.add_argument(
+        "--video", nargs="?", const="mp4", choices=("mp4", "gif"), default=None, help="each episode also writes run.mp4"
+    )
+    summarize = sub.add_parser("summarize", help="write OUT/summary.json, .md, .png from OUT/results.jsonl")
+    summarize.add_argument("out", type=Path, metavar="OUT", help="a batch's output folder")
+
+
+def _cmd_batch(args: argparse.Namespace) -> int:
+    from bt_envtool.batch.driver import BatchOptions, run_batch
+    from bt_envtool.batch.summary import write_summary
+
+    options = BatchOptions(
+        workers=args.workers,
+        address=args.address,
+        resume=args.resume,
+        episode_timeout_s=args.episode_timeout,
+        time_limit_s=args.time_limit,
+        progress=not args.no_progress,
+        record=args.record,
+        video=args.video,
+    )
+    try:
+        result = run_batch(args.dir, args.out, options)
+    except KeyboardInterrupt:  # while Ray was starting: nothing ran yet
+        sys.stderr.write("bt-envtool: interrupted before any episode finished\n")
+        return EXIT_INTERRUPTED
+    if result.interrupted:
+        sys.stderr.write(
+            f"bt-envtool: interrupted; {len(result.records)} finished episodes are in {args.out}/results.jsonl "
+            f"(`bt-envtool batch {args.dir} --out {args.out} --resume` goes on)\n"
+        )
+        return EXIT_INTERRUPTED
+    if not result.records and result.skipped:
+        sys.stderr.write(f"bt-envtool: all {result.skipped} episodes are already in {args.out}/results.jsonl\n")
+    _, table = write_summary(args.out)
+    sys.stdout.write(table + f"summary: {args.out}/summary.json, summary.md, summary.png\n")
+    return EXIT_OK
+
+
+def _cmd_summarize(args: argparse.Namespace) -> int:
+    from bt_envtool.batch.results import RESULTS, read_results
+    from bt_envtool.batch.summary import write_summary
+
+    if not read_results(args.out):
+        raise UserInputError(f"{args.out} has no episodes in {RESULTS} to summarise")
+    _, table = write_summary(args.out)
+    sys.stdout.write(table + f"summary: {args.out}/summary.json, summary.md, summary.png\n")
+    return EXIT_OK
+
+
+_COMMANDS.update(batch=_cmd_batch, summarize=_cmd_summarize)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -8,6 +8,7 @@ Units: metres, radians.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -23,10 +24,55 @@ if TYPE_CHECKING:
     from sim_sapien.world import SapienWorld
 
 
-def ground_truth(world: SapienWorld, scenario: Scenario, recorder: RunRecorder) -> dict[str, Any]:
+BASE_MOTION_PERIOD_S = 0.5  # [s] between the samples of the base's height and tilt (2 Hz)
+
+
+@dataclass
+class BaseMotionLog:
+    """The base's true height and tilt over a run: fed after every world step, sampled
+    every :data:`BASE_MOTION_PERIOD_S` (extremes over every step fed), plus the first time
+    the caster ray-cast (the fall check's second opinion) found no support."""
+
+    samples: list[tuple[float, float, float]] = field(default_factory=list)  # t [s], z [m], tilt [deg]
+    max_tilt_deg: float = 0.0
+    min_z: float = math.inf
+    max_z: float = -math.inf
+    caster_support_lost_s: float | None = None
+    _next_sample: float = 0.0
+
+    def record(self, world: SapienWorld, t: float) -> str | None:
+        """Log the base at time ``t`` [s]; why it has fallen (a phrase), or None."""
+        attitude = world.base_attitude()
+        self.max_tilt_deg = max(self.max_tilt_deg, attitude.tilt_deg)
+        self.min_z, self.max_z = min(self.min_z, attitude.z), max(self.max_z, attitude.z)
+        if t >= self._next_sample - 1e-9:
+            self.samples.append((round(t, 3), round(attitude.z, 4), round(attitude.tilt_deg, 2)))
+            self._next_sample = t + BASE_MOTION_PERIOD_S
+        if self.caster_support_lost_s is None and not world.support().supported:
+            self.caster_support_lost_s = round(t, 3)
+        return attitude.fall()
+
+    def section(self) -> dict[str, Any]:
+        """The report's ``ground_truth.base_motion``."""
+        seen = bool(self.samples)
+        return {
+            "period_s": BASE_MOTION_PERIOD_S,
+            "samples": [list(s) for s in self.samples],  # [t s, z m, tilt deg]
+            "max_tilt_deg": round(self.max_tilt_deg, 2),
+            "min_z_m": round(self.min_z, 4) if seen else None,
+            "max_z_m": round(self.max_z, 4) if seen else None,
+            "caster_support_lost_s": self.caster_support_lost_s,
+        }
+
+
+def ground_truth(
+    world: SapienWorld, scenario: Scenario, recorder: RunRecorder, motion: BaseMotionLog | None = None
+) -> dict[str, Any]:
     """The report's ``ground_truth``: the base's final pose and distance to the goal,
-    whether it stands supported, the obstructions a wheel entered, and the used object's
-    final pose (None when no object was used)."""
+    whether the caster ray-cast finds it supported, the obstructions a wheel entered, the
+    last used object's final pose (None when no object was used), every placed object's
+    (``objects_placed``, in the order they were placed), and the base's height and tilt
+    over the run (``base_motion``, when a log is given)."""
     pose = world.pr2.base_pose()
     goal = scenario.goal
     distance = math.hypot(goal.position[0] - pose.x, goal.position[1] - pose.y)
@@ -37,6 +83,8 @@ def ground_truth(world: SapienWorld, scenario: Scenario, recorder: RunRecorder) 
         "supported": bool(world.support().supported),
         "obstructions_crossed": crossed_obstructions(scenario, recorder.trajectory),
         "object": _object_truth(world, scenario, recorder),
+        "objects_placed": _placed_truth(world, scenario, recorder),
+        **({"base_motion": motion.section()} if motion is not None else {}),
     }
 
 
@@ -44,7 +92,30 @@ def _object_truth(world: SapienWorld, scenario: Scenario, recorder: RunRecorder)
     """The scenario object nearest where the used candidate was first seen: its final pose
     (x, y, z, yaw) and whether it lies across an obstruction."""
     used_id = recorder.get(keys.OBJECT_USED)
-    target = recorder.targets.get(int(used_id)) if used_id is not None else None
+    return None if used_id is None else _candidate_truth(world, scenario, recorder, int(used_id))
+
+
+def _placed_truth(world: SapienWorld, scenario: Scenario, recorder: RunRecorder) -> list[dict[str, Any]]:
+    """Per placement (``/manipulation/placements``): the candidate and obstruction ids the
+    robot knew, and the scenario object's truth as :func:`_candidate_truth` gives it."""
+    out = []
+    for placement in tuple(recorder.get(keys.PLACEMENTS, ())):
+        if placement.candidate_id is None:
+            continue
+        truth = _candidate_truth(world, scenario, recorder, int(placement.candidate_id))
+        out.append(
+            {"candidate_id": placement.candidate_id, "obstruction_id": placement.obstruction_id, **(truth or {})}
+        )
+    return out
+
+
+def _candidate_truth(
+    world: SapienWorld, scenario: Scenario, recorder: RunRecorder, candidate_id: int
+) -> dict[str, Any] | None:
+    """The loose scenario object nearest where candidate ``candidate_id`` lay when it was
+    first targeted: its name, final pose (x, y, z, yaw), whether it lies across an
+    obstruction and which (``hole 0``, ``spill 1``; None when it lies across none)."""
+    target = recorder.targets.get(candidate_id)
     if target is None:
         return None
     movable = [o for o in scenario.unknown.objects if not o.static]
@@ -53,6 +124,7 @@ def _object_truth(world: SapienWorld, scenario: Scenario, recorder: RunRecorder)
     obj = min(movable, key=lambda o: math.hypot(o.pose[0] - target.center_xy[0], o.pose[1] - target.center_xy[1]))
     pose = world.object_pose(obj.name)
     yaw = math.atan2(pose[1, 0], pose[0, 0])
+    under = obstruction_under(scenario, pose, obj.size)
     return {
         "name": obj.name,
         "final_pose": [
@@ -61,7 +133,8 @@ def _object_truth(world: SapienWorld, scenario: Scenario, recorder: RunRecorder)
             round(float(pose[2, 3]), 4),
             round(yaw, 4),
         ],
-        "across_obstruction": object_across_obstruction(scenario, pose, obj.size),
+        "across_obstruction": under is not None,
+        "lies_across": under,
     }
 
 
@@ -84,19 +157,22 @@ def crossed_obstructions(scenario: Scenario, trajectory: list[tuple[float, float
     return out
 
 
-def object_across_obstruction(scenario: Scenario, pose: np.ndarray, size: tuple[float, float, float]) -> bool:
-    """Whether a box lying at ``pose`` (4x4) spans a hole or spill along its own long axis,
-    across a strip as wide as the base's wheel track (ground truth)."""
+def obstruction_under(scenario: Scenario, pose: np.ndarray, size: tuple[float, float, float]) -> str | None:
+    """The hole or spill (``hole 0``, ``spill 1``) a box lying flat at ``pose`` (4x4) spans
+    along its own long axis, across a strip as wide as the base's wheel track, or None
+    (ground truth)."""
     length_axis = 0 if size[0] >= size[1] else 1
     length, width = max(size[0], size[1]), min(size[0], size[1])
     axis = np.asarray(pose[:2, length_axis], dtype=float)
     axis /= max(float(np.hypot(*axis)), 1e-9)
     centre = np.asarray(pose[:2, 3], dtype=float)
     if abs(float(pose[2, 2])) < 0.95:  # not lying flat
-        return False
+        return None
     half = 0.5 * min(width, PR2_BASE.wheel_track)
-    for polygon in [h.polygon for h in scenario.unknown.holes] + [s.polygon for s in scenario.unknown.spills]:
+    named = [(f"hole {i}", h.polygon) for i, h in enumerate(scenario.unknown.holes)]
+    named += [(f"spill {i}", s.polygon) for i, s in enumerate(scenario.unknown.spills)]
+    for name, polygon in named:
         s_min, s_max = lane_extent(np.asarray(polygon, dtype=float), centre, axis, half)
         if s_min <= s_max and s_min >= -0.5 * length and s_max <= 0.5 * length:
-            return True
-    return False
+            return name
+    return None
