@@ -12,8 +12,9 @@ into now: map, seen obstacles, unscanned space and space outside the map; a load
 above the floor, hiding the floor under it from the camera) only map, seen obstacles and
 the outside, and not the ``load_exempt`` cells (the support it came from). Given where the
 robot stands, the unscanned cells under its body count as free, and so do those within
-the disc the body sweeps for samples that turn where it stands (the camera cannot see the
-floor right beside the base); the hard cells its footprint already overlaps (a docked
+the disc the body sweeps there: all of them for samples that turn where it stands, those
+beside or behind the body (not past its front face) for the others (the camera cannot see
+the floor right beside the base); the hard cells its footprint already overlaps (a docked
 edge) block only samples that overlap them deeper (backing out of a dock moves away).
 
 :func:`free_distance_ahead` is what the driving behaviours call: the free distance [m] and
@@ -171,15 +172,19 @@ def free_distance_ahead(
             )[0]
             deeper = depth > here[None] + approach_tolerance
             hard_here = hard[sel]
-            # Turning where it stands, unscanned floor within the disc the body sweeps
-            # counts as free (the camera cannot see the floor right beside the base; the
-            # disc planner's body was that disc); moving, only what the body covers now.
-            gap = np.maximum(np.abs(centres[sel] - (robot_pose.x, robot_pose.y)) - 0.5 * res, 0.0)
+            # Unscanned floor within the disc the body sweeps about where it stands counts
+            # as free (the camera cannot see the floor right beside the base; the disc
+            # planner's body was that disc): all of it for samples turning where it
+            # stands, and beside or behind the body (not past its front face, where the
+            # camera looks) for the others.
+            rel = centres[sel] - (robot_pose.x, robot_pose.y)
+            gap = np.maximum(np.abs(rel) - 0.5 * res, 0.0)
             near = np.hypot(gap[:, 0], gap[:, 1]) < body_reach
+            ahead_x = rel[:, 0] * math.cos(robot_pose.yaw) + rel[:, 1] * math.sin(robot_pose.yaw)
+            beside = near & (ahead_x - 0.5 * res < float(parts[0][:, 0].max()))
             turning_here = np.hypot(samples[:, 0] - robot_pose.x, samples[:, 1] - robot_pose.y) < approach_tolerance
-            under = np.where(
-                hard_here[None], here[None] > 1e-9, (here[None] > 1e-9) | (near[None] & turning_here[:, None])
-            )
+            seen_free = np.where(turning_here[:, None], near[None], beside[None])
+            under = np.where(hard_here[None], here[None] > 1e-9, (here[None] > 1e-9) | seen_free)
             blocked &= ~under | (hard_here[None] & deeper)
         hit[:, sel] |= blocked
     failing = np.flatnonzero(hit.any(axis=1))

@@ -130,9 +130,10 @@ def test_a_carried_load_is_checked_against_obstacles_but_not_unscanned_floor_or_
     assert free_distance_ahead(costmap, path, 0, 0.6, bare_base())[1] is None  # the bare base is far from it
 
 
-def test_turning_where_it_stands_may_sweep_unscanned_floor_beside_the_base_but_driving_may_not() -> None:
+def test_the_base_may_sweep_unscanned_floor_beside_it_but_not_drive_ahead_into_it() -> None:
     """The camera cannot see the floor right beside the base: a turn in place sweeps the
-    square's corners over it (as the disc planner's body disc did), a move does not enter it."""
+    square's corners over it (as the disc planner's body disc did), and a move may slide the
+    body sideways into it, but a move does not drive the front face into it."""
     costmap = _half_scanned()
     gx, gy = costmap.grid.cell_centers()
     robot = Pose2D(1.5, 1.0, 0.0)
@@ -145,3 +146,6 @@ def test_turning_where_it_stands_may_sweep_unscanned_floor_beside_the_base_but_d
     ahead = [Pose2D(p.x, p.y, 0.0) for p in _grid_path([(1.5, 1.0), (2.5, 1.0)])]
     free, first = free_distance_ahead(costmap, ahead, 0, 1.0, robot_pose=robot)
     assert first is not None and free <= 0.05
+    sideways = [Pose2D(1.5, 1.0 + 0.01 * i, 0.0) for i in range(6)]  # 5 cm to the left, heading kept
+    assert free_distance_ahead(costmap, sideways, 0, 1.0, robot_pose=robot)[1] is None
+    assert free_distance_ahead(costmap, sideways, 0, 1.0)[1] is not None  # not from elsewhere
