@@ -22,9 +22,17 @@ median over frames):
   along the corridor) (paper: 2.72 s per exploration pose; target <= 50 ms);
 * scanned space: :func:`update_scanned_space` (not in the paper; for the frame budget).
 
-``--json`` writes {"detect_ms_median", "candidates_ms_median", "render_ms_median",
-"frames"}. The paper's figures come from a 2013 PC running ROS/PCL on Kinect data; ours
-from this machine; they are beside each other for scale, not as a like-for-like race.
+The head camera has the Kinect's noise (``--sensor-noise kinect``, the default; ``none``
+for the renderer's exact depth), and every frame is cleaned as the robot cleans it
+(``filter_depth_frame``, timed too). Then accuracy (``benchmarks/perception_accuracy.py``):
+the hole's and spill's edges and the board's size, centre and yaw, per view of
+``tests/sim/test_perception.py`` over ``--seeds`` noise seeds (targets: 3 cm, 3 cm, 3 cm
+and 3 degrees).
+
+``--json`` writes {"sensor_noise", "detect_ms_median", "candidates_ms_median",
+"render_ms_median", "filter_ms_median", "frames", "accuracy": {...}}. The paper's figures
+come from a 2013 PC running ROS/PCL on Kinect data; ours from this machine; they are
+beside each other for scale, not as a like-for-like race.
 """
 
 from __future__ import annotations
@@ -43,9 +51,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from benchmarks.perception_accuracy import measure_accuracy
 from bt_envtool.errors import RenderingUnavailable
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import JointGroup
+from bt_envtool.robot_model import SENSOR_NOISE_MODELS
 from bt_envtool.scenario_loader import load_scenario, resolve_scenario
 from bt_envtool.skills.affordance.inverse_affordance import AffordanceQuery, ObstructionInfo, inverse_affordance_query
 from bt_envtool.skills.map.costmap import LayeredCostmap
@@ -54,12 +64,13 @@ from bt_envtool.skills.navigation.head_scan import head_angles_to_look_at
 from bt_envtool.skills.navigation.relaxed_planner import Violation
 from bt_envtool.skills.perception.candidate_evaluation import CandidateEvaluation, evaluate_candidates
 from bt_envtool.skills.perception.clusters import find_object_clusters
+from bt_envtool.skills.perception.depth_filter import filter_depth_frame
 from bt_envtool.skills.perception.observations import ObjectCluster
 from bt_envtool.skills.perception.obstruction_detection import detect_obstructions
 from bt_envtool.skills.perception.scanned_space import update_scanned_space
 from bt_envtool.skills.perception.self_filter import robot_self_filter
 from sim_sapien.robot import SapienRobot
-from sim_sapien.world import SapienWorld
+from sim_sapien.world import SapienWorld, WorldConfig
 
 PAPER_DETECT_MS = 74.0
 PAPER_CANDIDATES_MS = 2720.0
@@ -115,12 +126,14 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", type=Path, help="write the medians to this file")
     ap.add_argument("--frames", type=int, default=24, help="frames to render along the route (default 24)")
+    ap.add_argument("--sensor-noise", choices=SENSOR_NOISE_MODELS, default="kinect", help="default: kinect")
+    ap.add_argument("--seeds", type=int, default=3, help="noise seeds for the accuracy views (default 3)")
     args = ap.parse_args()
     if args.frames < 1:
         print(f"--frames must be at least 1, got {args.frames}", file=sys.stderr)
         return 2
     try:
-        world = SapienWorld(load_scenario(resolve_scenario("damaged_building")))
+        world = SapienWorld(load_scenario(resolve_scenario("damaged_building")), WorldConfig(args.sensor_noise))
     except RenderingUnavailable as exc:
         print(exc, file=sys.stderr)
         return 2
@@ -129,15 +142,18 @@ def main() -> int:
     query = hole_query(world)
     costmap = LayeredCostmap(grid, occupied)
     robot.capture_head()  # the first frame compiles the shaders
-    render, detect, candidates, scan = [], [], [], []
+    render, detect, candidates, scan, cleaning = [], [], [], [], []
     holes_seen = boards_seen = boards_accepted = 0
     for base, target in route_poses(args.frames):
         world.pr2.reset(base)
         robot.set_joint_targets(JointGroup.HEAD, np.array(head_angles_to_look_at(base, target)))
         robot.step(1.0)
         t0 = time.perf_counter()
-        frame = robot.capture_head()
+        captured = robot.capture_head()
         render.append(1000.0 * (time.perf_counter() - t0))
+        assert captured is not None, "no faults in this world"
+        frame, ms = timed(lambda: filter_depth_frame(captured))  # noqa: B023
+        cleaning.append(ms)
         exclude = robot_self_filter(base)
         found, ms = timed(lambda: detect_obstructions(frame, exclude=exclude))  # noqa: B023
         detect.append(ms)
@@ -155,10 +171,12 @@ def main() -> int:
         _, ms = timed(lambda: update_scanned_space(costmap.copy(), frame, exclude=exclude))  # noqa: B023
         scan.append(ms)
 
-    out = {
+    out: dict[str, object] = {
+        "sensor_noise": args.sensor_noise,
         "detect_ms_median": round(statistics.median(detect), 2),
         "candidates_ms_median": round(statistics.median(candidates), 2),
         "render_ms_median": round(statistics.median(render), 2),
+        "filter_ms_median": round(statistics.median(cleaning), 2),
         "frames": len(render),
     }
     scan_ms = statistics.median(scan)
@@ -166,7 +184,10 @@ def main() -> int:
     def p90(xs: list[float]) -> float:
         return float(np.percentile(xs, 90))
 
-    print(f"perception on damaged_building: {len(render)} frames 640x480 along the route, {REPEATS} runs each")
+    print(
+        f"perception on damaged_building, sensor noise {args.sensor_noise}: {len(render)} frames 640x480 "
+        f"along the route, {REPEATS} runs each"
+    )
     print(
         f"  the hole detected in {holes_seen} frames; the board seen in {boards_seen}, accepted for the hole in "
         f"{boards_accepted}"
@@ -189,9 +210,24 @@ def main() -> int:
         ),
         ("scanned-space update / frame [ms]", "-", scan_ms, p90(scan), "-"),
         ("render 640x480 / frame [ms]", "-", out["render_ms_median"], p90(render), "-"),
+        ("depth cleaning / frame [ms]", "-", out["filter_ms_median"], p90(cleaning), "-"),
     ]
     for name, paper, med, high, goal in rows:
         print(f"  {name:38s} {paper:>9s} {med:9.1f} {high:9.1f} {goal:>8s}")
+    accuracy = measure_accuracy(args.sensor_noise, args.seeds)
+    out["accuracy"] = accuracy
+    print(f"  accuracy per view ({args.seeds if args.sensor_noise != 'none' else 1} seed(s)): median / max")
+    for label, key, scale, unit, target in (
+        ("hole edges", "hole_edge_m", 100.0, "cm", 3.0),
+        ("spill edges", "spill_edge_m", 100.0, "cm", 3.0),
+        ("board size (worse side)", "board_size_m", 100.0, "cm", 3.0),
+        ("board centre", "board_center_m", 100.0, "cm", 3.0),
+        ("board yaw", "board_yaw_deg", 1.0, "deg", 3.0),
+    ):
+        med, high = accuracy[f"{key}_median"], accuracy[f"{key}_max"]
+        shown = "-" if med is None or high is None else f"{float(med) * scale:5.2f} / {float(high) * scale:5.2f}"
+        print(f"    {label:26s} {shown:>15s} {unit:3s} (target <= {target:g})")
+    print(f"    views where the thing was not found alone: {accuracy['missed_views']}")
     if args.json:
         args.json.write_text(json.dumps(out, indent=2) + "\n")
     return 0

@@ -183,8 +183,9 @@ class Robot(Protocol):
         """Advance the world by ``dt`` [s], tracking the current targets."""
         ...
 
-    def capture_head(self) -> CameraFrame:
-        """Render the head RGB-D camera now."""
+    def capture_head(self) -> CameraFrame | None:
+        """Render the head RGB-D camera now; None when the camera gave no frame (a real
+        driver drops frames: the caller keeps what it had and tries again later)."""
         ...
 
     @property

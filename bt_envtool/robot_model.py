@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -107,6 +108,10 @@ def base_footprint_world(pose: Pose2D, margin: float = 0.0) -> FloatArray:
 HEAD_CAMERA_WIDTH = 640
 HEAD_CAMERA_HEIGHT = 480
 HEAD_CAMERA_FOVX = math.radians(57.0)
+# The depth noise the world gives that camera: "kinect" (the measured noise of a Kinect v1,
+# ``sim_sapien/kinect_noise.py``) or "none" (the renderer's exact depth).
+SensorNoise = Literal["kinect", "none"]
+SENSOR_NOISE_MODELS: tuple[SensorNoise, ...] = ("kinect", "none")
 
 # Arm keyframes [rad], in the order shoulder_pan, shoulder_lift, upper_arm_roll, elbow_flex,
 # forearm_roll, wrist_flex, wrist_roll. "Tucked" is the standard PR2 tuck

@@ -11,6 +11,7 @@ import sapien
 from bt_envtool.geometry import FloatArray, Pose2D
 from bt_envtool.robot import CameraFrame, CameraIntrinsics
 from bt_envtool.robot_model import HEAD_CAMERA_FOVX, HEAD_CAMERA_HEIGHT, HEAD_CAMERA_WIDTH
+from sim_sapien.kinect_noise import KinectSensor, world_points
 
 # OpenGL camera frame (x right, y up, looking along -z) -> optical frame (x right, y down, z forward).
 _GL_TO_OPTICAL = np.diag([1.0, -1.0, -1.0, 1.0])
@@ -30,10 +31,16 @@ class CameraConfig:
 
 
 class HeadCamera:
-    """The head RGB-D camera: colour, depth and a world point cloud, with intrinsics."""
+    """The head RGB-D camera: colour, depth and a world point cloud, with intrinsics.
 
-    def __init__(self, mount: sapien.Entity, config: CameraConfig) -> None:
+    With a ``sensor`` (:class:`~sim_sapien.kinect_noise.KinectSensor`) the rendered depth
+    and colour get its noise, and the world points are recomputed from the noisy depth;
+    without one they are the renderer's, exact.
+    """
+
+    def __init__(self, mount: sapien.Entity, config: CameraConfig, sensor: KinectSensor | None = None) -> None:
         self.config = config
+        self.sensor = sensor
         self.component = sapien.render.RenderCameraComponent(config.width, config.height)
         self.component.set_fovx(config.fovx, compute_y=True)
         self.component.near = config.near
@@ -68,13 +75,17 @@ class HeadCamera:
         pts = position[..., :3] @ model[:3, :3].T.astype(np.float32) + model[:3, 3].astype(np.float32)
         pts[~valid] = np.nan
         rgb = np.clip(color[..., :3] * 255.0 + 0.5, 0, 255).astype(np.uint8)
+        camera_to_world = model @ _GL_TO_OPTICAL
+        if self.sensor is not None:
+            depth, rgb = self.sensor.corrupt(depth, rgb, self.intrinsics)
+            pts = world_points(depth, self.intrinsics, camera_to_world)
         return CameraFrame(
             stamp=stamp,
             rgb=rgb,
             depth=depth,
             points_world=pts.astype(np.float32),
             intrinsics=self.intrinsics,
-            camera_to_world=model @ _GL_TO_OPTICAL,
+            camera_to_world=camera_to_world,
             base_pose=base_pose,
         )
 

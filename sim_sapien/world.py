@@ -17,9 +17,11 @@ import sapien
 
 from bt_envtool.errors import RenderingUnavailable
 from bt_envtool.geometry import FloatArray, Pose2D, counter_clockwise
+from bt_envtool.robot_model import SENSOR_NOISE_MODELS, SensorNoise
 from bt_envtool.scenario import Scenario, SceneObject
 from sim_sapien.camera import CameraConfig, HeadCamera, ThirdPersonCamera
 from sim_sapien.floor import floor_pieces, prism_mesh
+from sim_sapien.kinect_noise import KinectNoiseModel, KinectSensor
 from sim_sapien.pr2 import PR2, PR2Config
 from sim_sapien.support import SupportState, check_support
 
@@ -34,7 +36,9 @@ class WorldConfig:
 
     Physical materials: floor and walls have friction 0.9 (static and dynamic) and no
     restitution; spills and objects use the scenario's friction. Appearance: a light
-    grey floor, off-white walls, dark pits (so a hole reads as a dark region).
+    grey floor, off-white walls, dark pits (so a hole reads as a dark region). The head
+    camera's depth is a Kinect's (``sensor_noise="kinect"``, seeded by the world's seed)
+    or exact (``"none"``).
     """
 
     timestep: float = 1.0 / 240.0
@@ -47,6 +51,7 @@ class WorldConfig:
     pit_color: RGB = (0.04, 0.04, 0.045)
     ambient_light: RGB = (0.35, 0.35, 0.35)
     head_camera: CameraConfig = field(default_factory=CameraConfig)
+    sensor_noise: SensorNoise = "kinect"  # the head camera's depth noise (robot_model.SENSOR_NOISE_MODELS)
     third_person_size: tuple[int, int] = (960, 640)
     pr2: PR2Config = field(default_factory=PR2Config)
 
@@ -76,11 +81,15 @@ def _yaw_quat(yaw: float) -> list[float]:
 
 
 class SapienWorld:
-    """A scenario built in SAPIEN, with the PR2 standing in it."""
+    """A scenario built in SAPIEN, with the PR2 standing in it. ``seed`` (default: the
+    scenario's) seeds what the world does at random: the sensor's noise."""
 
-    def __init__(self, scenario: Scenario, config: WorldConfig | None = None) -> None:
+    def __init__(self, scenario: Scenario, config: WorldConfig | None = None, seed: int | None = None) -> None:
         self.scenario = scenario
         self.config = config or WorldConfig()
+        self.seed = scenario.seed if seed is None else int(seed)
+        if self.config.sensor_noise not in SENSOR_NOISE_MODELS:
+            raise ValueError(f"sensor_noise must be one of {SENSOR_NOISE_MODELS}, got {self.config.sensor_noise!r}")
         self.scene = create_scene(self.config.timestep)
         self.scene.set_ambient_light(list(self.config.ambient_light))
         self._floor_material = self.scene.create_physical_material(
@@ -92,7 +101,12 @@ class SapienWorld:
         self._build_walls_and_furniture()
         self._build_objects()
         self.pr2 = PR2(self.scene, self.config.pr2)
-        self.head_camera = HeadCamera(self.pr2.links["head_plate_frame"].entity, self.config.head_camera)
+        self.sensor = (
+            KinectSensor(self.seed, KinectNoiseModel(max_range=self.config.head_camera.far))
+            if self.config.sensor_noise == "kinect"
+            else None
+        )
+        self.head_camera = HeadCamera(self.pr2.links["head_plate_frame"].entity, self.config.head_camera, self.sensor)
         self.third_person = ThirdPersonCamera(self.scene, scenario.map.size, self.config.third_person_size)
         self.physics_steps = 0
         self.reset()
@@ -218,6 +232,8 @@ class SapienWorld:
             body.set_angular_velocity([0.0, 0.0, 0.0])
         self.time = 0.0
         self.physics_steps = 0
+        if self.sensor is not None:
+            self.sensor.reset()
         if settle_s > 0:
             self.step(settle_s)
         self.time = 0.0

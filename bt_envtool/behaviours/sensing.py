@@ -23,6 +23,7 @@ from bt_envtool.skills.map.grid import GridSpec
 from bt_envtool.skills.map.kernels import disc_cells
 from bt_envtool.skills.perception.boxes import OrientedBox
 from bt_envtool.skills.perception.clusters import ClusterConfig, find_object_clusters
+from bt_envtool.skills.perception.depth_filter import DepthFilterConfig, filter_depth_frame
 from bt_envtool.skills.perception.observations import ObjectCluster
 from bt_envtool.skills.perception.obstruction_detection import DetectionConfig, detect_obstructions
 from bt_envtool.skills.perception.scanned_space import ScanConfig, update_scanned_space
@@ -55,7 +56,9 @@ class ReadOdometry(RobotBehaviour):
 
 class CaptureHeadFrame(RobotBehaviour):
     """Render the head RGB-D camera every ``every_n_ticks``-th tick (5 Hz at 20 Hz control:
-    a 640x480 frame costs ~45 ms of rendering, so no more often).
+    a 640x480 frame costs ~45 ms of rendering, so no more often) and clean its depth
+    (:func:`~bt_envtool.skills.perception.depth_filter.filter_depth_frame`). A capture that
+    gives no frame (lost by the camera) leaves the last frame and the count as they were.
 
     Inputs:
         /manipulation/held_object_box (OrientedBox | None): a carried object, world frame.
@@ -66,11 +69,15 @@ class CaptureHeadFrame(RobotBehaviour):
             body (and what it carries) for that frame; perception ignores points inside.
     """
 
-    def __init__(self, name: str = "CaptureHeadFrame", every_n_ticks: int = 4) -> None:
+    def __init__(
+        self, name: str = "CaptureHeadFrame", every_n_ticks: int = 4, depth_filter: DepthFilterConfig | None = None
+    ) -> None:
         super().__init__(name)
         if every_n_ticks < 1:
             raise ValueError(f"every_n_ticks must be >= 1, got {every_n_ticks}")
         self.every_n_ticks = every_n_ticks
+        self.depth_filter = depth_filter or DepthFilterConfig()
+        self._lost = 0
         self._ticks = 0
         self.reads(keys.HELD_OBJECT_BOX)
         self.writes(keys.FRAME, keys.FRAME_SEQ, keys.SELF_FILTER)
@@ -83,7 +90,13 @@ class CaptureHeadFrame(RobotBehaviour):
             self.feedback_message = f"frame {self.read(keys.FRAME_SEQ, 0)}; next in {wait} tick(s)"
             return Status.SUCCESS
         with self.services.timings.measure("frame_capture"):
-            frame = self.robot.capture_head()
+            captured = self.robot.capture_head()
+        if captured is None:
+            self._lost += 1
+            self.feedback_message = f"no frame from the camera ({self._lost} lost so far)"
+            return Status.SUCCESS
+        with self.services.timings.measure("depth_filter"):
+            frame = filter_depth_frame(captured, self.depth_filter)
         carried: OrientedBox | None = self.read(keys.HELD_OBJECT_BOX)
         self.write(keys.FRAME, frame)
         r = self.robot

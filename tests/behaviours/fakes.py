@@ -27,7 +27,7 @@ _JOINTS = {
     JointGroup.RIGHT_GRIPPER: ("r_gripper",),
 }
 
-FrameSource = Callable[["FakeRobot"], CameraFrame]
+FrameSource = Callable[["FakeRobot"], CameraFrame | None]  # None: the frame is lost
 
 
 class FakeRobot:
@@ -91,7 +91,7 @@ class FakeRobot:
             self._q[g] = self._q[g] + delta
         self._time += dt
 
-    def capture_head(self) -> CameraFrame:
+    def capture_head(self) -> CameraFrame | None:
         if self._frames is None:
             raise RuntimeError("this FakeRobot has no frame source")
         self.captures += 1

@@ -80,6 +80,27 @@ def test_capture_head_frame_renders_every_nth_tick_with_a_self_filter() -> None:
     assert services.timings.summary()["frame_capture"].count == 3
 
 
+def test_a_lost_frame_keeps_the_last_frame_and_its_count() -> None:
+    scene = Scene(boxes=room_walls(6.0, 4.0))
+    real = _frames(scene, (3.0, 2.0, 0.0))
+
+    def flaky(robot: FakeRobot) -> CameraFrame | None:
+        return None if robot.captures == 2 else real(robot)  # the second capture is lost
+
+    robot, services = FakeRobot(START, frames=flaky), services_for()
+    capture = CaptureHeadFrame(every_n_ticks=1)
+    setup(capture, robot, services)
+    reader = writer(keys.FRAME, keys.FRAME_SEQ)
+    stamps = []
+    for _ in range(3):
+        capture.tick_once()
+        assert capture.status == Status.SUCCESS
+        stamps.append((reader.get(keys.FRAME_SEQ), reader.get(keys.FRAME).stamp))
+        robot.step(0.05)
+    assert stamps == [(1, 0.0), (1, 0.0), (2, pytest.approx(0.1))]
+    assert robot.captures == 3
+
+
 def test_track_obstructions_reports_a_stable_hole_into_the_costmap() -> None:
     pit = Pit(center=(3.0, 2.0), size=(0.5, 1.6))
     scene = Scene(pits=[pit], boxes=room_walls(6.0, 4.0))

@@ -38,6 +38,7 @@ from bt_envtool.skills.perception.boxes import OrientedBox
 from bt_envtool.skills.perception.candidate_evaluation import evaluate_candidates
 from bt_envtool.skills.perception.candidate_fusion import CandidateTracker
 from bt_envtool.skills.perception.clusters import find_object_clusters
+from bt_envtool.skills.perception.depth_filter import filter_depth_frame
 from bt_envtool.skills.perception.observations import ObjectCluster
 from bt_envtool.skills.perception.obstruction_detection import detect_obstructions
 from bt_envtool.skills.perception.obstruction_tracking import ObstructionTracker
@@ -63,7 +64,7 @@ def _view(
     world: SapienWorld, base: Pose2D, target: Target | None = None, head: tuple[float, float] | None = None
 ) -> CameraFrame:
     """Place the robot, aim the head (at ``target`` or to ``head`` = (pan, tilt) [rad]),
-    let it settle for 1 s and render."""
+    let it settle for 1 s, render and clean the depth (as the robot does)."""
     if head is None:
         if target is None:
             raise ValueError("give a target or head angles")
@@ -73,7 +74,9 @@ def _view(
     pan, tilt = head
     robot.set_joint_targets(JointGroup.HEAD, np.array([pan, tilt]))
     robot.step(1.0)
-    return robot.capture_head()
+    frame = robot.capture_head()
+    assert frame is not None
+    return filter_depth_frame(frame)  # as CaptureHeadFrame does
 
 
 def _facing(x: float, y: float, target: Target) -> Pose2D:
@@ -409,7 +412,7 @@ def test_self_filter_hides_the_base_and_a_carried_board(world_factory: WorldFact
     held = base.to_world((0.75, 0.0))
     quat = [math.cos(base.yaw / 2), 0.0, 0.0, math.sin(base.yaw / 2)]
     world.objects["board_a"].set_pose(sapien.Pose([float(held[0]), float(held[1]), 0.25], quat))
-    frame = SapienRobot(world).capture_head()
+    frame = filter_depth_frame(SapienRobot(world).capture_head())
     carried = OrientedBox((held[0], held[1], 0.25), (0.8, 1.0, 0.03), base.yaw)
     held_xy = (float(held[0]), float(held[1]))
     assert _near(find_object_clusters(frame, grid, occupied, exclude=robot_self_filter(base)), held_xy)

@@ -1,10 +1,12 @@
-"""What the head camera shows, turned into facts: obstructions (holes, spills) detected
-per frame and tracked across frames, the scanned free floor and seen obstacles, the
-robot's own body filtered out, candidate objects clustered, measured, scored and fused
-across views, a dropped object's placement checked, and a held object watched for slip.
+"""What the head camera shows, turned into facts: its depth cleaned of sensor noise,
+obstructions (holes, spills) detected per frame and tracked across frames, the scanned
+free floor and seen obstacles, the robot's own body filtered out, candidate objects
+clustered, measured, scored and fused across views, a dropped object's placement checked,
+and a held object watched for slip.
 
 Modules:
 
+* ``depth_filter``: a noisy depth frame cleaned (median, bilateral in inverse depth) first.
 * ``obstruction_detection``: holes and spills in one frame.
 * ``obstruction_tracking``: obstructions tracked across frames, and when to report them.
 * ``scanned_space``: scanned free floor and seen obstacles on the costmap.

@@ -109,12 +109,16 @@ class HoleClassConfig:
     opening meets the pit's side wall just below the rim, and is lost when that point is
     less than the tolerance deep (about ``2 * tol`` of the corner is cut from a 1.3 m high
     camera 2.5 m away), and the far edge falls short by the tolerance times the ray's run
-    over its drop (1 cm -> 2.7 cm from 3.5 m). SAPIEN's rendered points lie on the floor
-    within 1e-6 m, so 5 mm is safe and keeps the far edge within ~1.5 cm at 3.5 m; a real
-    depth sensor would need its noise here.
+    over its drop (1 cm -> 2.7 cm from 3.5 m). The tolerance grows with the depth d along
+    the optical axis as ``below_floor_tol + below_floor_growth * d^2`` [m], as a Kinect's
+    noise does: on a frame cleaned by :mod:`~bt_envtool.skills.perception.depth_filter`
+    the floor's points lie within ~3.5 mm (1 in 1000) of z = 0 at 2 m, ~7 mm at 3.5 m and
+    ~10 mm at 5 m; the tolerance is 6, 8 and 11 mm there, which keeps the far edge within
+    ~2.2 cm at 3.5 m.
     """
 
     below_floor_tol: float = 0.005
+    below_floor_growth: float = 0.00025  # [m per m^2 of depth] see above
     rim_reach: float = 0.03  # [m] see the module docstring
     # SAPIEN's lit pits measure V ~0.16-0.19; 0.3 leaves room for brighter lighting.
     dark: HsvThreshold = field(default_factory=lambda: HsvThreshold(val_max=0.3))
@@ -124,6 +128,7 @@ class HoleClassConfig:
     def __post_init__(self) -> None:
         _check(self.below_floor_tol > 0.0 and math.isfinite(self.below_floor_tol), "hole below_floor_tol must be > 0")
         _check(self.rim_reach >= 0.0 and math.isfinite(self.rim_reach), "hole rim_reach must be >= 0")
+        _check(self.below_floor_growth >= 0.0, "hole below_floor_growth must be >= 0")
         _check(self.min_pixels >= 1, "hole min_pixels must be >= 1")
         _check(self.min_area >= 0.0, "hole min_area must be >= 0")
 
@@ -234,7 +239,7 @@ def _class_masks(
         valid &= ~inside_any_box(points, exclude)
     hsv: NDArray[np.uint8] = np.asarray(cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2HSV))
     with np.errstate(invalid="ignore"):
-        below = valid & (z < -cfg.hole.below_floor_tol)
+        below = valid & (z < -(cfg.hole.below_floor_tol + cfg.hole.below_floor_growth * depth * depth))
         at_floor = valid & (np.abs(z) <= cfg.spill.floor_tol)
     return _ClassMasks(below, at_floor & cfg.spill.color.matches(hsv), cfg.hole.dark.matches(hsv))
 

@@ -23,7 +23,12 @@ classified by height and binned into grid cells with ``np.bincount``:
   seen while it fell, lying flat now, is no longer an obstacle (it stays unscanned: only
   the traversable override makes it drivable).
 * **below the floor** (``z < -floor_tol``): never scanned; holes are obstruction territory
-  (the obstruction layer), not free floor.
+  (the obstruction layer), not free floor. A ray that reached below the floor passed
+  through an opening where it crossed z = 0 (deeper than ``opening_tol + opening_growth *
+  d^2`` at depth d, the depth noise's reach): that crossing vetoes its cell too. A noisy
+  depth sensor puts floor points a centimetre or two along their rays, into the first
+  cells of an opening's near edge; the crossings, which do not depend on the measured
+  depth, keep those cells out.
 * **low points** (``floor_tol < z <= obstacle_min_height``), e.g. a 3 cm board lying on
   the floor or across a hole: neither free floor nor obstacle; the cell keeps whatever it
   had. A board placed over a hole becomes drivable only through the ``traversable``
@@ -61,6 +66,8 @@ class ScanConfig:
     axis (the depth image); counts of points per cell; ``stride``: every n-th pixel."""
 
     floor_tol: float = 0.02
+    opening_tol: float = 0.005
+    opening_growth: float = 0.00025  # [m per m^2 of depth]
     obstacle_min_height: float = 0.05
     obstacle_max_height: float = 2.0
     max_range: float = 5.0
@@ -178,6 +185,20 @@ def _low_only(
     return costmap.obstacles & (low_count.reshape(grid.shape) >= cfg.min_floor_points_to_clear) & (obstacle_count == 0)
 
 
+def _opening_crossings(
+    frame: CameraFrame, pts: NDArray[np.float32], depth: NDArray[np.float32], cfg: ScanConfig
+) -> NDArray[np.float64]:
+    """(N, 2) xy [m] where the rays of the points that lie below the floor (beyond the
+    noise's reach) crossed z = 0: inside an opening (see the module docstring)."""
+    with np.errstate(invalid="ignore"):
+        tol = cfg.opening_tol + cfg.opening_growth * depth * depth
+        below = np.flatnonzero((depth > 0) & (depth <= cfg.max_range) & (pts[:, 2] < -tol))
+    camera = frame.camera_position
+    p = pts[below].astype(np.float64)
+    t = camera[2] / (camera[2] - p[:, 2])
+    return np.asarray(camera[:2] + t[:, None] * (p[:, :2] - camera[:2]))
+
+
 def update_scanned_space(
     costmap: LayeredCostmap,
     frame: CameraFrame,
@@ -225,7 +246,9 @@ def update_scanned_space(
     # (costly, per point) self filter only on those in such cells.
     other_cell, in_grid = cell_indices(grid, pts[other_idx, :2])
     veto_idx = other_idx[in_grid & (floor_count[other_cell] > 0)]
-    other_count = np.bincount(_cells(grid, pts, veto_idx, exclude), minlength=n_cells).reshape(grid.shape)
+    other_count = np.bincount(_cells(grid, pts, veto_idx, exclude), minlength=n_cells)
+    opening_cell, in_grid = cell_indices(grid, _opening_crossings(frame, pts, depth, cfg))
+    other_count = (other_count + np.bincount(opening_cell[in_grid], minlength=n_cells)).reshape(grid.shape)
     floor_count = floor_count.reshape(grid.shape)
     obstacle_cells = _cells(grid, pts, obstacle_idx, exclude)
     explained = static_explained(costmap.static, cfg.static_margin_cells).reshape(-1)
