@@ -14,6 +14,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from bt_envtool.errors import UserInputError
+from bt_envtool.faults import FORMS, FaultSpec, FaultSpecError, parse_fault
+from bt_envtool.robot_model import SENSOR_NOISE_MODELS
 
 _log = logging.getLogger("bt_envtool")
 
@@ -43,36 +45,7 @@ def _build_parser() -> argparse.ArgumentParser:
 
     sub.add_parser("scenarios", help="list the shipped scenarios")
 
-    run = sub.add_parser("run", help="run a scenario headless with the behaviour tree; exit 0 = goal reached")
-    run.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO, help="shipped name or path to a YAML file")
-    run.add_argument(
-        "--tree",
-        default=DEFAULT_TREE,
-        metavar="MODULE:FUNCTION",
-        help=f"the function that builds the tree (default: {DEFAULT_TREE})",
-    )
-    run.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
-    run.add_argument("--out", type=Path, default=Path("out"), help="report and pictures go here (default: out)")
-    run.add_argument(
-        "--view",
-        choices=("ascii", "unicode", "none"),
-        default="unicode",
-        help="live tree snapshots on stdout (default: unicode)",
-    )
-    run.add_argument("--video", action="store_true", help="also write run.gif (third-person view every 0.5 s)")
-    run.add_argument(
-        "--time-limit",
-        type=_positive_float,
-        default=DEFAULT_TIME_LIMIT_S,
-        metavar="S",
-        help=f"simulated-time limit [s] (default: {DEFAULT_TIME_LIMIT_S:.0f})",
-    )
-    run.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
-    run.add_argument(
-        "--async-compute",
-        action="store_true",
-        help="let the world run on while the robot plans (like a real robot; not reproducible)",
-    )
+    _add_run_command(sub)
 
     tree = sub.add_parser("tree", help="draw a behaviour tree (no simulator needed)")
     tree.add_argument(
@@ -104,6 +77,53 @@ def _build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _add_run_command(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    run = sub.add_parser("run", help="run a scenario headless with the behaviour tree; exit 0 = goal reached")
+    run.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO, help="shipped name or path to a YAML file")
+    run.add_argument(
+        "--tree",
+        default=DEFAULT_TREE,
+        metavar="MODULE:FUNCTION",
+        help=f"the function that builds the tree (default: {DEFAULT_TREE})",
+    )
+    run.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    run.add_argument("--out", type=Path, default=Path("out"), help="report and pictures go here (default: out)")
+    run.add_argument(
+        "--view",
+        choices=("ascii", "unicode", "none"),
+        default="unicode",
+        help="live tree snapshots on stdout (default: unicode)",
+    )
+    run.add_argument("--video", action="store_true", help="also write run.gif (third-person view every 0.5 s)")
+    run.add_argument(
+        "--time-limit",
+        type=_positive_float,
+        default=DEFAULT_TIME_LIMIT_S,
+        metavar="S",
+        help=f"simulated-time limit [s] (default: {DEFAULT_TIME_LIMIT_S:.0f})",
+    )
+    run.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
+    run.add_argument(
+        "--sensor-noise",
+        choices=SENSOR_NOISE_MODELS,
+        default="kinect",
+        help="the head camera's depth noise (default: kinect, a Kinect v1's measured noise; none: exact)",
+    )
+    run.add_argument(
+        "--fault",
+        action="append",
+        type=_fault,
+        default=[],
+        metavar="SPEC",
+        help="inject a fault, unannounced (repeatable): " + ", ".join(FORMS),
+    )
+    run.add_argument(
+        "--async-compute",
+        action="store_true",
+        help="let the world run on while the robot plans (like a real robot; not reproducible)",
+    )
+
+
 def _version() -> str:
     """The installed distribution's version (its metadata, written from pyproject.toml)."""
     from importlib.metadata import PackageNotFoundError, version
@@ -122,6 +142,13 @@ def _positive_float(text: str) -> float:
     if not value > 0 or value == float("inf"):
         raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text}")
     return value
+
+
+def _fault(text: str) -> FaultSpec:
+    try:
+        return parse_fault(text)
+    except FaultSpecError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _cmd_scene(args: argparse.Namespace) -> int:
@@ -166,6 +193,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         time_limit_s=args.time_limit,
         progress=not args.no_progress,
         deterministic=not args.async_compute,
+        sensor_noise=args.sensor_noise,
+        faults=tuple(args.fault),
     )
     result = run_episode(scenario, options)
     return EXIT_OK if result.outcome == "reached_goal" else EXIT_FAILED

@@ -2,7 +2,8 @@
 
 Follows ``shared/scenario-format.md`` (version 1). Everything under :class:`StaticMap`
 is known to the robot a priori; everything under :class:`UnknownWorld` exists in the
-simulated world only and must never be handed to the robot's decision making.
+simulated world only and must never be handed to the robot's decision making, nor must
+the ``faults`` the world injects (:mod:`bt_envtool.faults`).
 
 Units: metres, radians, kilograms. Frame: world, x/y on the floor, z up.
 
@@ -13,6 +14,8 @@ is only the typed model so that every layer can import it cheaply.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+
+from bt_envtool.faults import FaultSpec
 
 Vec2 = tuple[float, float]
 Vec3 = tuple[float, float, float]
@@ -122,3 +125,4 @@ class Scenario:
     description: str = ""
     format: int = 1
     source: str = "<memory>"  # the file it was loaded from, for messages
+    faults: tuple[FaultSpec, ...] = ()  # injected by the world, never told to the robot

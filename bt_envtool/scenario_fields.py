@@ -16,6 +16,7 @@ from typing import Any, NoReturn, TypeVar, cast
 import numpy as np
 
 from bt_envtool.errors import ScenarioError
+from bt_envtool.faults import FaultSpec, FaultSpecError, parse_fault
 from bt_envtool.geometry import is_convex, polygon_area, wrap_angle
 from bt_envtool.scenario import Vec2, Vec3
 
@@ -156,6 +157,21 @@ def convex_polygon(value: object) -> tuple[Vec2, ...]:
     if not is_convex(poly) or not _turning_once(poly):
         raise FieldError(f"must be convex, got {show(value)}")
     return tuple(points)
+
+
+def fault_list(value: object) -> tuple[FaultSpec, ...]:
+    """A list of fault SPEC strings (:mod:`bt_envtool.faults`), e.g. ``[slip@carry, frames:0.3]``."""
+    if not isinstance(value, (list, tuple)):
+        raise FieldError(f"must be a list of fault specs such as [slip@carry, frames:0.3], got {show(value)}")
+    specs = []
+    for i, item in enumerate(value):
+        if not isinstance(item, str):
+            raise FieldError(f"must be a fault spec string such as slip@carry, got {show(item)}", f"[{i}]")
+        try:
+            specs.append(parse_fault(item))
+        except FaultSpecError as exc:
+            raise FieldError(str(exc), f"[{i}]") from None
+    return tuple(specs)
 
 
 # --- walking the document -----------------------------------------------------------

@@ -47,6 +47,7 @@ from bt_envtool.scenario_fields import (
     Node,
     boolean,
     convex_polygon,
+    fault_list,
     given,
     integer,
     nonempty_text,
@@ -214,7 +215,11 @@ def parse_scenario(data: object, source: str) -> Scenario:
         unknown=_parse_unknown(root.section("unknown", required=False)),
         format=FORMAT_VERSION,
         source=source,
-        **given(seed=root.opt("seed", integer), description=root.opt("description", text)),
+        **given(
+            seed=root.opt("seed", integer),
+            description=root.opt("description", text),
+            faults=root.opt("faults", fault_list),
+        ),
     )
     _check_inside_floor(ctx, scenario)
     _check_start_clear(ctx, scenario)

@@ -39,7 +39,7 @@ class SapienRobot:
         return self._pr2.base_velocity_body()
 
     def set_base_velocity(self, vx: float, vy: float, wz: float) -> None:
-        self._pr2.set_base_twist(vx, vy, wz)
+        self.world.drive_base(vx, vy, wz)
 
     def joint_names(self, group: JointGroup) -> tuple[str, ...]:
         return GROUP_JOINTS[group]
@@ -73,9 +73,11 @@ class SapienRobot:
     def step(self, dt: float) -> None:
         self.world.step(dt)
 
-    def capture_head(self) -> CameraFrame:
+    def capture_head(self) -> CameraFrame | None:
+        """Render the head camera; None when the world's faults lose the frame on its way."""
         self.frames_captured += 1
-        return self.world.head_camera.capture(self.world.scene, self.world.time, self.base_pose())
+        frame = self.world.head_camera.capture(self.world.scene, self.world.time, self.base_pose())
+        return frame if self.world.faults.deliver_frame(self.world.time) else None
 
     @property
     def kinematics(self) -> ArmKinematics:

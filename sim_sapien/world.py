@@ -10,16 +10,19 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 import sapien
 
 from bt_envtool.errors import RenderingUnavailable
+from bt_envtool.faults import FaultSpec
 from bt_envtool.geometry import FloatArray, Pose2D, counter_clockwise
 from bt_envtool.robot_model import SENSOR_NOISE_MODELS, SensorNoise
 from bt_envtool.scenario import Scenario, SceneObject
 from sim_sapien.camera import CameraConfig, HeadCamera, ThirdPersonCamera
+from sim_sapien.faults import FaultScheduler
 from sim_sapien.floor import floor_pieces, prism_mesh
 from sim_sapien.kinect_noise import KinectNoiseModel, KinectSensor
 from sim_sapien.pr2 import PR2, PR2Config
@@ -82,9 +85,17 @@ def _yaw_quat(yaw: float) -> list[float]:
 
 class SapienWorld:
     """A scenario built in SAPIEN, with the PR2 standing in it. ``seed`` (default: the
-    scenario's) seeds what the world does at random: the sensor's noise."""
+    scenario's) seeds what the world does at random: the sensor's noise and the faults.
+    ``faults`` (default: the scenario's) are injected by :attr:`faults`
+    (:class:`~sim_sapien.faults.FaultScheduler`), unannounced."""
 
-    def __init__(self, scenario: Scenario, config: WorldConfig | None = None, seed: int | None = None) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        config: WorldConfig | None = None,
+        seed: int | None = None,
+        faults: Sequence[FaultSpec] | None = None,
+    ) -> None:
         self.scenario = scenario
         self.config = config or WorldConfig()
         self.seed = scenario.seed if seed is None else int(seed)
@@ -108,6 +119,10 @@ class SapienWorld:
         )
         self.head_camera = HeadCamera(self.pr2.links["head_plate_frame"].entity, self.config.head_camera, self.sensor)
         self.third_person = ThirdPersonCamera(self.scene, scenario.map.size, self.config.third_person_size)
+        specs = scenario.faults if faults is None else tuple(faults)
+        self.faults = FaultScheduler(specs, self.seed, scenario, self.scene, self.pr2, self.objects)
+        self._base_command = (0.0, 0.0, 0.0)
+        self._drive_blocked = False
         self.physics_steps = 0
         self.reset()
 
@@ -234,12 +249,30 @@ class SapienWorld:
         self.physics_steps = 0
         if self.sensor is not None:
             self.sensor.reset()
+        self.faults.reset()
+        self._base_command, self._drive_blocked = (0.0, 0.0, 0.0), False
         if settle_s > 0:
             self.step(settle_s)
+        self.faults.reset()  # the settling is not part of the episode
         self.time = 0.0
 
+    def drive_base(self, vx: float, vy: float, wz: float) -> None:
+        """Command the base's drive (vx, vy [m/s] in the base frame, wz [rad/s]), held until
+        changed; while a fault blocks the drive the command waits and applies after."""
+        self._base_command = (float(vx), float(vy), float(wz))
+        if not self._drive_blocked:
+            self.pr2.set_base_twist(*self._base_command)
+
     def step(self, duration: float) -> None:
-        """Advance physics by ``duration`` [s] with the robot's controllers running."""
+        """Advance physics by ``duration`` [s] with the robot's controllers running (and
+        the faults acting: :meth:`FaultScheduler.update` sees the world before the step)."""
+        self.faults.update(self.time)
+        blocked = self.faults.drive_blocked(self.time)
+        if blocked:
+            self.pr2.set_base_twist(0.0, 0.0, 0.0)
+        elif self._drive_blocked:
+            self.pr2.set_base_twist(*self._base_command)
+        self._drive_blocked = blocked
         n = self.pr2.step_control(duration, self.config.timestep)
         self.physics_steps += n
         self.time += n * self.config.timestep

@@ -193,8 +193,11 @@ def build_report(
     timings: dict[str, TimingSummary],
     ground_truth: dict[str, Any],
     pictures: dict[str, str],
+    sensor_noise: str = "kinect",
+    faults: list[dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
-    """The run report (``report.json``): see the README's "Run report" section."""
+    """The run report (``report.json``): see the README's "Run report" section.
+    ``faults``: per fault requested, whether and when the world injected it."""
     if outcome not in (*OUTCOMES, STOPPED):
         raise ValueError(f"unknown outcome {outcome!r}")
     used_id = recorder.get(keys.OBJECT_USED)
@@ -209,6 +212,8 @@ def build_report(
         "scenario_file": scenario_file,
         "seed": seed,
         "deterministic": deterministic,
+        "sensor_noise": sensor_noise,
+        "faults": list(faults or []),
         "sim_time_s": _round(sim_time_s, 3),
         "wall_time_s": _round(wall_time_s, 3),
         "setup_s": _round(setup_s, 3),
@@ -248,6 +253,9 @@ def summary_text(report: dict[str, Any], report_path: Path | None) -> str:
         f"  exploration poses {counts['exploration_poses']}, grasp attempts {counts['grasp_attempts']}, "
         f"slips {counts['slips']}, drops {counts['drops']}, frames {counts['frames']}"
     )
+    injected = [f"{f['fault']} at {f['at_s']:.1f} s" for f in report.get("faults", []) if f.get("injected")]
+    if report.get("faults"):
+        lines.append(f"  faults injected: {', '.join(injected) or 'none'} (of {len(report['faults'])} requested)")
     used = report["object_used"]
     lines.append(
         "  object used: none"

@@ -40,8 +40,9 @@ from bt_envtool.app.run_pictures import write_pictures
 from bt_envtool.app.tree_loading import DEFAULT_TREE, build_tree
 from bt_envtool.app.views import ProgressDisplay, TreeSnapshots, ViewStyle, leaf_description
 from bt_envtool.behaviours import keys
+from bt_envtool.faults import FaultSpec
 from bt_envtool.geometry import Pose2D
-from bt_envtool.robot_model import PR2_BASE
+from bt_envtool.robot_model import PR2_BASE, SensorNoise
 from bt_envtool.scenario import Scenario
 from bt_envtool.services import Services, create_services, normalise_seed
 
@@ -69,6 +70,9 @@ class RunOptions:
         stop_when: called after every tick with the episode (its ``world``, ``robot``,
             ``services``, ``root``); a returned sentence ends the run with outcome
             ``stopped`` (for tests and benchmarks that watch one part of a run).
+        sensor_noise: the head camera's depth noise, the world's property
+            (``kinect``: a Kinect v1's; ``none``: exact).
+        faults: injected by the world besides the scenario's own ``faults:`` (unannounced).
     """
 
     tree: str = DEFAULT_TREE
@@ -82,6 +86,8 @@ class RunOptions:
     pictures: bool = True
     tree_params: dict[str, Any] = field(default_factory=dict)
     stop_when: Callable[[Any], str | None] | None = None
+    sensor_noise: SensorNoise = "kinect"
+    faults: tuple[FaultSpec, ...] = ()
 
 
 @dataclass
@@ -119,14 +125,15 @@ class _Episode:
 
     def __init__(self, scenario: Scenario, options: RunOptions, stdout: TextIO, stderr: TextIO) -> None:
         from sim_sapien.robot import SapienRobot  # the simulator only where a run needs it
-        from sim_sapien.world import SapienWorld
+        from sim_sapien.world import SapienWorld, WorldConfig
 
         self.scenario, self.options = scenario, options
         py_trees.blackboard.Blackboard.clear()  # a fresh blackboard per episode
         self.root = build_tree(options.tree, options.tree_params)  # bad input fails before the world is built
         self.seed = normalise_seed(scenario.seed if options.seed is None else options.seed)
         t0 = time.perf_counter()
-        self.world = SapienWorld(scenario)
+        faults = (*scenario.faults, *options.faults)
+        self.world = SapienWorld(scenario, WorldConfig(sensor_noise=options.sensor_noise), self.seed, faults)
         self.robot = SapienRobot(self.world)
         # The first render of a process compiles shaders (seconds): do it before the clock
         # starts. Rendering changes nothing in the physics, so the run stays the same.
@@ -288,6 +295,8 @@ def run_episode(
         timings=episode.services.timings.summary(),
         ground_truth=ground_truth(episode.world, scenario, episode.recorder),
         pictures=pictures,
+        sensor_noise=options.sensor_noise,
+        faults=episode.world.faults.records(),
     )
     report_path = None
     if options.out_dir is not None:
