@@ -180,10 +180,15 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from bt_envtool.app.run import RunOptions, run_episode
+    from bt_envtool.app.report import check_output_dir
+    from bt_envtool.app.run import RunOptions
+    from bt_envtool.app.supervise import run_supervised
+    from bt_envtool.app.tree_loading import build_tree
     from bt_envtool.scenario_loader import load_scenario, resolve_scenario
 
     scenario = load_scenario(resolve_scenario(args.scenario))
+    check_output_dir(args.out)
+    build_tree(args.tree)  # a bad --tree is one sentence here, before the episode process starts
     options = RunOptions(
         tree=args.tree,
         seed=args.seed,
@@ -196,8 +201,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         sensor_noise=args.sensor_noise,
         faults=tuple(args.fault),
     )
-    result = run_episode(scenario, options)
-    return EXIT_OK if result.outcome == "reached_goal" else EXIT_FAILED
+    outcome = run_supervised(scenario, options, logging.getLogger().level)
+    return EXIT_OK if outcome == "reached_goal" else EXIT_FAILED
 
 
 def _cmd_tree(args: argparse.Namespace) -> int:

@@ -1,7 +1,8 @@
 """Application layer: the CLI's jobs (composition root: wires skills, trees and the simulator).
 
 * ``scene``: :mod:`~bt_envtool.app.scene` (its pictures: :mod:`~bt_envtool.app.scene_pictures`);
-* ``run``: :mod:`~bt_envtool.app.run` (the episode loop), :mod:`~bt_envtool.app.tree_loading`
+* ``run``: :mod:`~bt_envtool.app.supervise` (the episode in a child process, watched),
+  :mod:`~bt_envtool.app.run` (the episode loop), :mod:`~bt_envtool.app.tree_loading`
   (``--tree MODULE:FUNCTION``), :mod:`~bt_envtool.app.views` (live views),
   :mod:`~bt_envtool.app.report` (the recorder and report.json),
   :mod:`~bt_envtool.app.ground_truth` (scoring from the simulator) and

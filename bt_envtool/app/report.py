@@ -9,6 +9,8 @@ section, which the runner fills from the simulator to score the run.
 from __future__ import annotations
 
 import json
+import os
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,6 +20,7 @@ import py_trees
 from py_trees.common import Access
 
 from bt_envtool.behaviours import keys
+from bt_envtool.errors import UserInputError
 from bt_envtool.geometry import Pose2D, polygon_area
 from bt_envtool.robot import CameraFrame
 from bt_envtool.services import TimingSummary
@@ -228,9 +231,87 @@ def build_report(
     }
 
 
+def _read_umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _read_umask()
+
+
 def write_report(path: Path, report: dict[str, Any]) -> None:
+    """Write ``report`` as JSON atomically: a temporary file in the same directory, then
+    :func:`os.replace`, so a reader (or a crash) never sees half a report."""
+    write_text_atomic(path, json.dumps(report, indent=2, allow_nan=False) + "\n")
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    """Replace ``path`` by ``text`` in one step (the directory is created if needed)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        os.fchmod(fd, 0o666 & ~_UMASK)  # mkstemp makes it 0600; a report is as readable as any file
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def check_output_dir(path: Path) -> None:
+    """Create ``path`` and check that files can be written there, or raise
+    :class:`~bt_envtool.errors.UserInputError` in one sentence (before any work is done)."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = tempfile.NamedTemporaryFile(prefix=".write-test.", dir=path, delete=True)  # noqa: SIM115
+        probe.close()
+    except OSError as exc:
+        why = exc.strerror or str(exc)
+        raise UserInputError(f"cannot write the output directory {path}: {why}") from None
+
+
+def crash_report(
+    *,
+    reason: str,
+    scenario: str,
+    scenario_file: str,
+    seed: int,
+    deterministic: bool,
+    sensor_noise: str,
+    progress: dict[str, Any],
+) -> dict[str, Any]:
+    """The report of a run whose episode process died or was stopped before writing its
+    own (outcome ``error``): the same fields as :func:`build_report`, filled from the last
+    ``progress`` the episode sent (its simulated time, counts and faults; empty if none)."""
+    sim = float(progress.get("sim_time_s", 0.0))
+    wall = float(progress.get("wall_time_s", 0.0))
+    counts = {key.rsplit("/", 1)[1]: 0 for key in keys.COUNTERS} | {"frames": 0, "ticks": 0}
+    counts.update(progress.get("counts", {}))
+    return {
+        "outcome": "error",
+        "reason": reason,
+        "scenario": scenario,
+        "scenario_file": scenario_file,
+        "seed": seed,
+        "deterministic": deterministic,
+        "sensor_noise": sensor_noise,
+        "faults": list(progress.get("faults", [])),
+        "sim_time_s": _round(sim, 3),
+        "wall_time_s": _round(wall, 3),
+        "setup_s": _round(float(progress.get("setup_s", 0.0)), 3),
+        "rtf": _round(sim / wall, 3) if wall > 0 else None,
+        "camera_hz": _round(counts["frames"] / sim, 2) if sim > 0 else None,
+        "timings": {},
+        "counts": counts,
+        "obstructions": [],
+        "object_used": None,
+        "pictures": {},
+        "ground_truth": {},
+    }
 
 
 def summary_text(report: dict[str, Any], report_path: Path | None) -> str:

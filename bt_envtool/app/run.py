@@ -13,8 +13,11 @@ The loop, one tick per control period (``CONTROL_DT`` = 0.05 s, 20 Hz):
    check, ground truth used only to end and score the run) or the time limit passed.
 
 An exception inside a behaviour ends the run with outcome ``error``, its message and the
-behaviour's name; Ctrl-C ends it with ``error`` too; the report is written either way and
-the base is stopped. The tree comes from :mod:`bt_envtool.app.tree_loading`; the report's
+behaviour's name; Ctrl-C ends it with ``error`` too (the reason starts with
+``interrupted``); the report is written either way (atomically) and the base is stopped.
+The CLI runs this in a child process that a parent watches
+(:mod:`bt_envtool.app.supervise`), so that even a crash leaves a report. The tree comes
+from :mod:`bt_envtool.app.tree_loading`; the report's
 ``ground_truth`` section from :mod:`bt_envtool.app.ground_truth`.
 """
 
@@ -35,7 +38,7 @@ from py_trees.behaviour import Behaviour
 from py_trees.common import Access, Status
 
 from bt_envtool.app.ground_truth import ground_truth
-from bt_envtool.app.report import RunRecorder, build_report, summary_text, write_report
+from bt_envtool.app.report import RunRecorder, build_report, check_output_dir, summary_text, write_report
 from bt_envtool.app.run_pictures import write_pictures
 from bt_envtool.app.tree_loading import DEFAULT_TREE, build_tree
 from bt_envtool.app.views import ProgressDisplay, TreeSnapshots, ViewStyle, leaf_description
@@ -128,6 +131,8 @@ class _Episode:
         from sim_sapien.world import SapienWorld, WorldConfig
 
         self.scenario, self.options = scenario, options
+        if options.out_dir is not None:
+            check_output_dir(options.out_dir)  # one sentence now, not a traceback at the end
         py_trees.blackboard.Blackboard.clear()  # a fresh blackboard per episode
         self.root = build_tree(options.tree, options.tree_params)  # bad input fails before the world is built
         self.seed = normalise_seed(scenario.seed if options.seed is None else options.seed)
@@ -185,8 +190,9 @@ class _Episode:
         self.recorder.attach()
         try:
             return self._loop()
-        except KeyboardInterrupt:
-            return "error", f"interrupted by the user (Ctrl-C) at t = {self.robot.time:.1f} s"
+        except KeyboardInterrupt as exc:  # Ctrl-C, or supervise.Interrupted (SIGTERM / SIGINT)
+            how = getattr(exc, "signal_name", "Ctrl-C")
+            return "error", f"interrupted ({how}) at t = {self.robot.time:.1f} s"
         finally:
             self._stop()
 
