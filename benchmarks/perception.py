@@ -133,7 +133,8 @@ def main() -> int:
         print(f"--frames must be at least 1, got {args.frames}", file=sys.stderr)
         return 2
     try:
-        world = SapienWorld(load_scenario(resolve_scenario("damaged_building")), WorldConfig(args.sensor_noise))
+        scenario = load_scenario(resolve_scenario("damaged_building"))
+        world = SapienWorld(scenario, WorldConfig(sensor_noise=args.sensor_noise))
     except RenderingUnavailable as exc:
         print(exc, file=sys.stderr)
         return 2

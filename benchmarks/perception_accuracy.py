@@ -1,6 +1,7 @@
-"""Perception's accuracy on SAPIEN frames, for ``benchmarks/perception.py``: the hole's and
-the spill's edges, and the board's size and pose, measured per view against the scenario's
-ground truth, over several noise seeds. The views are those of ``tests/sim/test_perception.py``
+"""Perception's accuracy on SAPIEN frames, for ``benchmarks/perception.py``: the hole's edges
+(the tracker's first report and its final track over four views), the spill's edges and
+the board's size and pose (per view), against the scenario's ground truth, over several
+noise seeds. The views are those of ``tests/sim/test_perception.py``
 (whose asserts are the targets: edges within 3 cm, size within 3 cm, pose within 3 cm and
 3 degrees). Every frame is cleaned as the robot's ``CaptureHeadFrame`` cleans it.
 """
@@ -21,6 +22,7 @@ from bt_envtool.skills.navigation.head_scan import head_angles_to_look_at
 from bt_envtool.skills.perception.clusters import find_object_clusters
 from bt_envtool.skills.perception.depth_filter import filter_depth_frame
 from bt_envtool.skills.perception.obstruction_detection import detect_obstructions
+from bt_envtool.skills.perception.obstruction_tracking import ObstructionTracker
 from bt_envtool.skills.perception.polygons import polygon_extent
 from bt_envtool.skills.perception.self_filter import robot_self_filter
 from sim_sapien.robot import SapienRobot
@@ -69,6 +71,15 @@ class Accuracy:
         return out
 
 
+_ALIVE: list[SapienWorld] = []  # a world freed frees the renderer's shaders: the next would compile them again
+
+
+def _world(name: str, noise: SensorNoise, seed: int) -> SapienWorld:
+    world = SapienWorld(load_scenario(resolve_scenario(name)), WorldConfig(sensor_noise=noise), seed)
+    _ALIVE.append(world)
+    return world
+
+
 def _view(world: SapienWorld, base: Pose2D, head: tuple[float, float]) -> CameraFrame:
     world.pr2.reset(base)
     robot = SapienRobot(world)
@@ -87,23 +98,41 @@ def _corridor_truth(polygon: np.ndarray, x0: float, x1: float) -> np.ndarray:
     return rectangle_corners(((x0 + x1) / 2, (y0 + y1) / 2), (x1 - x0, y1 - y0), 0.0)
 
 
-def _obstructions(acc: Accuracy, noise: SensorNoise, seed: int) -> None:
-    for name, kind, views, errors in (
-        ("damaged_building", "hole", HOLE_VIEWS, acc.hole_edge_m),
-        ("oil_spill", "spill", SPILL_VIEWS, acc.spill_edge_m),
-    ):
-        world = SapienWorld(load_scenario(resolve_scenario(name)), WorldConfig(sensor_noise=noise), seed)
-        for base, head in views:
-            found = [o for o in detect_obstructions(_view(world, base, head), exclude=robot_self_filter(base))]
-            mine = [o for o in found if o.kind == kind]
-            if len(mine) != 1 or len(found) != 1:
-                acc.missed += 1
-                continue
-            errors.append(polygon_edge_error(mine[0].polygon, _corridor_truth(mine[0].polygon, 9.0, 9.5)))
+def _hole(acc: Accuracy, noise: SensorNoise, seed: int) -> None:
+    """As the test does: the four views into a tracker; the polygon it first reports (what
+    planning hears of first) and the final track, against the truth."""
+    world = _world("damaged_building", noise, seed)
+    tracker = ObstructionTracker()
+    first: np.ndarray | None = None
+    for base, head in HOLE_VIEWS:
+        frame = _view(world, base, head)
+        found = detect_obstructions(frame, exclude=robot_self_filter(base))
+        if [o.kind for o in found] not in ([], ["hole"]):
+            acc.missed += 1
+        tracker.update([o for o in found if o.kind == "hole"], base.xy, frame.stamp)
+        if first is None and tracker.reported():
+            first = tracker.reported()[0].polygon
+    reported = tracker.reported()
+    if first is None or len(reported) != 1:
+        acc.missed += 1
+        return
+    for polygon in (first, reported[0].polygon):
+        acc.hole_edge_m.append(polygon_edge_error(polygon, _corridor_truth(polygon, 9.0, 9.5)))
+
+
+def _spill(acc: Accuracy, noise: SensorNoise, seed: int) -> None:
+    """Per view, as the test does (each view shows all of the spill between the walls)."""
+    world = _world("oil_spill", noise, seed)
+    for base, head in SPILL_VIEWS:
+        found = detect_obstructions(_view(world, base, head), exclude=robot_self_filter(base))
+        if [o.kind for o in found] != ["spill"]:
+            acc.missed += 1
+            continue
+        acc.spill_edge_m.append(polygon_edge_error(found[0].polygon, _corridor_truth(found[0].polygon, 9.0, 9.5)))
 
 
 def _board(acc: Accuracy, noise: SensorNoise, seed: int) -> None:
-    world = SapienWorld(load_scenario(resolve_scenario("damaged_building")), WorldConfig(sensor_noise=noise), seed)
+    world = _world("damaged_building", noise, seed)
     grid, occupied = build_occupancy(world.scenario.map)
     pose = world.object_pose("board_a")
     center = (float(pose[0, 3]), float(pose[1, 3]))
@@ -125,6 +154,7 @@ def measure_accuracy(noise: SensorNoise, seeds: int) -> dict[str, float | int | 
     """Errors over every view and ``seeds`` noise seeds (one without noise: it has none)."""
     acc = Accuracy()
     for seed in range(seeds if noise != "none" else 1):
-        _obstructions(acc, noise, seed)
+        _hole(acc, noise, seed)
+        _spill(acc, noise, seed)
         _board(acc, noise, seed)
     return acc.summary()
