@@ -154,3 +154,26 @@ def test_nudge_at_drop_pushes_a_board_put_down_across_the_hole(seed: int) -> Non
         assert abs(moved[1]) == pytest.approx(distance, abs=0.05) and abs(moved[0]) < 0.05
     else:  # along the crossing: it moves that way (and off its bearing if pushed far)
         assert abs(moved[0]) >= min(distance, 0.15) - 0.03
+
+
+def test_slip_at_carry_pulls_the_carried_boards_far_end_down() -> None:
+    world = _world("open_corridor", "slip@carry")
+    world.pr2.reset(Pose2D(1.5, 2.0, 0.0))
+    robot = SapienRobot(world)
+    board = world.objects["board_a"]
+    body = board.find_component_by_type(sapien.physx.PhysxRigidDynamicComponent)
+    robot.set_base_velocity(0.2, 0.0, 0.0)
+    while not _record(world)["injected"] and robot.time < 5.0:  # carried: 0.8 m up in front, moving with the base
+        held = robot.base_pose().to_world((0.8, 0.0))
+        board.set_pose(sapien.Pose([float(held[0]), float(held[1]), 0.8], [1.0, 0.0, 0.0, 0.0]))
+        body.set_linear_velocity([0.2, 0.0, 0.0])
+        body.set_angular_velocity([0.0, 0.0, 0.0])
+        robot.step(DT)
+    record = _record(world)
+    assert record["injected"] and 1.0 <= float(record["at_s"]) <= 3.5  # type: ignore[arg-type]
+    # The first pull acted in the last step (gravity alone gives the board 0.49 m/s down).
+    pose = world.object_pose("board_a")
+    v, w = np.asarray(body.get_linear_velocity()), np.asarray(body.get_angular_velocity())
+    ends = {"far": pose[:3, 3] + 0.4 * pose[:3, 0], "near": pose[:3, 3] - 0.4 * pose[:3, 0]}  # 0.8 m along x
+    vz = {k: float((v + np.cross(w, p - pose[:3, 3]))[2]) for k, p in ends.items()}
+    assert vz["far"] < -1.0 and vz["far"] < vz["near"] - 0.5  # pulled down at the far end, not just falling
