@@ -2,10 +2,12 @@
 itself.
 
 It appears ``AHEAD_M`` ahead of the base centre in its direction of travel, where the
-floor is clear (no wall, furniture, hole, spill or loose object within a margin, not near
-the goal) and where a robot can go round it: on at least one side a lane ``DETOUR_M``
-wide beside it is clear too. A box that would leave no way past is not a fault the robot
-could survive, but a different building. Ground truth: the world's own use only.
+floor is clear (no wall or furniture within ``CLEARANCE_M``; no hole, spill or loose
+object within ``TASK_CLEARANCE_M``, where the robot must stand to grasp, carry and drop;
+not near the goal) and where a robot can go round it: on at least one side a lane
+``DETOUR_M`` wide beside it is clear too. A box that would leave no way past, or that
+would stand where the only grasp stance is, is not a fault the robot could survive but
+a different building. Ground truth: the world's own use only.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import math
 import numpy as np
 import sapien
 
-from bt_envtool.geometry import FloatArray, points_in_convex_polygon
+from bt_envtool.geometry import FloatArray, points_in_convex_polygon, rectangle_corners
 from bt_envtool.scenario import Scenario
 from bt_envtool.skills.map.static_map import build_occupancy
 from sim_sapien.fault_watch import WorldSnapshot, obstruction_polygons
@@ -27,7 +29,8 @@ AHEAD_M = 1.6  # [m] from the base centre to the box centre
 CRATE_SIZE_M = 0.4  # [m] edge of the cube
 CRATE_MASS_KG = 8.0
 DETOUR_M = 1.0  # [m] clear lane width beside the box, on one side at least
-CLEARANCE_M = 0.15  # [m] the box keeps this far from walls, holes, spills and objects
+CLEARANCE_M = 0.15  # [m] the box keeps this far from walls and furniture
+TASK_CLEARANCE_M = 1.5  # [m] and this far from holes, spills and loose objects (stances, drops)
 CRATE_COLOR = (0.30, 0.45, 0.60)
 
 
@@ -42,16 +45,13 @@ class CratePlacer:
         self._obstructions = obstruction_polygons(scenario)
         self.entity: sapien.Entity | None = None
 
-    def _clear(self, points: FloatArray, loose_xy: list[FloatArray], margin: float) -> bool:
-        """No point (N, 2) [m] on a wall, furniture or outside the floor; none within
-        ``margin`` of a hole or spill, nor within ``margin`` + half a box of a loose object."""
+    def _clear(self, points: FloatArray, keep_out: list[FloatArray], margin: float) -> bool:
+        """No point (N, 2) [m] on a wall, furniture or outside the floor, nor within
+        ``margin`` of a ``keep_out`` polygon (holes, spills, loose objects' footprints)."""
         rows, cols, ok = self._grid.points_to_cells(points)
         if not ok.all() or self._occupied[rows, cols].any():
             return False
-        if any(points_in_convex_polygon(points, poly, margin=margin).any() for poly in self._obstructions):
-            return False
-        reach = margin + 0.5 * CRATE_SIZE_M
-        return all(float(np.min(np.hypot(*(points - xy).T))) > reach for xy in loose_xy)
+        return not any(points_in_convex_polygon(points, poly, margin=margin).any() for poly in keep_out)
 
     def _samples(self, center: FloatArray, along: FloatArray, offsets: tuple[float, float], width: float) -> FloatArray:
         """Points (N, 2) every 5 cm over a rectangle: ``offsets`` (from, to) across the travel
@@ -72,14 +72,18 @@ class CratePlacer:
         goal = np.asarray(self._scenario.goal.position)
         if math.dist(center, goal) < 1.0 + self._scenario.goal.tolerance:
             return None
-        loose = [b.center[:2] for b in snap.bodies]
+        footprints = [
+            rectangle_corners(b.center[:2], b.size[:2], math.atan2(b.rotation[1, 0], b.rotation[0, 0]))
+            for b in snap.bodies
+        ]
+        keep_out = self._obstructions + footprints
         half = 0.5 * CRATE_SIZE_M + CLEARANCE_M
-        if not self._clear(self._samples(center, along, (-half, half), 2 * half), loose, CLEARANCE_M):
+        if not self._clear(self._samples(center, along, (-half, half), 2 * half), keep_out, TASK_CLEARANCE_M):
             return None
         for side in (1.0, -1.0):
             lane = (0.5 * CRATE_SIZE_M, 0.5 * CRATE_SIZE_M + DETOUR_M)
             offsets = (lane[0], lane[1]) if side > 0 else (-lane[1], -lane[0])
-            if self._clear(self._samples(center, along, offsets, CRATE_SIZE_M + 1.0), loose, 0.05):
+            if self._clear(self._samples(center, along, offsets, CRATE_SIZE_M + 1.0), keep_out, 0.05):
                 return center
         return None
 

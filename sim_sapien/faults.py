@@ -13,7 +13,8 @@ robot. Every choice it makes at random comes from the world's seed.
   1.2 m, for 0.3 s: the drive is blocked for 3 s (commands are held back, then applied);
 * ``crate@path``: the base driving straight (> 0.2 m/s, turning < 0.1 rad/s, for 1.5 s,
   after 5 s: on a straight stretch of its path, whose direction is then the direction of
-  travel): a 0.4 m box appears 1.6 m ahead, where the floor is clear and a detour beside
+  travel): a 0.4 m box appears 1.6 m ahead, where the floor is clear (and 1.5 m from
+  holes, spills and loose objects, where the robot grasps and drops) and a detour beside
   it is open (:mod:`sim_sapien.fault_crate`);
 * ``frames:P`` and ``blackout@T:D``: :meth:`FaultScheduler.deliver_frame` says whether a
   rendered frame reaches the robot.

@@ -95,6 +95,17 @@ def test_crate_at_path_puts_a_box_ahead_of_the_driving_base_where_the_camera_see
     assert on_box.sum() > 500
 
 
+def test_no_crate_lands_where_the_robot_must_stand_to_grasp_the_board() -> None:
+    world = _world("damaged_building", "crate@path")
+    heading = math.atan2(5.5 - 2.0, 3.5 - 1.5)  # straight at the board on its pedestal
+    world.pr2.reset(Pose2D(1.5, 2.0, heading))
+    robot = SapienRobot(world)
+    robot.set_base_velocity(0.4, 0.0, 0.0)
+    while robot.time < 7.5:  # 3 m of 4 m: 1.6 m ahead is the board's end, where it is grasped
+        robot.step(DT)
+    assert not _record(world)["injected"]
+
+
 def test_stall_at_dock_blocks_the_drive_for_3_s_while_the_base_approaches_an_object() -> None:
     world = _world("damaged_building", "stall@dock")
     world.pr2.reset(Pose2D(2.2, 5.5, 0.0))  # the board on its pedestal is 1.3 m ahead
