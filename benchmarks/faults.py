@@ -14,7 +14,9 @@ reached, among the runs where the slip / nudge was injected), ``frames30_success
 ``blackout_success_rate``, ``stall_success_rate`` and ``crate_success_rate`` (the goal
 reached, among all runs with that fault), ``hangs`` (runs past ``--wall-limit`` of wall
 time, stopped), ``tracebacks`` (runs that ended on an exception or whose process died),
-``trials``; and per run its outcome, reason and what the world injected. Targets: slips
+``trials``; besides, ``baseline_success_rate`` (no fault), each fault's success rate among
+the runs where it was injected, and per run its outcome, reason and what the world
+injected. ``--only KIND`` runs only some faults. Targets: slips
 >= 90 %, nudges >= 80 %, 30 % frames lost >= 90 %, blackout / stall / crate >= 90 %,
 0 hangs, 0 tracebacks. A run is one to a few minutes of wall time on two cores.
 """
@@ -134,6 +136,7 @@ def figures(episodes: list[Episode], trials: int) -> dict[str, Any]:
         "trials": trials,
     }
     out["baseline_success_rate"] = _rate(episodes, "baseline", injected_only=False)
+    out["success_rate_when_injected"] = {f: _rate(episodes, f, injected_only=True) for f in FAULTS}
     out["injected"] = {f: sum(e.injected for e in episodes if e.fault == f) for f in FAULTS}
     out["runs"] = {f: sum(e.fault == f for e in episodes) for f in (*FAULTS, "baseline")}
     return out
@@ -148,16 +151,18 @@ def main() -> int:
     ap.add_argument("--wall-limit", type=float, default=1800.0, help="a run past this [s] of wall time is a hang")
     ap.add_argument("--time-limit", type=float, default=900.0, help="simulated-time limit per run [s]")
     ap.add_argument("--no-baseline", action="store_true", help="skip the runs without a fault")
+    ap.add_argument("--only", action="append", choices=[*FAULTS], help="only these faults (repeatable; default: all)")
+    ap.add_argument("--first-trial", type=int, default=0, help="seed of the first trial (default 0)")
     args = ap.parse_args()
     if args.trials < 1 or args.workers < 1:
         print("--trials and --workers must be at least 1", file=sys.stderr)
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
     jobs: list[tuple[Episode, str, Path]] = []
-    for trial in range(args.trials):
+    for trial in range(args.first_trial, args.first_trial + args.trials):
         blackout_t = float(np.random.default_rng([trial, 0xB1]).uniform(10.0, 40.0))
         for name, scenario in scenarios_for(trial, args.out):
-            kinds = [*FAULTS] + ([] if args.no_baseline else ["baseline"])
+            kinds = [*(args.only or FAULTS)] + ([] if args.no_baseline else ["baseline"])
             for kind in kinds:
                 spec = None if kind == "baseline" else FAULTS[kind].format(t=round(blackout_t, 1))
                 out = args.out / f"{name.replace(':', '_')}_s{trial}_{kind}"
