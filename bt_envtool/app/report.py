@@ -10,7 +10,6 @@ and ``attempts`` sections (what the robot decided, and why) are collected by
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -273,8 +272,11 @@ def build_report(
     timings: dict[str, TimingSummary],
     ground_truth: dict[str, Any],
     pictures: dict[str, str],
+    sensor_noise: str = "kinect",
+    faults: list[dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
-    """The run report (``report.json``): see the README's "Run report" section."""
+    """The run report (``report.json``): see the README's "Run report" section.
+    ``faults``: per fault requested, whether and when the world injected it."""
     if outcome not in (*OUTCOMES, STOPPED):
         raise ValueError(f"unknown outcome {outcome!r}")
     used_id = recorder.get(keys.OBJECT_USED)
@@ -294,6 +296,8 @@ def build_report(
         "scenario_file": scenario_file,
         "seed": seed,
         "deterministic": deterministic,
+        "sensor_noise": sensor_noise,
+        "faults": list(faults or []),
         "sim_time_s": _round(sim_time_s, 3),
         "wall_time_s": _round(wall_time_s, 3),
         "setup_s": _round(setup_s, 3),
@@ -315,9 +319,44 @@ def build_report(
     }
 
 
-def write_report(path: Path, report: dict[str, Any]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
+def crash_report(
+    *,
+    reason: str,
+    scenario: str,
+    scenario_file: str,
+    seed: int,
+    deterministic: bool,
+    sensor_noise: str,
+    progress: dict[str, Any],
+) -> dict[str, Any]:
+    """The report of a run whose episode process died or was stopped before writing its
+    own (outcome ``error``): the same fields as :func:`build_report`, filled from the last
+    ``progress`` the episode sent (its simulated time, counts and faults; empty if none)."""
+    sim = float(progress.get("sim_time_s", 0.0))
+    wall = float(progress.get("wall_time_s", 0.0))
+    counts = {key.rsplit("/", 1)[1]: 0 for key in keys.COUNTERS} | {"frames": 0, "ticks": 0}
+    counts.update(progress.get("counts", {}))
+    return {
+        "outcome": "error",
+        "reason": reason,
+        "scenario": scenario,
+        "scenario_file": scenario_file,
+        "seed": seed,
+        "deterministic": deterministic,
+        "sensor_noise": sensor_noise,
+        "faults": list(progress.get("faults", [])),
+        "sim_time_s": _round(sim, 3),
+        "wall_time_s": _round(wall, 3),
+        "setup_s": _round(float(progress.get("setup_s", 0.0)), 3),
+        "rtf": _round(sim / wall, 3) if wall > 0 else None,
+        "camera_hz": _round(counts["frames"] / sim, 2) if sim > 0 else None,
+        "timings": {},
+        "counts": counts,
+        "obstructions": [],
+        "object_used": None,
+        "pictures": {},
+        "ground_truth": {},
+    }
 
 
 def summary_text(report: dict[str, Any], report_path: Path | None) -> str:
@@ -340,6 +379,9 @@ def summary_text(report: dict[str, Any], report_path: Path | None) -> str:
         f"  exploration poses {counts['exploration_poses']}, grasp attempts {counts['grasp_attempts']}, "
         f"slips {counts['slips']}, drops {counts['drops']}, frames {counts['frames']}"
     )
+    injected = [f"{f['fault']} at {f['at_s']:.1f} s" for f in report.get("faults", []) if f.get("injected")]
+    if report.get("faults"):
+        lines.append(f"  faults injected: {', '.join(injected) or 'none'} (of {len(report['faults'])} requested)")
     used = report.get("objects_used") or ([] if report["object_used"] is None else [report["object_used"]])
     lines.append(
         "  object used: none"

@@ -17,6 +17,7 @@ from collections.abc import Callable, Iterator, Sequence
 
 import numpy as np
 import pytest
+from scipy import ndimage
 
 from bt_envtool.geometry import (
     Pose2D,
@@ -38,6 +39,7 @@ from bt_envtool.skills.perception.boxes import OrientedBox
 from bt_envtool.skills.perception.candidate_evaluation import evaluate_candidates
 from bt_envtool.skills.perception.candidate_fusion import CandidateTracker
 from bt_envtool.skills.perception.clusters import find_object_clusters
+from bt_envtool.skills.perception.depth_filter import filter_depth_frame
 from bt_envtool.skills.perception.observations import ObjectCluster
 from bt_envtool.skills.perception.obstruction_detection import detect_obstructions
 from bt_envtool.skills.perception.obstruction_tracking import ObstructionTracker
@@ -63,7 +65,7 @@ def _view(
     world: SapienWorld, base: Pose2D, target: Target | None = None, head: tuple[float, float] | None = None
 ) -> CameraFrame:
     """Place the robot, aim the head (at ``target`` or to ``head`` = (pan, tilt) [rad]),
-    let it settle for 1 s and render."""
+    let it settle for 1 s, render and clean the depth (as the robot does)."""
     if head is None:
         if target is None:
             raise ValueError("give a target or head angles")
@@ -73,7 +75,9 @@ def _view(
     pan, tilt = head
     robot.set_joint_targets(JointGroup.HEAD, np.array([pan, tilt]))
     robot.step(1.0)
-    return robot.capture_head()
+    frame = robot.capture_head()
+    assert frame is not None
+    return filter_depth_frame(frame)  # as CaptureHeadFrame does
 
 
 def _facing(x: float, y: float, target: Target) -> Pose2D:
@@ -373,16 +377,22 @@ def test_scanned_layer_never_marks_unseen_floor_free(world_factory: WorldFactory
         hidden_everywhere &= _hidden_cells(frame, grid, list(objects.values()), max_range=5.0)
     scanned = costmap.scanned
     assert scanned.sum() > 2000  # a real scan, so that what follows can fail
-    # Nothing the camera cannot have seen: outside every frustum, behind the objects.
-    assert not (scanned & hidden_everywhere).any(), np.argwhere(scanned & hidden_everywhere)[:5]
+    # Nothing the camera cannot have seen: outside every frustum, behind the objects. The
+    # Kinect's noise (about a pixel sideways at an edge, 1.4 cm deep at 3 m) may put a
+    # floor point seen just beside a shadow's edge into the first cell of the shadow, so
+    # the claim is made one cell inside every hidden region: a cell whose neighbours are all
+    # hidden too is never scanned.
+    deep_hidden = ndimage.binary_erosion(hidden_everywhere, structure=np.ones((3, 3), dtype=bool), border_value=1)
+    assert not (scanned & deep_hidden).any(), np.argwhere(scanned & deep_hidden)[:5]
     # No free floor in the pit or under an object.
     assert not (scanned & _cells_overlapping(grid, CORRIDOR_HOLE)).any()
     for name in ("pedestal", "crate"):
         box = objects[name]
-        # The footprint less 1 cm all round: whether a cell that shares only a sliver with
-        # the object's edge holds a floor point or a side-face point depends on where the
-        # object settled to the sub-millimetre (the solver's iterations change that).
-        core = rectangle_corners(box.center[:2], (box.size[0] - 0.02, box.size[1] - 0.02), box.yaw)
+        # The footprint less 2.5 cm (half a cell) all round: whether a cell that shares only
+        # a sliver with the object's edge holds a floor point or a side-face point depends
+        # on where the object settled and on the Kinect's noise (about a pixel sideways at
+        # the edge, a few millimetres deep), which moves a point beside the edge by a cm.
+        core = rectangle_corners(box.center[:2], (box.size[0] - 0.05, box.size[1] - 0.05), box.yaw)
         assert not (scanned & _cells_overlapping(grid, core)).any(), name
         inside = _cells_overlapping(grid, core, fully_inside=True)
         assert inside.any() and costmap.obstacles[inside].all(), f"{name} cells must be obstacles"
@@ -391,7 +401,7 @@ def test_scanned_layer_never_marks_unseen_floor_free(world_factory: WorldFactory
     near_objects = np.zeros(grid.shape, dtype=bool)
     for name in ("pedestal", "crate"):
         near_objects |= np.hypot(gx - objects[name].center[0], gy - objects[name].center[1]) < 1.5
-    assert (hidden_everywhere & near_objects & ~occupied).sum() > 20
+    assert (deep_hidden & near_objects & ~occupied).sum() > 20
 
 
 # --- the robot itself and bad frames -------------------------------------------------------
@@ -412,7 +422,7 @@ def test_self_filter_hides_the_base_and_a_carried_board(world_factory: WorldFact
     held = base.to_world((0.75, 0.0))
     quat = [math.cos(base.yaw / 2), 0.0, 0.0, math.sin(base.yaw / 2)]
     world.objects["board_a"].set_pose(sapien.Pose([float(held[0]), float(held[1]), 0.25], quat))
-    frame = SapienRobot(world).capture_head()
+    frame = filter_depth_frame(SapienRobot(world).capture_head())
     carried = OrientedBox((held[0], held[1], 0.25), (0.8, 1.0, 0.03), base.yaw)
     held_xy = (float(held[0]), float(held[1]))
     assert _near(find_object_clusters(frame, grid, occupied, exclude=robot_self_filter(base)), held_xy)
