@@ -67,6 +67,8 @@ class ErrorCode(enum.StrEnum):
     ``no_placement``                  MarkTraversableAndReplan: no verified placement
     ``no_target``                     PlanGraspApproach, GraspObject: no target candidate
     ``no_held_object``                PlanCarry, VerifyGrasp: nothing held
+    ``obstruction_grew``              RefineDropPose: seen closer, the obstruction needs more
+                                      than the held object (put down, choose again)
     ================================  =====================================================
     """
 
@@ -101,6 +103,7 @@ class ErrorCode(enum.StrEnum):
     NO_PLACEMENT = "no_placement"
     NO_TARGET = "no_target"
     NO_HELD_OBJECT = "no_held_object"
+    OBSTRUCTION_GREW = "obstruction_grew"
 
 
 class UserInputError(Exception):

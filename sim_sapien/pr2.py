@@ -146,6 +146,12 @@ class PR2:
         self._set_drives()
         self.wheels = CasterSteering(self.joints, self.joint_index, self.config.wheels)
         self._suspension_index = np.array([self.joint_index[n] for n in SUSPENSION_JOINTS])
+        # Joints without limits (the forearm and wrist rolls): a target means an angle, and
+        # the joint turns the short way to it (what ros_control's trajectory controller does
+        # for a continuous joint), never a whole turn because a plan wrapped its angles.
+        self._continuous = frozenset(
+            n for n, j in self.joints.items() if not np.all(np.isfinite(np.asarray(j.get_limits(), dtype=float)))
+        )
         self._base_target = np.zeros(3)
         self._twist_world = np.zeros(3)
         self._twist_cmd = np.zeros(3)  # vx, vy (base frame), wz
@@ -286,11 +292,17 @@ class PR2:
         self._twist_cmd = np.array([vx, vy, wz], dtype=float)
 
     def set_joint_targets(self, names: tuple[str, ...], values: FloatArray) -> None:
-        """New position targets, reached by linear interpolation over the next control period."""
+        """New position targets, reached by linear interpolation over the next control period
+        (a continuous joint's target is taken next to where it is commanded now: the short way)."""
         current = self._current_interpolated()
         self._targets_from = current
+        q = self.qpos()
         for n, v in zip(names, values, strict=True):
-            self._targets[n] = float(v)
+            target = float(v)
+            if n in self._continuous:
+                now = current.get(n, float(q[self.joint_index[n]]))
+                target = now + wrap_angle(target - now)
+            self._targets[n] = target
         self._interp_t = 0.0
 
     def set_gripper(self, side: JointGroup, opening: float) -> None:

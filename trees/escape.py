@@ -30,6 +30,7 @@ from py_trees.decorators import EternalGuard, Inverter, Repeat, Retry, SuccessIs
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.carry import CarryToCrossing, PlanCarry
 from bt_envtool.behaviours.drop import BackOff, DropObject, IsHolding, VerifyPlacement
+from bt_envtool.behaviours.drop_refinement import RefineDropPose
 from bt_envtool.behaviours.exploration import (
     LookAround,
     NextExplorationWaypoint,
@@ -221,6 +222,7 @@ def tool_use_subtree(p: EscapeParams | None = None, **params: object) -> Behavio
             grasp_subtree(p, t),
             PlanCarry(drop_offset=t.drop_offset),
             CarryToCrossing(speed=t.carry_speed),
+            RefineDropPose(),
             DropObject(execution=execution),
             BackOff(name="BackOffToLook", distance=0.6),
             MoveArmsTo("tucked", execution=execution),

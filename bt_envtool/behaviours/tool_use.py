@@ -21,7 +21,7 @@ from bt_envtool.skills.affordance.inverse_affordance import (
     ObstructionInfo,
     inverse_affordance_query,
 )
-from bt_envtool.skills.navigation.relaxed_planner import RelaxedPath
+from bt_envtool.skills.navigation.relaxed_planner import RelaxedPath, Violation
 from bt_envtool.skills.perception.candidate_evaluation import (
     CandidateEvaluation,
     EvaluationConfig,
@@ -32,6 +32,19 @@ from bt_envtool.skills.perception.obstruction_tracking import TrackedObstruction
 from bt_envtool.skills.perception.placement_check import mark_traversable
 
 _log = logging.getLogger(__name__)
+
+
+def query_for(
+    reported: list[TrackedObstruction], violation: Violation, config: AffordanceConfig
+) -> tuple[AffordanceQuery | None, TrackedObstruction | None]:
+    """The affordance query for ``violation``'s obstruction as ``reported`` now (None, and
+    the track, when perception no longer reports it); raises ValueError when the crossing
+    cannot be measured."""
+    track = next((t for t in reported if t.report_id == violation.obstruction_id), None)
+    if track is None:
+        return None, None
+    info = ObstructionInfo(violation.obstruction_id, track.kind, tuple(map(tuple, track.polygon.tolist())))
+    return inverse_affordance_query(info, violation, config), track
 
 
 class ObstructionToResolve(RobotBehaviour):
@@ -114,30 +127,29 @@ class InverseAffordance(RobotBehaviour):
             return self.fail(ErrorCode.NO_OBSTRUCTION, "the plan crosses no obstruction")
         violation = plan.violations[0]
         reported: list[TrackedObstruction] = list(self.read(keys.OBSTRUCTIONS, []))
-        track = next((t for t in reported if t.report_id == violation.obstruction_id), None)
-        if track is None:
+        try:
+            query, track = query_for(reported, violation, self.config)
+        except ValueError as exc:
+            return self.fail(
+                ErrorCode.AFFORDANCE_FAILED,
+                f"the crossing of obstruction {violation.obstruction_id} cannot be measured: {exc}",
+            )
+        if query is None or track is None:
             return self.fail(
                 ErrorCode.UNKNOWN_OBSTRUCTION, f"obstruction {violation.obstruction_id} is not among the reported"
             )
-        info = ObstructionInfo(violation.obstruction_id, track.kind, tuple(map(tuple, track.polygon.tolist())))
-        try:
-            query = inverse_affordance_query(info, violation, self.config)
-        except ValueError as exc:
-            return self.fail(
-                ErrorCode.AFFORDANCE_FAILED, f"the crossing of obstruction {info.id} cannot be measured: {exc}"
-            )
         attempt = self.increment(keys.TOOL_USE_ATTEMPTS)
         per_obstruction = dict(self.read(keys.ATTEMPTS_PER_OBSTRUCTION, {}))
-        per_obstruction[info.id] = per_obstruction.get(info.id, 0) + 1
+        per_obstruction[query.obstruction_id] = per_obstruction.get(query.obstruction_id, 0) + 1
         self.write(keys.ATTEMPTS_PER_OBSTRUCTION, per_obstruction)
         self.write(keys.ATTEMPT_TICK, int(self.read(keys.TICK, 0)))
         self.write(keys.QUERY, query)
         self.write(keys.CROSSING_POSE, query.crossing_pose)
-        self.write(keys.OBSTRUCTION_ID, info.id)
+        self.write(keys.OBSTRUCTION_ID, query.obstruction_id)
         self.write(keys.VIOLATION, violation)
         ok, why = query.satisfiable()
         if not ok:
-            return self.fail(ErrorCode.QUERY_UNSATISFIABLE, f"{track.kind} {info.id} needs {why}")
+            return self.fail(ErrorCode.QUERY_UNSATISFIABLE, f"{track.kind} {query.obstruction_id} needs {why}")
         role = "bridge" if track.kind == "hole" else "cover"
         self.feedback_message = (
             f"attempt {attempt}: need a {track.kind} {role} >= {query.min_length:.2f} m long, "

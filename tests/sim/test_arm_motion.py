@@ -178,3 +178,28 @@ def test_cartesian_lift_of_a_hand_at_a_grasp_pose(kin):
     assert tips[-1, 2] == pytest.approx(0.615, abs=0.005)
     _, dr = pose_error(kin.tool_pose(LEFT, path[-1], 0.0), lifted)
     assert dr < math.radians(2.0)
+
+
+def test_a_continuous_joint_commanded_a_whole_turn_away_does_not_swing_the_hand(world_factory) -> None:
+    """A plan may give a roll joint's angle wrapped differently from where the joint stands
+    (-4.3 rad there, +1.98 rad in the plan: the same angle). The joint takes the short way,
+    so the hand stays put instead of sweeping a circle through whatever is beside it."""
+    world = world_factory("damaged_building")
+    robot = SapienRobot(world)
+    ready = np.array([-1.38, 0.46, -2.22, -1.75, -4.30, -0.81, 0.69])  # measured in a grasp
+    robot.set_joint_targets(RIGHT, ready)
+    robot.step(4.0)
+    start = world.pr2.link_poses()["r_gripper_tool_frame"][:3, 3]
+    roll = robot.joint_positions(RIGHT)[4]
+    assert roll < -math.pi  # the joint really stands beyond -pi, so that the test can fail
+    wrapped = ready.copy()
+    wrapped[4] += 2.0 * math.pi
+    robot.set_joint_targets(RIGHT, wrapped)
+    travel = 0.0
+    for _ in range(20):
+        robot.step(0.05)
+        here = world.pr2.link_poses()["r_gripper_tool_frame"][:3, 3]
+        travel = max(travel, float(np.linalg.norm(here - start)))
+    # Holding still, the hand wanders about 2 cm as the arm settles; a whole turn of the
+    # forearm sweeps it through a circle some 0.3 m across.
+    assert travel < 0.05, f"the hand swung {travel:.3f} m"

@@ -315,6 +315,7 @@ def test_the_tree_builds_and_draws_without_a_simulator() -> None:
         "GraspWithRecovery",
         "PlanCarry",
         "CarryToCrossing",
+        "RefineDropPose",
         "DropObject",
         "BackOffToLook",
         "ArmsTucked",
