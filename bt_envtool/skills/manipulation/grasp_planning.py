@@ -10,8 +10,8 @@ positions, this computes everything the execution scripts stream:
 * straight-line joint paths for moving in (the fingers straddle the object's edge, so the
   object itself is not an obstacle there, its support still is) and for lifting.
 
-A drop reverses it: lower the hands to the drop height, retract them backwards off the
-object's near corners, raise them clear.
+A drop reverses it: lower the hands to the drop height (or as near it as both arms reach),
+retract them backwards off the object's near corners, raise them clear.
 
 Planning reads only the robot's kinematic model and the perceived boxes; it never touches
 the simulation. Units: metres, radians, seconds.
@@ -50,6 +50,7 @@ class GraspPlanningConfig:
         cartesian_step: resolution of straight-line hand paths [m].
         obstacle_margin: the object and support boxes grow by this for reaching [m].
         drop_height: tool height the hands lower the object to before releasing [m].
+        release_step: where they cannot reach it, the next release heights tried [m].
         retract_distance: how far the hands pull back off the object [m].
         clear_height: tool height the hands rise to after the drop [m].
         planner: OMPL settings (seeded: runs are deterministic).
@@ -62,6 +63,7 @@ class GraspPlanningConfig:
     cartesian_step: float = 0.01
     obstacle_margin: float = 0.02
     drop_height: float = 0.18
+    release_step: float = 0.05
     retract_distance: float = 0.12
     clear_height: float = 0.55
     planner: ArmPlannerConfig = field(default_factory=ArmPlannerConfig)
@@ -141,11 +143,16 @@ def _pinch_branch(
     rng: np.random.Generator,
     c: GraspPlanningConfig,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """A pre-grasp configuration from which the straight move in and the lift both exist
-    (an IK branch near a joint limit can reach the pre-grasp and then not move in): the
-    solution nearest the arm's current posture first, then ones near random postures."""
+    """A pre-grasp configuration from which the straight move in, the lift and, from the
+    lift's end, the drop's lowering to ``drop_height`` and retract all exist. An IK branch
+    near a joint limit can reach the pre-grasp and then not move in; and the arm carries
+    and drops with its posture at the lift's end, so a branch that lifts with a joint near
+    a limit may not lower the object later. The solution nearest the arm's current posture
+    first, then ones near random postures; when no branch can also drop that low, the
+    first that can move in and lift (:func:`plan_drop` then releases as low as it can)."""
     lower, upper = kinematics.joint_limits(arm)
     last: SkillError | None = None
+    fallback: tuple[FloatArray, FloatArray, FloatArray] | None = None
     for attempt in range(c.branch_tries):
         seed = np.asarray(current, dtype=float)
         if attempt:
@@ -176,10 +183,19 @@ def _pinch_branch(
             lift = cartesian_path(
                 kinematics, arm, move_in[-1], hands.grasp[arm], hands.lift[arm], torso, step=c.cartesian_step
             )
-            return pre, move_in, lift
         except SkillError as exc:
             last = exc
             _log.debug("%s: pinch branch %d rejected: %s", arm.value, attempt, exc)
+            continue
+        try:
+            _lower_and_retract(kinematics, arm, lift[-1], hands.lift[arm], c.drop_height, torso, c)
+            return pre, move_in, lift
+        except SkillError as exc:
+            _log.debug("%s: pinch branch %d cannot lower the object to the drop height: %s", arm.value, attempt, exc)
+            fallback = fallback or (pre, move_in, lift)
+    if fallback is not None:
+        _log.info("%s: no pinch branch lowers the object to %.2f m; keeping one that lifts", arm.value, c.drop_height)
+        return fallback
     assert last is not None
     raise last
 
@@ -190,23 +206,45 @@ def plan_drop(
     torso: float,
     config: GraspPlanningConfig | None = None,
 ) -> DropMotion:
-    """Plan the drop from the hands' current poses: down to ``drop_height``, back by
+    """Plan the drop from the hands' current poses: down to the release height, back by
     ``retract_distance``, then up as far as a straight line goes (at most to
     ``clear_height``; with the hands close to the body a joint limit stops it earlier; the
     object lies on the floor by then, and the tuck that follows is planned). Straight
-    lines, IK seeded along them. Raises IKFailed when the hands cannot lower or retract."""
+    lines, IK seeded along them.
+
+    The release height is ``drop_height`` where both arms can lower and retract there, else
+    the lowest height on a ``release_step`` grid above it where they can: the posture an
+    arm lifted and carried with can meet a joint limit on the way down (the PR2's straight
+    wrist when the hands hold a wide board high), and a release a little higher still lays
+    the object down, where refusing to release leaves it in the hands. Raises IKFailed
+    when the hands can neither lower nor retract from where they are."""
     c = config or GraspPlanningConfig()
+    starts = {arm: kinematics.tool_pose(arm, current[arm], torso) for arm in ARMS}
+    top = min(float(p[2, 3]) for p in starts.values())
+    heights = [*np.arange(c.drop_height, top - 1e-9, c.release_step), top]
     lower, retract, raise_clear = {}, {}, {}
+    last: SkillError | None = None
+    for height in heights:
+        try:
+            for arm in ARMS:
+                lower[arm], retract[arm] = _lower_and_retract(
+                    kinematics, arm, current[arm], starts[arm], height, torso, c
+                )
+        except SkillError as exc:
+            last = exc
+            continue
+        if height > c.drop_height:
+            _log.info("drop: releasing at %.2f m, the lowest the arms reach (not %.2f m)", height, c.drop_height)
+        break
+    else:
+        assert last is not None
+        raise last
     for arm in ARMS:
-        start = kinematics.tool_pose(arm, current[arm], torso)
-        x, y, _ = start[:3, 3]
-        low = tool_pose((x, y, c.drop_height), start[:3, :3])
-        back = tool_pose((x - c.retract_distance, y, c.drop_height), start[:3, :3])
-        lower[arm] = cartesian_path(kinematics, arm, current[arm], start, low, torso, step=c.cartesian_step)
-        retract[arm] = cartesian_path(kinematics, arm, lower[arm][-1], low, back, torso, step=c.cartesian_step)
+        x, y = starts[arm][0, 3] - c.retract_distance, starts[arm][1, 3]
+        back = tool_pose((x, y, height), starts[arm][:3, :3])
         raise_clear[arm] = retract[arm][-1:]
-        for height in np.arange(c.clear_height, c.drop_height + 0.05, -0.05):
-            high = tool_pose((x - c.retract_distance, y, height), start[:3, :3])
+        for up in np.arange(c.clear_height, height + 0.05, -0.05):
+            high = tool_pose((x, y, up), starts[arm][:3, :3])
             try:
                 raise_clear[arm] = cartesian_path(
                     kinematics, arm, retract[arm][-1], back, high, torso, step=c.cartesian_step
@@ -215,6 +253,25 @@ def plan_drop(
             except SkillError:
                 continue
     return DropMotion(lower, retract, raise_clear)
+
+
+def _lower_and_retract(
+    kinematics: ArmKinematics,
+    arm: JointGroup,
+    q: FloatArray,
+    start: FloatArray,
+    height: float,
+    torso: float,
+    c: GraspPlanningConfig,
+) -> tuple[FloatArray, FloatArray]:
+    """From the arm at ``q`` (tool pose ``start``): the straight line down to tool height
+    ``height`` [m] and, from its end, the line ``retract_distance`` back, at the start's
+    orientation. Raises IKFailed when either does not exist."""
+    x, y, _ = start[:3, 3]
+    low = tool_pose((x, y, height), start[:3, :3])
+    back = tool_pose((x - c.retract_distance, y, height), start[:3, :3])
+    down = cartesian_path(kinematics, arm, q, start, low, torso, step=c.cartesian_step)
+    return down, cartesian_path(kinematics, arm, down[-1], low, back, torso, step=c.cartesian_step)
 
 
 def plan_posture(
