@@ -8,14 +8,16 @@ back) and keeps, per grasp attempt:
   along / across the board's axis, yaw, length, width) [m, deg];
 * the dock: the base pose after docking against the stance it was sent to [m, deg];
 * the move-in: where each hand's tool frame is, in the board's frame, when the fingers
-  have closed: how far beyond the near edge and inside the side edge [m], and whether its
+  start closing and once they have closed: how far beyond the near edge and inside the side edge [m], and whether its
   pads touch the board (ground truth contacts);
 * the hold: the pads' slip on the board from closing to the end of the lift [mm] and the
   board's pitch when lifted and, at most, during the carry [deg];
 * every error the tree wrote, with the behaviour's phase.
 
 :func:`failure_cause` turns one trial into a cause: ``estimate``, ``dock``, ``move_in``,
-``hold_lift``, ``hold_carry``, ``drop``, ``verify`` or ``other``, with the numbers.
+``hold_lift``, ``hold_carry``, ``drop``, ``verify`` or ``other`` for a failed attempt;
+``no_stance`` (neither end could be docked at) or ``no grasp`` when none was made; with
+the numbers.
 """
 
 from __future__ import annotations
@@ -174,7 +176,9 @@ class TrialWatch:
             self.attempts.append(Attempt())
             self._record_estimate(episode, self.attempts[-1])
             self._record_dock(episode, self.attempts[-1])
-        if phase == "checking the grip" and self._phase != phase and self.attempts:
+        # Where the hands stopped: when the fingers start closing (kept if the grip is then
+        # refused), and again once they have closed (what the slip is measured from).
+        if phase in ("closing", "checking the grip") and self._phase != phase and self.attempts:
             self._record_close(episode, self.attempts[-1])
         self._phase = phase
         if verify.status.name == "SUCCESS" and not self.grasped:
@@ -210,6 +214,9 @@ def failure_cause(watch: TrialWatch, placed: bool) -> str:
             continue
         return f"{_classify(attempt)}: {attempt.error[:140]}"
     if not watch.grasped:
+        stance = next((e for e in watch.errors if "both ends blocked" in e), None)
+        if stance is not None:
+            return f"no_stance: {stance[:140]}"
         return f"no grasp: {watch.errors[-1][:140] if watch.errors else 'no attempt'}"
     if not placed:
         last = watch.errors[-1][:140] if watch.errors else "no error recorded"
@@ -217,7 +224,17 @@ def failure_cause(watch: TrialWatch, placed: bool) -> str:
     return "ok"
 
 
+# An estimate or a dock off by more than these [m, deg] is named as the cause of a failed attempt.
+ESTIMATE_OFF_M, ESTIMATE_OFF_DEG = 0.05, 5.0
+DOCK_OFF_M, DOCK_OFF_DEG = 0.04, 4.0
+
+
 def _classify(attempt: Attempt) -> str:
+    est, dock = attempt.estimate_error or {}, attempt.dock_error or {}
+    if any(abs(v) > (ESTIMATE_OFF_DEG if k.endswith("deg") else ESTIMATE_OFF_M) for k, v in est.items()):
+        return "estimate"
+    if any(abs(v) > (DOCK_OFF_DEG if k.endswith("deg") else DOCK_OFF_M) for k, v in dock.items()):
+        return "dock"
     e = attempt.error or ""
     if "closed on nothing" in e or "feels no contact" in e:
         return "move_in"
