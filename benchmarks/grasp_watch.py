@@ -7,9 +7,10 @@ back) and keeps, per grasp attempt:
 * the estimate the grasp was planned from against the board's true pose and size (centre
   along / across the board's axis, yaw, length, width) [m, deg];
 * the dock: the base pose after docking against the stance it was sent to [m, deg];
-* the move-in: where each hand's tool frame is, in the board's frame, when the fingers
-  start closing and once they have closed: how far beyond the near edge and inside the side edge [m], and whether its
-  pads touch the board (ground truth contacts);
+* the move-in: how far the board moved from the grasp's planning to the fingers closing
+  (pushed by an arm) [m, deg]; where each hand's tool frame is, in the board's frame, when
+  the fingers start closing and once they have closed: how far beyond the near edge and
+  inside the side edge [m], and whether its pads touch the board (ground truth contacts);
 * the hold: the pads' slip on the board from closing to the end of the lift [mm] and the
   board's pitch when lifted and, at most, during the carry [deg];
 * every error the tree wrote, with the behaviour's phase.
@@ -52,6 +53,8 @@ class Attempt:
     dock_error: dict[str, float] | None = None
     hands: dict[str, dict[str, float]] = field(default_factory=dict)
     closed_rel: dict[str, np.ndarray] = field(default_factory=dict)
+    board_at_plan: np.ndarray | None = None
+    board_moved: dict[str, float] | None = None
     slip_mm: float | None = None
     lift_pitch_deg: float | None = None
     error: str | None = None
@@ -145,6 +148,15 @@ class TrialWatch:
 
     def _record_close(self, episode: Any, attempt: Attempt) -> None:
         length, width, swap = self._size(episode)
+        if attempt.board_at_plan is not None:
+            now = self.board(episode)
+            turn = math.atan2(now[1, 0], now[0, 0]) - math.atan2(
+                attempt.board_at_plan[1, 0], attempt.board_at_plan[0, 0]
+            )
+            attempt.board_moved = {
+                "shift": float(np.linalg.norm(now[:3, 3] - attempt.board_at_plan[:3, 3])),
+                "turn_deg": math.degrees((turn + math.pi) % (2 * math.pi) - math.pi),
+            }
         for arm in ARMS:
             rel = self._tool_on_board(episode, arm)
             attempt.closed_rel[arm] = rel
@@ -173,7 +185,7 @@ class TrialWatch:
         grasp, verify, placement, carry = (find(episode.root, n) for n in names)
         phase = grasp.feedback_message if grasp.status.name == "RUNNING" else ""
         if phase == "planning" and self._phase != "planning":
-            self.attempts.append(Attempt())
+            self.attempts.append(Attempt(board_at_plan=self.board(episode)))
             self._record_estimate(episode, self.attempts[-1])
             self._record_dock(episode, self.attempts[-1])
         # Where the hands stopped: when the fingers start closing (kept if the grip is then

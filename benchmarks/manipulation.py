@@ -140,6 +140,7 @@ def describe(watch: TrialWatch) -> list[str]:
             for arm, h in a.hands.items()
         )
         lift = "" if a.lift_pitch_deg is None else f" lift pitch {a.lift_pitch_deg:.1f} deg slip {a.slip_mm:.1f} mm"
+        lift += "" if a.board_moved is None else f" board moved [{_fmt(a.board_moved)}]"
         lines.append(
             f"      attempt {i + 1}: estimate[{_fmt(a.estimate_error)}] dock[{_fmt(a.dock_error)}] "
             f"hands along/inset [{hands}]{lift}{'  ERROR ' + a.error[:120] if a.error else ''}"
