@@ -15,6 +15,8 @@ from pathlib import Path
 
 from bt_envtool.app.defaults import DEFAULT_SCENARIO, DEFAULT_TIME_LIMIT_S, DEFAULT_TREE
 from bt_envtool.errors import UserInputError
+from bt_envtool.faults import FORMS, FaultSpec, FaultSpecError, parse_fault
+from bt_envtool.robot_model import SENSOR_NOISE_MODELS
 
 _log = logging.getLogger("bt_envtool")
 
@@ -41,36 +43,7 @@ def _build_parser() -> argparse.ArgumentParser:
 
     sub.add_parser("scenarios", help="list the shipped scenarios")
 
-    run = sub.add_parser("run", help="run a scenario headless with the behaviour tree; exit 0 = goal reached")
-    run.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO, help="shipped name or path to a YAML file")
-    run.add_argument(
-        "--tree",
-        default=DEFAULT_TREE,
-        metavar="MODULE:FUNCTION",
-        help=f"the function that builds the tree (default: {DEFAULT_TREE})",
-    )
-    run.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
-    run.add_argument("--out", type=Path, default=Path("out"), help="report and pictures go here (default: out)")
-    run.add_argument(
-        "--view",
-        choices=("ascii", "unicode", "none"),
-        default="unicode",
-        help="live tree snapshots on stdout (default: unicode); every snapshot also goes to OUT/tree.log",
-    )
-    _add_recording_options(run)
-    run.add_argument(
-        "--time-limit",
-        type=_positive_float,
-        default=DEFAULT_TIME_LIMIT_S,
-        metavar="S",
-        help=f"simulated-time limit [s] (default: {DEFAULT_TIME_LIMIT_S:.0f})",
-    )
-    run.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
-    run.add_argument(
-        "--async-compute",
-        action="store_true",
-        help="let the world run on while the robot plans (like a real robot; not reproducible)",
-    )
+    _add_run_command(sub)
 
     tree = sub.add_parser("tree", help="draw a behaviour tree (no simulator needed)")
     tree.add_argument(
@@ -102,6 +75,53 @@ def _build_parser() -> argparse.ArgumentParser:
 
     _add_batch_commands(sub)
     return parser
+
+
+def _add_run_command(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    run = sub.add_parser("run", help="run a scenario headless with the behaviour tree; exit 0 = goal reached")
+    run.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO, help="shipped name or path to a YAML file")
+    run.add_argument(
+        "--tree",
+        default=DEFAULT_TREE,
+        metavar="MODULE:FUNCTION",
+        help=f"the function that builds the tree (default: {DEFAULT_TREE})",
+    )
+    run.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    run.add_argument("--out", type=Path, default=Path("out"), help="report and pictures go here (default: out)")
+    run.add_argument(
+        "--view",
+        choices=("ascii", "unicode", "none"),
+        default="unicode",
+        help="live tree snapshots on stdout (default: unicode); every snapshot also goes to OUT/tree.log",
+    )
+    _add_recording_options(run)
+    run.add_argument(
+        "--time-limit",
+        type=_positive_float,
+        default=DEFAULT_TIME_LIMIT_S,
+        metavar="S",
+        help=f"simulated-time limit [s] (default: {DEFAULT_TIME_LIMIT_S:.0f})",
+    )
+    run.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
+    run.add_argument(
+        "--sensor-noise",
+        choices=SENSOR_NOISE_MODELS,
+        default="kinect",
+        help="the head camera's depth noise (default: kinect, a Kinect v1's measured noise; none: exact)",
+    )
+    run.add_argument(
+        "--fault",
+        action="append",
+        type=_fault,
+        default=[],
+        metavar="SPEC",
+        help="inject a fault, unannounced (repeatable): " + ", ".join(FORMS),
+    )
+    run.add_argument(
+        "--async-compute",
+        action="store_true",
+        help="let the world run on while the robot plans (like a real robot; not reproducible)",
+    )
 
 
 def _add_recording_options(parser: argparse.ArgumentParser) -> None:
@@ -160,6 +180,13 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _fault(text: str) -> FaultSpec:
+    try:
+        return parse_fault(text)
+    except FaultSpecError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def _cmd_scene(args: argparse.Namespace) -> int:
     from bt_envtool.app.scene import write_scene
     from bt_envtool.scenario_loader import load_scenario, resolve_scenario
@@ -189,10 +216,15 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from bt_envtool.app.run import RunOptions, run_episode
+    from bt_envtool.app.report_files import check_output_dir
+    from bt_envtool.app.run import RunOptions
+    from bt_envtool.app.supervise import run_supervised
+    from bt_envtool.app.tree_loading import build_tree
     from bt_envtool.scenario_loader import load_scenario, resolve_scenario
 
     scenario = load_scenario(resolve_scenario(args.scenario))
+    check_output_dir(args.out)
+    build_tree(args.tree)  # a bad --tree is one sentence here, before the episode process starts
     options = RunOptions(
         tree=args.tree,
         seed=args.seed,
@@ -204,9 +236,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         time_limit_s=args.time_limit,
         progress=not args.no_progress,
         deterministic=not args.async_compute,
+        sensor_noise=args.sensor_noise,
+        faults=tuple(args.fault),
     )
-    result = run_episode(scenario, options)
-    return EXIT_OK if result.outcome == "reached_goal" else EXIT_FAILED
+    outcome = run_supervised(scenario, options, logging.getLogger().level)
+    return EXIT_OK if outcome == "reached_goal" else EXIT_FAILED
 
 
 def _cmd_tree(args: argparse.Namespace) -> int:

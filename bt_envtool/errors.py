@@ -73,6 +73,8 @@ class ErrorCode(enum.StrEnum):
                                       across obstructions (final; the run's outcome)
     ``no_carry_route``                PlanCarry: the robot with its load cannot get to the
                                       drop pose without crossing an obstruction
+    ``obstruction_grew``              RefineDropPose: seen closer, the obstruction needs more
+                                      than the held object (put down, choose again)
     ================================  =====================================================
     """
 
@@ -109,6 +111,7 @@ class ErrorCode(enum.StrEnum):
     NO_HELD_OBJECT = "no_held_object"
     UNREACHABLE_GOAL = "unreachable_goal"
     NO_CARRY_ROUTE = "no_carry_route"
+    OBSTRUCTION_GREW = "obstruction_grew"
 
 
 class UserInputError(Exception):

@@ -50,6 +50,7 @@ REPORTED_STRINGS = {
     "no_held_object",
     "unreachable_goal",
     "no_carry_route",
+    "obstruction_grew",
 }
 
 

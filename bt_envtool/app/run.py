@@ -14,8 +14,11 @@ The loop, one tick per control period (``CONTROL_DT`` = 0.05 s, 20 Hz):
    truth used only to end and score the run) or the time limit passed.
 
 An exception inside a behaviour ends the run with outcome ``error``, its message and the
-behaviour's name; Ctrl-C ends it with ``error`` too; the report is written either way and
-the base is stopped. The tree comes from :mod:`bt_envtool.app.tree_loading`; the report's
+behaviour's name; Ctrl-C ends it with ``error`` too (the reason starts with
+``interrupted``); the report is written either way (atomically) and the base is stopped.
+The CLI runs this in a child process that a parent watches
+(:mod:`bt_envtool.app.supervise`), so that even a crash leaves a report. The tree comes
+from :mod:`bt_envtool.app.tree_loading`; the report's
 ``ground_truth`` section from :mod:`bt_envtool.app.ground_truth`.
 """
 
@@ -37,14 +40,16 @@ from py_trees.common import Access, Status
 
 from bt_envtool.app.defaults import DEFAULT_TIME_LIMIT_S, DEFAULT_TREE
 from bt_envtool.app.ground_truth import BaseMotionLog, ground_truth
-from bt_envtool.app.report import RunRecorder, build_report, summary_text, write_report
+from bt_envtool.app.report import RunRecorder, build_report, summary_text
+from bt_envtool.app.report_files import check_output_dir, write_report
 from bt_envtool.app.run_pictures import write_pictures
 from bt_envtool.app.tree_loading import build_tree
 from bt_envtool.app.video import RunVideo, VideoFormat
 from bt_envtool.app.views import ProgressDisplay, TreeSnapshots, ViewStyle, leaf_description
 from bt_envtool.behaviours import keys
+from bt_envtool.faults import FaultSpec
 from bt_envtool.geometry import Pose2D
-from bt_envtool.robot_model import PR2_BASE
+from bt_envtool.robot_model import PR2_BASE, SensorNoise
 from bt_envtool.scenario import Scenario
 from bt_envtool.services import Services, create_services, normalise_seed
 
@@ -77,6 +82,9 @@ class RunOptions:
         stop_when: called after every tick with the episode (its ``world``, ``robot``,
             ``services``, ``root``); a returned sentence ends the run with outcome
             ``stopped`` (for tests and benchmarks that watch one part of a run).
+        sensor_noise: the head camera's depth noise, the world's property
+            (``kinect``: a Kinect v1's; ``none``: exact).
+        faults: injected by the world besides the scenario's own ``faults:`` (unannounced).
     """
 
     tree: str = DEFAULT_TREE
@@ -92,6 +100,8 @@ class RunOptions:
     pictures: bool = True
     tree_params: dict[str, Any] = field(default_factory=dict)
     stop_when: Callable[[Any], str | None] | None = None
+    sensor_noise: SensorNoise = "kinect"
+    faults: tuple[FaultSpec, ...] = ()
 
 
 @dataclass
@@ -129,14 +139,17 @@ class _Episode:
 
     def __init__(self, scenario: Scenario, options: RunOptions, stdout: TextIO, stderr: TextIO) -> None:
         from sim_sapien.robot import SapienRobot  # the simulator only where a run needs it
-        from sim_sapien.world import SapienWorld
+        from sim_sapien.world import SapienWorld, WorldConfig
 
         self.scenario, self.options = scenario, options
+        if options.out_dir is not None:
+            check_output_dir(options.out_dir)  # one sentence now, not a traceback at the end
         py_trees.blackboard.Blackboard.clear()  # a fresh blackboard per episode
         self.root = build_tree(options.tree, options.tree_params)  # bad input fails before the world is built
         self.seed = normalise_seed(scenario.seed if options.seed is None else options.seed)
         t0 = time.perf_counter()
-        self.world = SapienWorld(scenario)
+        faults = (*scenario.faults, *options.faults)
+        self.world = SapienWorld(scenario, WorldConfig(sensor_noise=options.sensor_noise), self.seed, faults)
         self.robot = SapienRobot(self.world)
         # The first render of a process compiles shaders (seconds): do it before the clock
         # starts. Rendering changes nothing in the physics, so the run stays the same.
@@ -220,8 +233,9 @@ class _Episode:
         self.motion.record(self.world, self.robot.time)
         try:
             ended = self._loop()
-        except KeyboardInterrupt:
-            ended = ("error", f"interrupted by the user (Ctrl-C) at t = {self.robot.time:.1f} s")
+        except KeyboardInterrupt as exc:  # Ctrl-C, or supervise.Interrupted (SIGTERM / SIGINT)
+            how = getattr(exc, "signal_name", "Ctrl-C")
+            ended = ("error", f"interrupted ({how}) at t = {self.robot.time:.1f} s")
         finally:
             self._stop()
             self._close_outputs(*ended)
@@ -340,6 +354,8 @@ def run_episode(
         timings=episode.services.timings.summary(),
         ground_truth=ground_truth(episode.world, scenario, episode.recorder, episode.motion),
         pictures=pictures,
+        sensor_noise=options.sensor_noise,
+        faults=episode.world.faults.records(),
     )
     report_path = None
     if options.out_dir is not None:
