@@ -67,6 +67,8 @@ class CameraFrame:
         intrinsics: the pinhole model.
         camera_to_world: 4x4 pose of the optical frame (x right, y down, z forward).
         base_pose: the robot's odometry when the frame was taken.
+        base_tilt: the base's roll and pitch [rad] from its IMU then (about its x, then its
+            y axis; 0 on level floor, a few degrees while a wheel climbs a board).
     """
 
     stamp: float
@@ -76,6 +78,7 @@ class CameraFrame:
     intrinsics: CameraIntrinsics
     camera_to_world: FloatArray
     base_pose: Pose2D
+    base_tilt: tuple[float, float] = (0.0, 0.0)
 
     @property
     def camera_position(self) -> FloatArray:

@@ -59,8 +59,11 @@ class HeadCamera:
             config.far,
         )
 
-    def capture(self, scene: sapien.Scene, stamp: float, base_pose: Pose2D) -> CameraFrame:
-        """Render now (the caller has stepped physics) and read colour + geometry back."""
+    def capture(
+        self, scene: sapien.Scene, stamp: float, base_pose: Pose2D, base_tilt: tuple[float, float] = (0.0, 0.0)
+    ) -> CameraFrame:
+        """Render now (the caller has stepped physics) and read colour + geometry back;
+        ``base_tilt`` is the base IMU's roll and pitch [rad], passed on in the frame."""
         scene.update_render()
         cam = self.component
         cam.take_picture()
@@ -87,6 +90,7 @@ class HeadCamera:
             intrinsics=self.intrinsics,
             camera_to_world=camera_to_world,
             base_pose=base_pose,
+            base_tilt=base_tilt,
         )
 
 

@@ -13,6 +13,7 @@ from bt_envtool.geometry import FloatArray, Pose2D
 from bt_envtool.robot import ArmKinematics, CameraFrame, JointGroup
 from sim_sapien.kinematics import PinocchioKinematics
 from sim_sapien.pr2 import FINGER_PAD_LINKS, GROUP_JOINTS
+from sim_sapien.pr2_description import SUSPENSION_JOINTS
 from sim_sapien.world import SapienWorld
 
 _GRIPPERS = (JointGroup.LEFT_GRIPPER, JointGroup.RIGHT_GRIPPER)
@@ -76,8 +77,14 @@ class SapienRobot:
     def capture_head(self) -> CameraFrame | None:
         """Render the head camera; None when the world's faults lose the frame on its way."""
         self.frames_captured += 1
-        frame = self.world.head_camera.capture(self.world.scene, self.world.time, self.base_pose())
+        frame = self.world.head_camera.capture(self.world.scene, self.world.time, self.base_pose(), self.base_tilt())
         return frame if self.world.faults.deliver_frame(self.world.time) else None
+
+    def base_tilt(self) -> tuple[float, float]:
+        """The base's roll and pitch [rad], as the PR2's IMU measures them (the base's free
+        roll and pitch joints: the wheels on uneven support)."""
+        roll, pitch = self._pr2.positions(SUSPENSION_JOINTS[1:])
+        return float(roll), float(pitch)
 
     @property
     def kinematics(self) -> ArmKinematics:

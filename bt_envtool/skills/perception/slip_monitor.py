@@ -68,12 +68,23 @@ class HeldView:
 
 
 def base_frame_points(frame: CameraFrame, base: Pose2D) -> FloatArray:
-    """The frame's valid points expressed in the base frame (x forward, y left, z up)."""
+    """The frame's valid points expressed in the base frame (x forward, y left, z up), the
+    base tilted by the frame's ``base_tilt`` (roll about x, then pitch about y, on the floor
+    under the base centre): what the robot holds stays put in this frame while a wheel
+    climbs a board, where in a level frame a load's far end would rise by centimetres."""
     pts = frame.points_world.reshape(-1, 3)
     pts = pts[np.isfinite(pts[:, 0])].astype(float)
     c, s = np.cos(base.yaw), np.sin(base.yaw)
     d = pts[:, :2] - base.xy
-    return np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1], pts[:, 2]])
+    level = np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1], pts[:, 2]])
+    roll, pitch = frame.base_tilt
+    if roll == 0.0 and pitch == 0.0:
+        return level
+    cr, sr, cp, sp = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch)
+    tilt = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]]) @ np.array(
+        [[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]]
+    )
+    return np.asarray(level @ tilt)  # row vectors: (tilt^T p)^T = p^T tilt
 
 
 def measure_held(frame: CameraFrame, expected: OrientedBox, config: SlipConfig | None = None) -> HeldView | None:

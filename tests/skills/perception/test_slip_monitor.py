@@ -3,6 +3,9 @@
 
 from __future__ import annotations
 
+import dataclasses
+
+import numpy as np
 import pytest
 
 from bt_envtool.errors import ObjectSlipped
@@ -70,3 +73,32 @@ def test_fingers_closing_or_losing_contact_are_a_slip_and_a_flicker_is_not() -> 
     monitor = HeldObjectMonitor(HELD, HOLD)
     with pytest.raises(ObjectSlipped, match="right gripper closed by"):
         monitor.check_grip({**grip, JointGroup.RIGHT_GRIPPER: 0.1 - 0.05}, touching)
+
+
+def _tilted(frame: CameraFrame, roll: float, pitch: float, report: bool) -> CameraFrame:
+    """The frame as the whole robot (head and held board together) tilted by roll, then
+    pitch, about the floor under the base centre would see it: a wheel climbing a board.
+    ``report``: whether the frame carries the tilt (the base IMU's reading)."""
+    cr, sr, cp, sp = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch)
+    rot = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]]) @ np.array(
+        [[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]]
+    )
+    pose = np.eye(4)
+    pose[:3, :3] = rot
+    points = (frame.points_world.reshape(-1, 3) @ rot.T).reshape(frame.points_world.shape).astype(np.float32)
+    return dataclasses.replace(
+        frame,
+        points_world=points,
+        camera_to_world=pose @ frame.camera_to_world,
+        base_tilt=(roll, pitch) if report else (0.0, 0.0),
+    )
+
+
+@pytest.mark.parametrize(("roll", "pitch"), [(0.0, -0.06), (0.0, 0.05), (0.03, 0.05)])
+def test_a_base_tilted_on_a_board_edge_is_no_slip_when_the_frame_says_so(roll: float, pitch: float) -> None:
+    # 3.4 degrees of pitch lifts the far end of a board held 1.4 m ahead by 8 cm: without
+    # the base's tilt the monitor calls that a slip (so this test can fail).
+    monitor = _monitor()
+    assert monitor.check_view(_tilted(_frame(), roll, pitch, report=True)) is not None
+    with pytest.raises(ObjectSlipped):
+        _monitor().check_view(_tilted(_frame(), roll, pitch, report=False))
