@@ -318,6 +318,14 @@ def _add_batch_commands(sub: argparse._SubParsersAction) -> None:  # type: ignor
     batch.add_argument(
         "--video", nargs="?", const="mp4", choices=("mp4", "gif"), default=None, help="each episode also writes run.mp4"
     )
+    batch.add_argument(
+        "--fault",
+        action="append",
+        type=_fault,
+        default=[],
+        metavar="SPEC",
+        help="inject a fault into every episode, unannounced (repeatable): " + ", ".join(FORMS),
+    )
     summarize = sub.add_parser("summarize", help="write OUT/summary.json, .md, .png from OUT/results.jsonl")
     summarize.add_argument("out", type=Path, metavar="OUT", help="a batch's output folder")
 
@@ -335,6 +343,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         record=args.record,
         video=args.video,
+        faults=tuple(args.fault),
     )
     try:
         result = run_batch(args.dir, args.out, options)

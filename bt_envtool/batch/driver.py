@@ -37,6 +37,7 @@ from bt_envtool.batch.ray_session import RaySession, start_ray
 from bt_envtool.batch.results import ResultsWriter, batch_report, make_record, read_results, write_run_files
 from bt_envtool.batch.task import EpisodeTask, run_scenario_episode
 from bt_envtool.errors import ScenarioError, UserInputError
+from bt_envtool.faults import FaultSpec
 from bt_envtool.scenario_loader import parse_scenario
 
 _log = logging.getLogger(__name__)
@@ -60,6 +61,7 @@ class BatchOptions:
         progress: a progress bar on stderr (when stderr is a terminal).
         record: each episode also writes its Rerun recording (``runs/NAME/run.rrd``).
         video: each episode also writes ``run.mp4`` / ``run.gif`` (None: no video).
+        faults: injected into every episode besides its scenario's own (``--fault``).
     """
 
     workers: int | None = None
@@ -70,6 +72,7 @@ class BatchOptions:
     progress: bool = True
     record: bool = False
     video: str | None = None
+    faults: tuple[FaultSpec, ...] = ()
 
 
 @dataclass
@@ -163,7 +166,13 @@ class _BatchLoop:
             self._save(_InFlight(spec, now, None), (report, {}), writer, progress)
             return
         task = EpisodeTask(
-            spec.name, text, str(spec.path), self.options.time_limit_s, self.options.record, self.options.video
+            spec.name,
+            text,
+            str(spec.path),
+            self.options.time_limit_s,
+            self.options.record,
+            self.options.video,
+            self.options.faults,
         )
         timeout = self.options.episode_timeout_s
         ref = self.remote.remote(task)

@@ -20,6 +20,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from bt_envtool.faults import FaultSpec
+
 # The process title Ray gives a worker while it runs this task (``ray::<function>``).
 TASK_NAME = "run_scenario_episode"
 
@@ -35,6 +37,7 @@ class EpisodeTask:
         time_limit_s: simulated-time limit [s].
         record: also write the episode's Rerun recording (``run.rrd``).
         video: also write ``run.mp4`` or ``run.gif`` (None: no video).
+        faults: injected by the world besides the scenario's own ``faults:`` (unannounced).
     """
 
     name: str
@@ -43,6 +46,7 @@ class EpisodeTask:
     time_limit_s: float
     record: bool = False
     video: str | None = None
+    faults: tuple[FaultSpec, ...] = ()
 
 
 def run_scenario_episode(task: EpisodeTask) -> dict[str, Any]:
@@ -62,6 +66,7 @@ def run_scenario_episode(task: EpisodeTask) -> dict[str, Any]:
             deterministic=True,
             record=Path(tmp) / "run.rrd" if task.record else None,
             video=task.video,
+            faults=task.faults,
         )
         files = {p.name: p.read_bytes() for p in sorted(Path(tmp).iterdir()) if p.is_file() and p.name != "report.json"}
     gc.collect()  # the episode's world and tree are cycles: free them before the worker's next episode

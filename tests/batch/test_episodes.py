@@ -102,3 +102,24 @@ def test_a_bad_address_is_one_sentence_and_exit_2(tmp_path: Path) -> None:
         assert proc.returncode == 2, proc.stderr
         assert proc.stderr.count("\n") == 1 and says in proc.stderr, proc.stderr
         assert not (tmp_path / "batch_out" / "results.jsonl").exists()
+
+
+def test_batch_fault_specs_reach_every_episode_and_a_bad_one_exits_2(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from bt_envtool.batch import driver
+
+    seen: list[driver.BatchOptions] = []
+
+    def capture(folder: Path, out: Path, options: driver.BatchOptions) -> driver.BatchResult:
+        seen.append(options)
+        return driver.BatchResult(out, interrupted=True)  # ends the command before the summary
+
+    monkeypatch.setattr(driver, "run_batch", capture)
+    folder = write_corridors(tmp_path / "suite", LABELS)
+    cli.main(["batch", str(folder), "--out", str(tmp_path / "out"), "--fault", "frames:0.3", "--fault", "stall@dock"])
+    assert [f.kind for f in seen[0].faults] == ["frames", "stall"]
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["batch", str(folder), "--fault", "slip@nowhere"])
+    assert exit_info.value.code == 2
+    assert "--fault" in capsys.readouterr().err
