@@ -32,7 +32,13 @@ from bt_envtool.skills.manipulation.grasp_planning import (
     plan_grasp,
     plan_release,
 )
-from bt_envtool.skills.manipulation.grasp_stance import GraspStance, choose_stance
+from bt_envtool.skills.manipulation.grasp_stance import (
+    GraspStance,
+    choose_stance,
+    dock_blocker,
+    object_cells,
+    straight_move_clear,
+)
 from bt_envtool.skills.manipulation.motion_scripts import ExecutionConfig, Script, grasp_script, release_script
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.navigation.path_following import FollowerConfig, PathFollower
@@ -142,7 +148,13 @@ class Dock(RobotBehaviour):
 
     Inputs: /manipulation/stance (GraspStance), /perception/base_pose, /perception/base_velocity,
         /manipulation/target_candidate_id, /perception/candidates.
-    Failure codes: ``manipulation_timeout`` (not docked within ``budget_s`` of simulated time).
+    Before driving in it checks the dock again with the costmap as the approach left it
+    (a stance may have been chosen over floor not seen yet:
+    :func:`~bt_envtool.skills.manipulation.grasp_stance.choose_stance`).
+
+    Failure codes: ``manipulation_timeout`` (not docked within ``budget_s`` of simulated
+        time); ``invalid_candidate`` (verdict ``no_stance``: something, or floor still not
+        seen, stands where the base would go).
     """
 
     def __init__(self, name: str = "Dock", speed: float = 0.15, budget_s: float = 30.0) -> None:
@@ -151,15 +163,35 @@ class Dock(RobotBehaviour):
         self._started = 0.0
         self.follower = PathFollower(FollowerConfig(max_speed=speed, face_travel=False))
         self.reads(
-            keys.STANCE, keys.BASE_POSE, keys.BASE_VELOCITY, keys.TARGET_CANDIDATE_ID, keys.TARGET, keys.CANDIDATES
+            keys.STANCE,
+            keys.BASE_POSE,
+            keys.BASE_VELOCITY,
+            keys.TARGET_CANDIDATE_ID,
+            keys.TARGET,
+            keys.CANDIDATES,
+            keys.COSTMAP,
         )
+        self._blocked: str | None = None
 
     def initialise(self) -> None:
         stance: GraspStance = self.read(keys.STANCE)
-        self.follower.start([self.read(keys.BASE_POSE), stance.base_pose], final_yaw=stance.base_pose.yaw)
+        pose: Pose2D = self.read(keys.BASE_POSE)
+        self._blocked = None
+        target = current_target(self)
+        if target is not None:
+            costmap: LayeredCostmap = self.read(keys.COSTMAP)
+            box = box_estimate(target)
+            exempt = object_cells(costmap.grid, box, 0.075)
+            if not straight_move_clear(costmap, pose, stance.base_pose, exempt):
+                self._blocked = dock_blocker(
+                    costmap, box, GraspStance(stance.base_pose, pose, stance.object_ahead), exempt
+                )
+        self.follower.start([pose, stance.base_pose], final_yaw=stance.base_pose.yaw)
         self._started = self.robot.time
 
     def update(self) -> Status:
+        if self._blocked is not None:
+            return self.fail_from(InvalidCandidate(f"the dock is blocked ({self._blocked})", verdict="no_stance"))
         if self.robot.time - self._started > self.budget_s:
             stop_base(self.robot)
             return self.fail_from(ManipulationTimeout(f"not docked within {self.budget_s:.0f} s"))

@@ -6,10 +6,14 @@ from __future__ import annotations
 from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
-from bt_envtool.behaviours.grasp import CountGraspFailure
+from bt_envtool.behaviours.grasp import CountGraspFailure, Dock
+from bt_envtool.behaviours.motion import box_estimate
 from bt_envtool.errors import ErrorCode
 from bt_envtool.geometry import Pose2D
-from tests.behaviours.fakes import FakeRobot, services_for, setup, writer
+from bt_envtool.services import Services
+from bt_envtool.skills.manipulation.grasp_stance import GraspStance, grasp_stance
+from bt_envtool.skills.perception.observations import Candidate
+from tests.behaviours.fakes import FakeRobot, scan_everything, services_for, setup, task, tick, writer
 
 
 def _fail_once(count: CountGraspFailure, error: keys.TaskError) -> None:
@@ -54,3 +58,48 @@ def test_a_candidate_that_cannot_be_used_is_given_up_at_once_with_the_failures_v
         verdicts[4].detail
         == "both ends blocked (an obstacle 0.21 m beyond the north end; an obstacle at the south end)"
     )
+
+
+def _docking(obstacle_xy: tuple[float, float] | None) -> tuple[Dock, FakeRobot, Services, GraspStance]:
+    """A board 1.0 m long along x at (3.5, 2.0); the robot at its west end's approach pose."""
+    services = services_for()
+    task(services)
+    scan_everything(services)
+    if obstacle_xy is not None:
+        services.costmap.obstacles[services.costmap.grid.world_to_cell(*obstacle_xy)] = True
+    board = _board_candidate()
+    stance = grasp_stance(box_estimate(board), 0.0)
+    client = writer(keys.STANCE, keys.TARGET_CANDIDATE_ID, keys.CANDIDATES)
+    client.set(keys.STANCE, stance)
+    client.set(keys.TARGET_CANDIDATE_ID, board.candidate_id)
+    client.set(keys.CANDIDATES, [board])
+    robot = FakeRobot(stance.approach_pose)
+    dock = Dock()
+    setup(dock, robot, services)
+    return dock, robot, services, stance
+
+
+def _board_candidate() -> Candidate:
+    from tests.behaviours.test_tool_use import _candidate
+
+    return _candidate(4, 1.0, 0.8, at=(3.5, 2.0))
+
+
+def test_dock_drives_in_when_the_dock_is_clear() -> None:
+    dock, robot, services, stance = _docking(None)
+    for _ in range(400):
+        if tick(dock, robot, services) != Status.RUNNING:
+            break
+    assert dock.status == Status.SUCCESS
+    assert robot.base_pose().distance_to(stance.base_pose) < 0.03
+
+
+def test_dock_refuses_a_dock_that_turned_out_blocked_and_says_by_what() -> None:
+    # The stance was chosen over floor not seen yet; from the approach pose an obstacle
+    # shows where the base would go.
+    dock, robot, services, stance = _docking((2.45, 2.0))
+    assert tick(dock, robot, services) == Status.FAILURE
+    error = writer(keys.ERROR).get(keys.ERROR)
+    assert error.code == ErrorCode.INVALID_CANDIDATE and error.verdict == "no_stance"
+    assert "the dock is blocked (an obstacle" in error.message
+    assert robot.base_pose().distance_to(stance.approach_pose) < 0.01  # it did not drive into it

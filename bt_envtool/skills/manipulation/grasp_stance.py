@@ -72,22 +72,27 @@ def choose_stance(
 ) -> GraspStance:
     """Of the two ends of the object's length axis, the one whose straight dock is clear;
     when both are, the one facing closer to the crossing direction (less turning with the
-    load). Raises InvalidCandidate when the object cannot be pinched or neither end can be
-    docked at; then its message says what blocks each end and how far beyond it
+    load). An end blocked only by floor not seen yet (often a strip beside the object that
+    no view so far has covered) is a stance too, taken when no end is clear: the approach
+    looks at it, and :class:`~bt_envtool.behaviours.grasp.Dock` checks the dock again
+    before driving in. Raises InvalidCandidate when the object cannot be pinched or neither
+    end can be docked at; then its message says what blocks each end and how far beyond it
     (:func:`dock_blocker`), and its ``verdict`` detail is ``no_stance``."""
     exempt = object_cells(costmap.grid, box, 0.075)
-    options = []
+    options: list[tuple[int, float, GraspStance]] = []
     blocked: list[str] = []
     for yaw in approach_yaws(box):
         stance = grasp_stance(box, yaw, config)
+        turn = 0.0 if crossing_yaw is None else abs(wrap_angle(yaw - crossing_yaw))
         if straight_move_clear(costmap, stance.approach_pose, stance.base_pose, exempt):
-            turn = 0.0 if crossing_yaw is None else abs(wrap_angle(yaw - crossing_yaw))
-            options.append((turn, stance))
+            options.append((0, turn, stance))
+        elif straight_move_clear(costmap, stance.approach_pose, stance.base_pose, exempt, unscanned_blocks=False):
+            options.append((1, turn, stance))
         else:
             blocked.append(dock_blocker(costmap, box, stance, exempt))
     if not options:
         raise InvalidCandidate(f"both ends blocked ({'; '.join(blocked)})", verdict="no_stance")
-    return min(options, key=lambda o: o[0])[1]
+    return min(options, key=lambda o: o[:2])[2]
 
 
 # What a lethal cell is, in plain words, by the layer that makes it lethal (first wins).
@@ -158,10 +163,11 @@ def straight_move_clear(
     exempt: BoolGrid | None = None,
     margin: float = 0.03,
     step: float = 0.05,
+    unscanned_blocks: bool = True,
 ) -> bool:
     """The base rectangle (grown by ``margin``) swept along the segment stays off lethal
-    cells (unscanned counts) except the ``exempt`` ones."""
-    cells = costmap.lethal_points(exempt)
+    cells (unscanned counts, unless ``unscanned_blocks`` is False) except the ``exempt`` ones."""
+    cells = costmap.lethal_points(exempt, unscanned=unscanned_blocks)
     if not len(cells):
         return True
     steps = max(2, math.ceil(start.distance_to(end) / step) + 1)

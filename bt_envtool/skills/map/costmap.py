@@ -58,10 +58,11 @@ class LayeredCostmap:
             out = out | ~self.known()
         return out
 
-    def lethal_points(self, exempt: BoolGrid | None = None) -> FloatArray:
-        """World xy (K, 2) [m] of the centres of the lethal cells (unscanned ones included)
-        except the ``exempt`` ones: what the base's real rectangle must not cover."""
-        lethal = self.lethal(True)
+    def lethal_points(self, exempt: BoolGrid | None = None, unscanned: bool = True) -> FloatArray:
+        """World xy (K, 2) [m] of the centres of the lethal cells (unscanned ones included
+        unless ``unscanned`` is False) except the ``exempt`` ones: what the base's real
+        rectangle must not cover."""
+        lethal = self.lethal(unscanned)
         if exempt is not None:
             lethal = lethal & ~exempt
         xs, ys = self.grid.cell_centers()

@@ -77,7 +77,7 @@ def test_with_both_docks_blocked_no_stance_is_chosen_and_the_message_says_what_b
 
 
 def test_a_wall_and_unseen_floor_are_named_as_such():
-    costmap = _scanned_floor()
+    costmap = _scanned_floor((3.525, 6.725))  # an obstacle beyond the north end, and nearer:
     costmap.static[GRID.world_to_cell(3.525, 4.525)] = True
     costmap.scanned[GRID.world_to_cell(3.625, 6.275)] = False
     with pytest.raises(InvalidCandidate) as caught:
@@ -85,3 +85,20 @@ def test_a_wall_and_unseen_floor_are_named_as_such():
     message = str(caught.value)
     assert _distance_said(message, "a wall or mapped furniture", "south") == pytest.approx(0.475, abs=0.006)
     assert _distance_said(message, "floor not seen yet", "north") == pytest.approx(0.275, abs=0.006)
+
+
+def test_an_end_blocked_only_by_floor_not_seen_yet_is_a_stance_when_no_end_is_clear():
+    # A strip beside the board no view has covered yet: the approach will look at it and
+    # the dock checks again; refusing the board for it would give up a good object.
+    costmap = _scanned_floor()
+    costmap.static[GRID.world_to_cell(3.525, 4.525)] = True  # the south end: a wall
+    costmap.scanned[GRID.world_to_cell(3.625, 6.275)] = False
+    stance = choose_stance(costmap, BOARD, crossing_yaw=math.pi / 2)
+    assert stance.base_pose.yaw == pytest.approx(-math.pi / 2)  # docks at the north end
+
+
+def test_a_clear_end_is_preferred_to_one_over_floor_not_seen_yet():
+    costmap = _scanned_floor()
+    costmap.scanned[GRID.world_to_cell(3.625, 4.725)] = False  # under the south dock
+    stance = choose_stance(costmap, BOARD, crossing_yaw=math.pi / 2)  # the south end faces the crossing
+    assert stance.base_pose.yaw == pytest.approx(-math.pi / 2)  # but the north end is seen clear
