@@ -67,6 +67,8 @@ class ErrorCode(enum.StrEnum):
     ``no_placement``                  MarkTraversableAndReplan: no verified placement
     ``no_target``                     PlanGraspApproach, GraspObject: no target candidate
     ``no_held_object``                PlanCarry, VerifyGrasp: nothing held
+    ``no_carry_route``                PlanCarry: the robot with its load cannot get to the
+                                      drop pose without crossing an obstruction
     ``obstruction_grew``              RefineDropPose: seen closer, the obstruction needs more
                                       than the held object (put down, choose again)
     ================================  =====================================================
@@ -103,6 +105,7 @@ class ErrorCode(enum.StrEnum):
     NO_PLACEMENT = "no_placement"
     NO_TARGET = "no_target"
     NO_HELD_OBJECT = "no_held_object"
+    NO_CARRY_ROUTE = "no_carry_route"
     OBSTRUCTION_GREW = "obstruction_grew"
 
 

@@ -48,6 +48,7 @@ REPORTED_STRINGS = {
     "no_placement",
     "no_target",
     "no_held_object",
+    "no_carry_route",
     "obstruction_grew",
 }
 

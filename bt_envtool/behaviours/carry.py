@@ -13,7 +13,7 @@ from py_trees.common import Status
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, look_at, result_or_error, stop_base
 from bt_envtool.behaviours.motion import GraspedObject, box_estimate, to_world_box
-from bt_envtool.errors import ErrorCode, ObjectSlipped
+from bt_envtool.errors import ErrorCode, NoPathFound, ObjectSlipped
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import GRIPPERS
 from bt_envtool.robot_model import base_footprint_world
@@ -58,7 +58,9 @@ class PlanCarry(RobotBehaviour):
     Inputs: /manipulation/held (GraspedObject), /manipulation/crossing_pose (Pose2D),
         /map/costmap, /perception/base_pose.
     Outputs: /manipulation/carry_route (CarryRoute), /manipulation/drop_pose (Pose2D).
-    Failure codes: ``no_path_found``, ``start_occupied``, ``no_held_object``.
+    Failure codes: ``no_carry_route`` (no route without crossing an obstruction; the
+        tool-use loop may try again, where the task's own ``no_path_found`` is final),
+        ``start_occupied``, ``no_held_object``.
 
     ``drop_offset`` [m] moves the drop pose along the crossing (an experiment's knob: a
     deliberately misplaced drop; 0 in normal runs).
@@ -106,6 +108,8 @@ class PlanCarry(RobotBehaviour):
             self.feedback_message = "planning the carry with the load's footprint"
             return Status.RUNNING
         route, error = result_or_error(done)
+        if isinstance(error, NoPathFound):  # the carry's, not the task's: the loop may try again
+            return self.fail(ErrorCode.NO_CARRY_ROUTE, f"no route for the robot with its load: {error}")
         if error is not None:
             return self.fail_from(error)
         assert route is not None

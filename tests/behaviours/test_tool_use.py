@@ -13,6 +13,7 @@ from bt_envtool.behaviours.tool_use import (
     InverseAffordance,
     MarkTraversableAndReplan,
     ObstructionToResolve,
+    RecoverableFailure,
     SuitableCandidateKnown,
 )
 from bt_envtool.errors import ErrorCode
@@ -274,3 +275,20 @@ def test_declare_infeasible_uses_a_failure_from_earlier_in_the_attempt() -> None
     reader = writer(keys.OUTCOME, keys.REASON)
     assert reader.get(keys.OUTCOME) == "error"
     assert "GraspObject failed with grasp_failed" in reader.get(keys.REASON)
+
+
+@pytest.mark.parametrize(
+    ("code", "retried"),
+    [(ErrorCode.NO_CARRY_ROUTE, True), (ErrorCode.OBSTRUCTION_GREW, True), (ErrorCode.NO_PATH_FOUND, False)],
+)
+def test_a_carry_without_a_route_is_retried_and_a_task_without_a_path_is_not(code: ErrorCode, retried: bool) -> None:
+    # A crate on the only place to turn with the load (the crate@path fault) made PlanCarry
+    # fail no_path_found, which is final for the task's plan: the run ended in `error`.
+    robot, services = FakeRobot(START), services_for()
+    check = RecoverableFailure()
+    setup(check, robot, services)
+    client = writer(keys.ERROR, keys.TICK)
+    client.set(keys.TICK, 7)
+    client.set(keys.ERROR, keys.TaskError(code, "because", "PlanCarry", 7))
+    check.tick_once()
+    assert check.status == (Status.SUCCESS if retried else Status.FAILURE)
