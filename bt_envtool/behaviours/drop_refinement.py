@@ -21,27 +21,14 @@ from bt_envtool.behaviours.base import RobotBehaviour, stop_base
 from bt_envtool.behaviours.motion import GraspedObject
 from bt_envtool.behaviours.tool_use import query_for
 from bt_envtool.errors import ErrorCode, ManipulationTimeout
-from bt_envtool.geometry import Pose2D, points_in_convex_polygon
-from bt_envtool.robot_model import base_footprint_world
+from bt_envtool.geometry import Pose2D
 from bt_envtool.skills.affordance.inverse_affordance import AffordanceConfig
-from bt_envtool.skills.map.costmap import LayeredCostmap
+from bt_envtool.skills.navigation.base_moves import shift_clear
 from bt_envtool.skills.navigation.path_following import FollowerConfig, PathFollower
 from bt_envtool.skills.navigation.relaxed_planner import Violation
 
 _log = logging.getLogger(__name__)
 _TOL = 1e-3  # [m] as the affordance checks round
-
-
-def base_move_clear(costmap: LayeredCostmap, start: Pose2D, goal: Pose2D, obstruction: np.ndarray) -> bool:
-    """Whether the base's rectangle (+2 cm) at ``goal`` stays off lethal cells it does not
-    cover at ``start`` (unscanned counts as lethal) and off the obstruction itself."""
-    footprint = base_footprint_world(goal, 0.02)
-    cells = costmap.lethal_points()
-    if len(cells):
-        cells = cells[~points_in_convex_polygon(cells, base_footprint_world(start, 0.0))]
-        if points_in_convex_polygon(cells, footprint).any():
-            return False
-    return not points_in_convex_polygon(np.asarray(obstruction, dtype=float), footprint).any()
 
 
 class RefineDropPose(RobotBehaviour):
@@ -114,7 +101,7 @@ class RefineDropPose(RobotBehaviour):
         goal = Pose2D(drop.x + float(shift[0]), drop.y + float(shift[1]), pose.yaw)
         if pose.distance_to(goal) < self.tolerance:
             return
-        if not base_move_clear(self.read(keys.COSTMAP), pose, goal, track.polygon):
+        if not shift_clear(self.read(keys.COSTMAP), pose, goal, track.polygon):
             _log.info("%s: the crossing moved %.2f m; the base cannot follow it", self.name, pose.distance_to(goal))
             return
         self.write(keys.DROP_POSE, goal)
