@@ -109,18 +109,23 @@ def _add_run_command(sub: argparse._SubParsersAction) -> None:  # type: ignore[t
         default="kinect",
         help="the head camera's depth noise (default: kinect, a Kinect v1's measured noise; none: exact)",
     )
+    _add_fault_option(run, "inject a fault, unannounced")
     run.add_argument(
+        "--async-compute",
+        action="store_true",
+        help="let the world run on while the robot plans (like a real robot; not reproducible)",
+    )
+
+
+def _add_fault_option(parser: argparse.ArgumentParser, what: str) -> None:
+    """--fault SPEC (repeatable), parsed here so that a malformed one exits 2."""
+    parser.add_argument(
         "--fault",
         action="append",
         type=_fault,
         default=[],
         metavar="SPEC",
-        help="inject a fault, unannounced (repeatable): " + ", ".join(FORMS),
-    )
-    run.add_argument(
-        "--async-compute",
-        action="store_true",
-        help="let the world run on while the robot plans (like a real robot; not reproducible)",
+        help=f"{what} (repeatable): " + ", ".join(FORMS),
     )
 
 
@@ -318,14 +323,7 @@ def _add_batch_commands(sub: argparse._SubParsersAction) -> None:  # type: ignor
     batch.add_argument(
         "--video", nargs="?", const="mp4", choices=("mp4", "gif"), default=None, help="each episode also writes run.mp4"
     )
-    batch.add_argument(
-        "--fault",
-        action="append",
-        type=_fault,
-        default=[],
-        metavar="SPEC",
-        help="inject a fault into every episode, unannounced (repeatable): " + ", ".join(FORMS),
-    )
+    _add_fault_option(batch, "inject a fault into every episode, unannounced")
     summarize = sub.add_parser("summarize", help="write OUT/summary.json, .md, .png from OUT/results.jsonl")
     summarize.add_argument("out", type=Path, metavar="OUT", help="a batch's output folder")
 
