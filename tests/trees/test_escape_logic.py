@@ -192,14 +192,19 @@ def test_a_failed_attempt_loops_unless_the_failure_is_final(root: Behaviour, cod
         assert put_down.ticks == 0
 
 
-@pytest.mark.parametrize("holding", [True, False])
-def test_a_failed_attempt_puts_down_what_it_holds_and_backs_off_before_the_next(root: Behaviour, holding: bool) -> None:
+def _attempt_slips(root: Behaviour) -> None:
+    """Script a tool-use attempt that fails with the object slipped (a recoverable code)."""
     script(root, "AtGoal?", F)
     script(root, "Navigate", F)
     script(root, "ObstructionToResolve?", S)
     script(root, "InverseAffordance", S)
     script(root, "FindCandidate", S)
     replace(root, hook_name(root), FailsWith("Manipulate", ErrorCode.OBJECT_SLIPPED))
+
+
+@pytest.mark.parametrize("holding", [True, False])
+def test_a_failed_attempt_puts_down_what_it_holds_and_backs_off_before_the_next(root: Behaviour, holding: bool) -> None:
+    _attempt_slips(root)
     script(root, "HandsEmpty?", F if holding else S)
     put_down = script(root, "PutDown", S)
     back_off = script(root, "BackOffAfterPutDown", S)
@@ -212,12 +217,7 @@ def test_a_failed_attempt_puts_down_what_it_holds_and_backs_off_before_the_next(
 def test_a_recovery_whose_put_down_or_tuck_fails_lets_go_and_leaves_the_arms_ready(root: Behaviour) -> None:
     """A recovery that fails must not end the run: no IK for the put-down opens the hands
     where they are; no arm path to the tuck leaves the arms in the ready posture."""
-    script(root, "AtGoal?", F)
-    script(root, "Navigate", F)
-    script(root, "ObstructionToResolve?", S)
-    script(root, "InverseAffordance", S)
-    script(root, "FindCandidate", S)
-    replace(root, hook_name(root), FailsWith("Manipulate", ErrorCode.OBJECT_SLIPPED))
+    _attempt_slips(root)
     script(root, "HandsEmpty?", F)
     replace(root, "PutDown", FailsWith("PutDown", ErrorCode.IK_FAILED))
     let_go = script(root, "LetGo", S)
