@@ -64,7 +64,8 @@ class PlanCarry(RobotBehaviour):
     Inputs: /manipulation/held (GraspedObject), /manipulation/crossing_pose (Pose2D),
         /map/costmap, /perception/base_pose.
     Outputs: /manipulation/carry_route (CarryRoute), /manipulation/drop_pose (Pose2D).
-    Failure codes: ``no_carry_route`` (no route without crossing an obstruction),
+    Failure codes: ``no_carry_route`` (no route without crossing an obstruction; the
+        tool-use loop may try again, where the task's own ``no_path_found`` is final),
         ``unreachable_drop_pose``, ``start_occupied``, ``planning_timeout``, ``no_held_object``.
 
     ``drop_offset`` [m] moves the drop pose along the crossing (an experiment's knob: a
@@ -111,7 +112,7 @@ class PlanCarry(RobotBehaviour):
             self.feedback_message = "planning the carry with the load's footprint"
             return Status.RUNNING
         route, error = result_or_error(done)
-        if isinstance(error, NoPathFound):
+        if isinstance(error, NoPathFound):  # the carry's, not the task's: the loop may try again
             return self.fail(ErrorCode.NO_CARRY_ROUTE, f"no route for the robot with its load: {error}")
         if error is not None:
             return self.fail_from(error)
