@@ -16,7 +16,11 @@ Each control tick :meth:`GuardedFollower.step`:
    caller chooses, e.g. past a carried load);
 4. turns the standing base towards a blocking cell far off its heading (the head camera
    cannot see the floor beside the base past the tucked arms), when ``turn_to_look`` is set;
-5. times how long the base has stood still in front of unscanned floor; past
+5. crawls onto a placed object: where the wheels' support (grown by ``crawl_lead``) will
+   reach a traversable override cell (a board across a hole), the speed is bounded so that
+   the base is down to ``crawl_speed`` when its casters get there (a caster that meets a
+   3 cm board edge fast kicks the board away instead of climbing it);
+6. times how long the base has stood still in front of unscanned floor; past
    ``blocked_timeout_s`` [s] of simulated time the step reports ``timed_out``.
 
 Pure and deterministic: the caller passes the costmap, odometry, ``dt`` and the clock.
@@ -35,7 +39,7 @@ from numpy.typing import ArrayLike
 from bt_envtool.geometry import BoolGrid, Pose2D, wrap_angle
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.footprint import Footprint
-from bt_envtool.skills.navigation.path_clearance import BARE_BASE, free_distance_ahead
+from bt_envtool.skills.navigation.path_clearance import BARE_BASE, distance_to_traversable, free_distance_ahead
 from bt_envtool.skills.navigation.path_following import FollowCommand, FollowerConfig, PathFollower
 
 _STOPPED_SPEED = 1e-3  # [m/s] a commanded speed below this counts as standing still
@@ -54,6 +58,11 @@ class GuardConfig:
         turn_to_look: a blocking cell more than this [rad] off the heading of the standing
             base turns it towards the cell; None: never turn.
         turn_rate: yaw rate bound [rad/s] of that turn.
+        crawl_speed: speed bound [m/s] while the wheels' support is on, or reaching, a
+            traversable override (a placed object); None: no bound.
+        crawl_lead: the support rectangle is grown by this [m] for that test (the wheels'
+            radius ahead of their axles, and a little more).
+        crawl_decel: deceleration [m/s^2] of the speed profile down to ``crawl_speed``.
     """
 
     footprint: Footprint = BARE_BASE
@@ -62,9 +71,12 @@ class GuardConfig:
     look_ahead: float | None = 1.8
     turn_to_look: float | None = 0.6
     turn_rate: float = 0.6
+    crawl_speed: float | None = 0.15
+    crawl_lead: float = 0.12
+    crawl_decel: float = 0.3
 
     def __post_init__(self) -> None:
-        for name in ("extra_check", "blocked_timeout_s", "turn_rate"):
+        for name in ("extra_check", "blocked_timeout_s", "turn_rate", "crawl_lead", "crawl_decel"):
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0.0:
                 raise ValueError(f"GuardConfig.{name} must be a finite value >= 0, got {value!r}")
@@ -146,7 +158,12 @@ class GuardedFollower:
             load_exempt=self._load_exempt,
         )
         cmd = self._follower.command(
-            pose, velocity, dt, clear_ahead=blocking is None, clear_distance=None if blocking is None else free
+            pose,
+            velocity,
+            dt,
+            clear_ahead=blocking is None,
+            clear_distance=None if blocking is None else free,
+            speed_limit=self._crawl_limit(costmap, pose),
         )
         self._index = cmd.path_index
         turn = self._turn_to_look(pose, cmd, blocking)
@@ -162,6 +179,19 @@ class GuardedFollower:
             timed_out=standing_s > g.blocked_timeout_s,
             follow=cmd,
         )
+
+    def _crawl_limit(self, costmap: LayeredCostmap, pose: Pose2D) -> float | None:
+        """The speed bound [m/s] that has the base crawling when its wheels reach a placed
+        object (None: no bound)."""
+        g = self.guard
+        if g.crawl_speed is None:
+            return None
+        v_max = self._follower.config.max_speed
+        reach = max(v_max**2 - g.crawl_speed**2, 0.0) / (2.0 * g.crawl_decel) if g.crawl_decel > 0.0 else 0.0
+        d = distance_to_traversable(costmap, self._path, self._index, reach, g.footprint, pose, g.crawl_lead)
+        if d is None:
+            return None
+        return math.sqrt(g.crawl_speed**2 + 2.0 * g.crawl_decel * d)
 
     def _look_target(self, cmd: FollowCommand, blocking: tuple[float, float] | None) -> tuple[float, float] | None:
         if blocking is not None:

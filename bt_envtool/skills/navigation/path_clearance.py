@@ -19,7 +19,8 @@ edge) block only samples that overlap them deeper (backing out of a dock moves a
 
 :func:`free_distance_ahead` is what the driving behaviours call: the free distance [m] and
 the first offending cell (where to point the head). :func:`lookahead_footprint_clear` is
-its yes/no form.
+its yes/no form. :func:`distance_to_traversable` says how far along the path the wheels'
+support first reaches a traversable override (a placed board): the follower crawls onto it.
 
 Units: metres, radians. Frame: world.
 """
@@ -211,3 +212,39 @@ def lookahead_footprint_clear(
     offending cell's centre [m] when not (where to point the head)."""
     _, first = free_distance_ahead(costmap, path, progress_index, distance_ahead, footprint, robot_pose)
     return first is None, first
+
+
+def distance_to_traversable(
+    costmap: LayeredCostmap,
+    path: Sequence[Pose2D],
+    progress_index: int,
+    distance_ahead: float,
+    footprint: Footprint = BARE_BASE,
+    robot_pose: Pose2D | None = None,
+    lead: float = 0.0,
+) -> float | None:
+    """How far [m] along the path (sampled as :func:`free_distance_ahead` samples it, up to
+    ``distance_ahead``) the wheels' support rectangle, grown by ``lead`` [m], first overlaps
+    a traversable override cell (an object placed across an obstruction): 0 when it does
+    where the robot stands; None when it does nowhere within ``distance_ahead``."""
+    if not path:
+        raise ValueError("distance_to_traversable needs a non-empty path")
+    if not (math.isfinite(distance_ahead) and distance_ahead >= 0.0):
+        raise ValueError(f"distance_ahead must be a finite value >= 0, got {distance_ahead}")
+    if not costmap.traversable.any():
+        return None
+    res = costmap.grid.resolution
+    robot_xy = None if robot_pose is None else (robot_pose.x, robot_pose.y)
+    samples, stations = path_samples(path, progress_index, distance_ahead, 0.5 * res, robot_xy)
+    support = footprint.with_margin(0.0).support_polygon()
+    support = support * ((np.abs(support) + lead) / np.maximum(np.abs(support), 1e-12))  # a rectangle, grown
+    if robot_pose is not None:
+        samples = np.vstack([[robot_pose.x, robot_pose.y, robot_pose.yaw], samples])
+        stations = np.concatenate([[0.0], stations])
+    reach = float(np.max(np.hypot(support[:, 0], support[:, 1]))) + res
+    centres, _, _, _, (rc, cc, inside) = _cells_near(costmap, samples, reach)
+    sel = np.flatnonzero(np.where(inside, costmap.traversable[rc, cc], False))
+    if sel.size == 0:
+        return None
+    touching = np.flatnonzero((_part_overlap_depth(support, samples, centres[sel], 0.5 * res) > 1e-9).any(axis=1))
+    return None if touching.size == 0 else float(stations[int(touching[0])])

@@ -64,6 +64,7 @@ class PathFollower:
         self._done = False
         self._started = False
         self._turn_done = -1  # track mode: turn points up to this index are done
+        self._speed_limit = self.config.max_speed  # [m/s] this tick's bound (command's speed_limit)
 
     @property
     def check_distance(self) -> float:
@@ -95,16 +96,19 @@ class PathFollower:
         dt: float,
         clear_ahead: bool = True,
         clear_distance: float | None = None,
+        speed_limit: float | None = None,
     ) -> FollowCommand:
         """The twist for the next ``dt`` [s] given the odometry ``pose`` (world) and the
         measured ``velocity`` (vx, vy [m/s] base frame, wz [rad/s]). With ``clear_ahead``
         False the base brakes; ``clear_distance`` [m], when given, is how far along the path
-        it may still go (it then stops smoothly before that point)."""
+        it may still go (it then stops smoothly before that point). ``speed_limit`` [m/s],
+        when given, bounds the translation speed for this tick (below ``max_speed``)."""
         if not self._started:
             raise RuntimeError("PathFollower.command called before start()")
         if not (math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt must be a finite value > 0, got {dt!r}")
         c = self.config
+        self._speed_limit = c.max_speed if speed_limit is None else max(float(speed_limit), 0.0)
         vel = np.asarray(velocity, dtype=float).reshape(3)
         cy, sy = math.cos(pose.yaw), math.sin(pose.yaw)
         if self._prev is None:
@@ -231,6 +235,7 @@ class PathFollower:
         c = self.config
         speed = min(
             c.max_speed,
+            self._speed_limit,
             math.sqrt(2.0 * c.brake_fraction * c.max_accel * to_go),
             c.kp_position * to_go,
             self._profile.corner_speed_limit(

@@ -110,3 +110,52 @@ def test_misuse_raises() -> None:
         GuardedFollower().step(_half_scanned(), Pose2D(0.0, 0.0), np.zeros(3), DT, 0.0)
     with pytest.raises(ValueError, match="blocked_timeout_s"):
         GuardConfig(blocked_timeout_s=-1.0)
+
+
+BOARD_X = (3.0, 3.8)  # [m] a placed board (traversable override) across the path
+
+
+def _with_board() -> LayeredCostmap:
+    costmap = _half_scanned()
+    costmap.scanned[:] = True
+    gx, _ = costmap.grid.cell_centers()
+    costmap.traversable[(gx > BOARD_X[0]) & (gx < BOARD_X[1])] = True
+    return costmap
+
+
+def _support_front(pose: Pose2D) -> float:
+    return pose.x + PR2_BASE.support_half_extents[0]
+
+
+def test_the_base_crawls_onto_a_placed_board_and_over_it_then_speeds_up_again() -> None:
+    costmap = _with_board()
+    follower = GuardedFollower()
+    follower.start(grid_path([(0.6, 1.5), (5.6, 1.5)]))
+    base = SimBase(Pose2D(0.6, 1.5, 0.0))
+    cmds = _drive(follower, costmap, base, 40.0)
+    assert cmds[-1].done
+    crawl = follower.guard.crawl_speed
+    assert crawl is not None
+    speeds = [(p.x, float(np.hypot(c.vx, c.vy))) for p, c in zip(base.trace[::SUBSTEPS], cmds, strict=False)]
+    on_board = [
+        v
+        for x, v in speeds
+        if BOARD_X[0] <= _support_front(Pose2D(x, 1.5, 0.0)) and x - PR2_BASE.support_half_extents[0] <= BOARD_X[1]
+    ]
+    assert on_board and max(on_board) <= crawl + 0.02, "the wheels must meet and ride the board at crawl speed"
+    assert max(v for x, v in speeds if x < 1.8) > 0.4, "far from the board the base drives at full speed"
+    assert max(v for x, v in speeds if x > 4.6) > 0.25, "past the board the base speeds up again"
+
+
+def test_without_a_crawl_speed_the_board_does_not_slow_the_base() -> None:
+    costmap = _with_board()
+    follower = GuardedFollower(guard=GuardConfig(crawl_speed=None))
+    follower.start(grid_path([(0.6, 1.5), (5.6, 1.5)]))
+    base = SimBase(Pose2D(0.6, 1.5, 0.0))
+    cmds = _drive(follower, costmap, base, 40.0)
+    assert cmds[-1].done
+    assert max(float(np.hypot(c.vx, c.vy)) for c in cmds) > 0.4
+    at_board = [
+        float(np.hypot(c.vx, c.vy)) for p, c in zip(base.trace[::SUBSTEPS], cmds, strict=False) if 3.0 < p.x < 3.5
+    ]
+    assert at_board and max(at_board) > 0.3

@@ -15,7 +15,11 @@ from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.footprint import bare_base
 from bt_envtool.skills.map.grid import GridSpec
-from bt_envtool.skills.navigation.path_clearance import free_distance_ahead, lookahead_footprint_clear
+from bt_envtool.skills.navigation.path_clearance import (
+    distance_to_traversable,
+    free_distance_ahead,
+    lookahead_footprint_clear,
+)
 
 
 def _grid_path(corners: list[tuple[float, float]], step: float = 0.05) -> list[Pose2D]:
@@ -149,3 +153,20 @@ def test_the_base_may_sweep_unscanned_floor_beside_it_but_not_drive_ahead_into_i
     sideways = [Pose2D(1.5, 1.0 + 0.01 * i, 0.0) for i in range(6)]  # 5 cm to the left, heading kept
     assert free_distance_ahead(costmap, sideways, 0, 1.0, robot_pose=robot)[1] is None
     assert free_distance_ahead(costmap, sideways, 0, 1.0)[1] is not None  # not from elsewhere
+
+
+def test_distance_to_traversable_is_where_the_wheels_support_first_reaches_a_placed_board() -> None:
+    grid = GridSpec.covering(6.0, 3.0, 0.05)
+    costmap = LayeredCostmap(grid, np.zeros(grid.shape, dtype=bool))
+    path = _grid_path([(0.5, 1.5), (5.5, 1.5)])
+    assert distance_to_traversable(costmap, path, 0, 3.0) is None, "no board anywhere"
+    gx, _ = grid.cell_centers()
+    costmap.traversable[(gx > 3.0) & (gx < 3.8)] = True
+    front = PR2_BASE.support_half_extents[0]
+    d = distance_to_traversable(costmap, path, 0, 4.0)
+    assert d is not None and d == pytest.approx(3.0 - front - 0.5, abs=0.03)
+    d_lead = distance_to_traversable(costmap, path, 0, 4.0, lead=0.1)
+    assert d_lead is not None and d_lead == pytest.approx(d - 0.1, abs=0.03)
+    assert distance_to_traversable(costmap, path, 0, 1.0) is None, "beyond the distance checked"
+    on = Pose2D(3.2, 1.5, 0.0)
+    assert distance_to_traversable(costmap, path, 54, 1.0, robot_pose=on) == 0.0, "standing on it"
