@@ -166,6 +166,12 @@ class NoPathFound(PlanningError):
     code = ErrorCode.NO_PATH_FOUND
 
 
+class ObstaclesBlockTheWay(NoPathFound):
+    """No path, but only because of obstacles the robot has seen (the static map and the
+    obstructions alone leave a way): they may move, or be seen again for what they are.
+    ``details["look_xy"]``: the first of them along the way the map leaves [m]."""
+
+
 class PlanningTimeout(PlanningError):
     code = ErrorCode.PLANNING_TIMEOUT
 

@@ -35,8 +35,8 @@ import numpy as np
 from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
-from bt_envtool.behaviours.base import Job, RobotBehaviour, result_or_error
-from bt_envtool.errors import ErrorCode, GoalOccupied, NoPathFound, SkillError
+from bt_envtool.behaviours.base import Job, RobotBehaviour, look_at, result_or_error
+from bt_envtool.errors import ErrorCode, GoalOccupied, NoPathFound, ObstaclesBlockTheWay, SkillError
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.skills.map.footprint import bare_base
@@ -102,7 +102,10 @@ class RelaxedPlan(RobotBehaviour):
         /plan/obstructions_to_resolve (tuple[int, ...]), /plan/violations (tuple[Violation, ...]).
     Failure codes: ``unreachable_goal`` (the planner's ``goal_occupied`` or
         ``no_path_found``: no configuration within the tolerance can be reached even across
-        obstructions), the planner's ``start_occupied`` and ``planning_timeout``; ``no_goal``.
+        obstructions; at once when the building's static map is why, after
+        ``obstacle_wait_s`` [s] of waiting, looking at them and replanning as the map
+        changes, when only obstacles the robot has seen block the way), the planner's
+        ``start_occupied`` and ``planning_timeout``; ``no_goal``.
     """
 
     def __init__(
@@ -111,9 +114,11 @@ class RelaxedPlan(RobotBehaviour):
         config: PlannerConfig = DEFAULT_PLANNER,
         fallback_body_radius: float | None = PR2_BASE.body_radius,
         off_path_distance: float = 0.75,
+        obstacle_wait_s: float = 15.0,
     ) -> None:
         super().__init__(name)
         self.config = config
+        self.obstacle_wait_s = obstacle_wait_s
         self.fallback_body_radius = fallback_body_radius
         self.off_path_distance = off_path_distance
         self.reads(
@@ -137,6 +142,8 @@ class RelaxedPlan(RobotBehaviour):
         self._used_config = config
         self._job_start_xy = (math.nan, math.nan)
         self._failure: tuple[tuple[int, int, tuple[float, float]], tuple[float, float], ErrorCode, str] | None = None
+        # Waiting at seen obstacles that block every way: since when [s], where to look [m], why.
+        self._blocked: tuple[float, tuple[float, float] | None, str] | None = None
 
     def update(self) -> Status:
         goal = self.read(keys.GOAL)
@@ -156,6 +163,10 @@ class RelaxedPlan(RobotBehaviour):
             self.feedback_message = f"replanning in the background ({self._job_reason})"
             return Status.SUCCESS
         plan: RelaxedPath | None = self.read(keys.PLAN)
+        if plan is None and self._blocked is not None:
+            waiting = self._still_blocked(pose, goal_xy)
+            if waiting is not None:
+                return waiting
         standing = self._standing_failure(pose, goal_xy) if plan is None else None
         if standing is not None:
             return standing
@@ -237,11 +248,42 @@ class RelaxedPlan(RobotBehaviour):
         assert error is not None
         if self._job_preempts or self.read(keys.PLAN) is None:
             self._clear()
+            if isinstance(error, ObstaclesBlockTheWay):
+                return self._wait_at_obstacles(error)
             code, message = self._failure_of(error)
             self._failure = (self._job_inputs, self._job_start_xy, code, message)
             return self.fail(code, message)
         _log.info("%s: background replan failed (%s); keeping the current plan", self.name, error)
         return None
+
+    def _wait_at_obstacles(self, error: ObstaclesBlockTheWay) -> Status:
+        """Seen obstacles block every way the map leaves: wait for them (RUNNING, looking at
+        the first) up to ``obstacle_wait_s`` of simulated time, replanning whenever the map
+        changes (a board seen while it jumped is seen flat again; a box may be taken away);
+        then ``unreachable_goal``."""
+        since = self.robot.time if self._blocked is None else self._blocked[0]
+        self._blocked = (since, error.details.get("look_xy"), str(error))
+        return self._still_blocked(self.read(keys.BASE_POSE), self._job_inputs[2], replanned=True) or Status.RUNNING
+
+    def _still_blocked(self, pose: Pose2D, goal_xy: tuple[float, float], replanned: bool = False) -> Status | None:
+        """While waiting at seen obstacles: RUNNING (looking at them) until the map changes
+        (None: replan) or the wait is over (FAILURE, ``unreachable_goal``)."""
+        assert self._blocked is not None
+        since, look_xy, why = self._blocked
+        waited = self.robot.time - since
+        if waited >= self.obstacle_wait_s:
+            self._blocked = None
+            x, y = goal_xy
+            message = f"the goal ({x:.2f}, {y:.2f}) cannot be reached: {why}, for {waited:.0f} s"
+            self._failure = (self._job_inputs, self._job_start_xy, ErrorCode.UNREACHABLE_GOAL, message)
+            return self.fail(ErrorCode.UNREACHABLE_GOAL, message)
+        now = (int(self.read(keys.MAP_VERSION, 0)), int(self.read(keys.TRAVERSABLE_VERSION, 0)), goal_xy)
+        if not replanned and now != self._job_inputs:
+            return None
+        if look_xy is not None:
+            look_at(self, pose, (look_xy[0], look_xy[1], 0.0))
+        self.feedback_message = f"seen obstacles block every way; waiting for them ({waited:.0f} s)"
+        return Status.RUNNING
 
     def _failure_of(self, error: SkillError) -> tuple[ErrorCode, str]:
         """The code and message a planning failure ends in: ``unreachable_goal`` (naming the
@@ -256,6 +298,7 @@ class RelaxedPlan(RobotBehaviour):
 
     def _adopt(self, plan: RelaxedPath, used: PlannerConfig) -> None:
         self._failure = None
+        self._blocked = None
         self._plan_inputs = self._job_inputs
         self._checked_map_version = self._job_inputs[0]
         self._used_config = used

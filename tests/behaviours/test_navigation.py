@@ -10,6 +10,7 @@ from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.navigation import AtGoal, PathIsSound, RelaxedPlan
 from bt_envtool.errors import ErrorCode
 from bt_envtool.geometry import Pose2D
+from bt_envtool.robot import JointGroup
 from bt_envtool.services import Services
 from bt_envtool.skills.map.static_map import rasterise_convex
 from tests.behaviours.fakes import FakeRobot, bump, odometry, services_for, setup, task, tick, writer
@@ -118,18 +119,57 @@ def test_an_obstruction_across_the_room_makes_the_plan_unsound() -> None:
     assert "crosses obstruction 1" in sound.feedback_message
 
 
-def test_a_failed_plan_stands_until_something_changes() -> None:
-    robot, services = FakeRobot(START), services_for()
+def _cut_in_two(services: Services) -> np.ndarray:
     wall = np.zeros(services.costmap.grid.shape, dtype=bool)
     rasterise_convex(wall, services.costmap.grid, [(2.9, 0.0), (3.1, 0.0), (3.1, 4.0), (2.9, 4.0)])
-    services.costmap.obstacles |= wall  # the room is cut in two
+    return wall
+
+
+def test_a_goal_the_building_walls_off_fails_at_once_and_stands_until_something_changes() -> None:
+    robot, services = FakeRobot(START), services_for()
+    services.costmap.static |= _cut_in_two(services)  # the room is cut in two by the map
     plan = _planned(robot, services)
     assert plan.status == Status.FAILURE
     assert writer(keys.ERROR).get(keys.ERROR).code == ErrorCode.UNREACHABLE_GOAL  # boxed in
     for _ in range(3):  # no replanning (which would be RUNNING) while nothing changed
         assert tick(plan, robot, services) == Status.FAILURE
     assert writer(keys.ERROR).get(keys.ERROR).tick == round(robot.time / 0.05) - 1  # a fresh error each tick
-    services.costmap.obstacles &= ~wall
+    bump(keys.MAP_VERSION)
+    assert tick(plan, robot, services) == Status.RUNNING  # replans on the change...
+    assert tick(plan, robot, services) == Status.FAILURE  # ...and the map still walls it off
+
+
+def test_seen_obstacles_that_block_every_way_are_waited_for_looking_at_them() -> None:
+    robot, services = FakeRobot(START), services_for()
+    wall = _cut_in_two(services)
+    services.costmap.obstacles |= wall  # seen: the map alone leaves a way
+    task(services)
+    plan = RelaxedPlan(obstacle_wait_s=5.0)
+    setup(plan, robot, services)
+    tick(plan, robot, services)
+    assert tick(plan, robot, services) == Status.RUNNING
+    assert "waiting" in plan.feedback_message
+    pan, tilt = robot._targets[JointGroup.HEAD]
+    assert abs(pan) < 0.3 and 0.3 < tilt < 0.75, "the head looks down at the wall ahead"
+    for _ in range(10):
+        assert tick(plan, robot, services) == Status.RUNNING
+    services.costmap.obstacles &= ~wall  # seen again: gone
     bump(keys.MAP_VERSION)
     assert tick(plan, robot, services) == Status.RUNNING
     assert tick(plan, robot, services) == Status.SUCCESS
+    assert writer(keys.PLAN).get(keys.PLAN).is_sound
+
+
+def test_seen_obstacles_that_stay_end_the_wait_as_unreachable_naming_them() -> None:
+    robot, services = FakeRobot(START), services_for()
+    services.costmap.obstacles |= _cut_in_two(services)
+    task(services)
+    plan = RelaxedPlan(obstacle_wait_s=2.0)
+    setup(plan, robot, services)
+    statuses = [tick(plan, robot, services) for _ in range(60)]
+    assert statuses[1] == Status.RUNNING and Status.FAILURE in statuses
+    first_failure = statuses.index(Status.FAILURE)
+    assert 2.0 / 0.05 <= first_failure <= 2.0 / 0.05 + 3, "fails when the wait is over, not before"
+    error = writer(keys.ERROR).get(keys.ERROR)
+    assert error.code == ErrorCode.UNREACHABLE_GOAL
+    assert "seen obstacles" in error.message and "(5.00, 2.00)" in error.message

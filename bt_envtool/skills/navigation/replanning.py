@@ -15,7 +15,11 @@ problem here (the global plan is optimistic); the follower stops short of it
 :func:`plan_path` falls back when the start is blocked (the robot may stand closer to
 things than the planner's margin: docked, or just after a drop): the footprint without
 its margin, then that footprint with the cells it covers where the robot stands treated
-as free (the follower still refuses to move deeper into them).
+as free (the follower still refuses to move deeper into them). When no path exists, it
+tells whether the robot's own observations are why: if the static map and the
+obstructions alone leave a way, it raises
+:class:`~bt_envtool.errors.ObstaclesBlockTheWay` (with the first seen obstacle along that
+way), else the planner's own error (the goal is unreachable in the building itself).
 
 Units: metres, seconds.
 """
@@ -30,7 +34,7 @@ from typing import Protocol
 
 import numpy as np
 
-from bt_envtool.errors import StartOccupied
+from bt_envtool.errors import GoalOccupied, NoPathFound, ObstaclesBlockTheWay, StartOccupied
 from bt_envtool.geometry import Pose2D
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.footprint import Footprint, footprint_cells
@@ -160,6 +164,65 @@ def plan_path(
     made it (check the path with that one). Records the call's wall time as
     ``<timing_name>_open`` (sound result) or ``_blocked`` (crosses an obstruction)."""
     t0 = time.perf_counter()
+    try:
+        plan, used = _plan_with_fallbacks(costmap, start, goal_xy, config, fallback_body_radius, goal_yaw)
+    except (GoalOccupied, NoPathFound) as exc:
+        _raise_if_seen_obstacles_block(costmap, start, goal_xy, config, fallback_body_radius, goal_yaw, exc)
+        raise
+    if timings is not None:
+        timings.record(f"{timing_name}_{'open' if plan.is_sound else 'blocked'}", time.perf_counter() - t0)
+    return plan, used
+
+
+def _raise_if_seen_obstacles_block(
+    costmap: LayeredCostmap,
+    start: Pose2D,
+    goal_xy: tuple[float, float],
+    config: PlannerConfig,
+    fallback_body_radius: float | None,
+    goal_yaw: float | None,
+    exc: GoalOccupied | NoPathFound,
+) -> None:
+    """Raise :class:`ObstaclesBlockTheWay` when the costmap without its seen obstacles has a
+    path (the static map and the obstructions leave a way); return otherwise."""
+    if isinstance(exc, ObstaclesBlockTheWay) or not costmap.obstacles.any():
+        return
+    bare = costmap.copy()
+    bare.obstacles[:] = False
+    try:
+        plan, used = _plan_with_fallbacks(bare, start, goal_xy, config, fallback_body_radius, goal_yaw)
+    except (GoalOccupied, NoPathFound, StartOccupied):
+        return
+    reach = (used.footprint.circumradius if used.footprint is not None else used.body_radius) + costmap.grid.resolution
+    look = _first_obstacle_along(costmap, plan.poses, reach)
+    where = "" if look is None else f" (the first at ({look[0]:.2f}, {look[1]:.2f}))"
+    raise ObstaclesBlockTheWay(f"{exc}; seen obstacles block the only ways{where}", look_xy=look) from exc
+
+
+def _first_obstacle_along(costmap: LayeredCostmap, path: Sequence[Pose2D], reach: float) -> tuple[float, float] | None:
+    """The seen-obstacle cell [m] within ``reach`` of the earliest pose along ``path``."""
+    xs, ys = costmap.grid.cell_centers()
+    cells = np.column_stack([xs[costmap.obstacles], ys[costmap.obstacles]])
+    if len(cells) == 0 or not path:
+        return None
+    xy = np.array([(p.x, p.y) for p in path])
+    for i in range(len(xy)):
+        d = np.hypot(cells[:, 0] - xy[i, 0], cells[:, 1] - xy[i, 1])
+        if d.min() <= reach:
+            j = int(np.argmin(d))
+            return float(cells[j, 0]), float(cells[j, 1])
+    return None
+
+
+def _plan_with_fallbacks(
+    costmap: LayeredCostmap,
+    start: Pose2D,
+    goal_xy: tuple[float, float],
+    config: PlannerConfig,
+    fallback_body_radius: float | None,
+    goal_yaw: float | None,
+) -> tuple[RelaxedPath, PlannerConfig]:
+    """:func:`plan_relaxed` with the start-blocked fallbacks of :func:`plan_path`."""
     used = config
     try:
         plan = plan_relaxed(costmap, start, goal_xy, config, goal_yaw)
@@ -176,6 +239,4 @@ def plan_path(
                 raise
             used = replace(config, body_radius=fallback_body_radius)
             plan = plan_relaxed(costmap, start, goal_xy, used)
-    if timings is not None:
-        timings.record(f"{timing_name}_{'open' if plan.is_sound else 'blocked'}", time.perf_counter() - t0)
     return plan, used
