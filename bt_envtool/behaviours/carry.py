@@ -16,11 +16,17 @@ from bt_envtool.behaviours.base import Job, RobotBehaviour, look_at, result_or_e
 from bt_envtool.behaviours.motion import GraspedObject, box_estimate, to_world_box
 from bt_envtool.errors import ErrorCode, NoPathFound, ObjectSlipped
 from bt_envtool.geometry import Pose2D
-from bt_envtool.robot import GRIPPERS
+from bt_envtool.robot import ARMS, GRIPPERS, JointGroup
 from bt_envtool.skills.manipulation.grasp_stance import object_cells
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.footprint import Footprint, loaded_base
-from bt_envtool.skills.navigation.carry_planning import CarryRoute, load_polygon, plan_carry_route
+from bt_envtool.skills.navigation.carry_planning import (
+    CarryRoute,
+    arms_floor_points,
+    load_polygon,
+    loaded_outline,
+    plan_carry_route,
+)
 from bt_envtool.skills.navigation.guarded_following import GuardConfig, GuardedFollower
 from bt_envtool.skills.navigation.path_following import FollowerConfig
 from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig
@@ -89,7 +95,18 @@ class PlanCarry(RobotBehaviour):
         if held is None or crossing is None:
             return
         b = held.box_base
-        footprint = loaded_base(load_polygon(b.size[0], b.size[1], b.center[0]), CARRY_MARGIN)
+        torso = float(self.robot.joint_positions(JointGroup.TORSO)[0])
+        arms = arms_floor_points(self.robot.kinematics, {g: self.robot.joint_positions(g) for g in ARMS}, torso)
+        load = loaded_outline(load_polygon(b.size[0], b.size[1], b.center[0]), arms)
+        footprint = loaded_base(load, CARRY_MARGIN)
+        _log.info(
+            "%s: the load with the arms holding it spans x [%.2f, %.2f], y [%.2f, %.2f] m (base frame)",
+            self.name,
+            load[:, 0].min(),
+            load[:, 0].max(),
+            load[:, 1].min(),
+            load[:, 1].max(),
+        )
         costmap: LayeredCostmap = self.read(keys.COSTMAP)
         exempt = object_cells(costmap.grid, box_estimate(held.candidate), 0.1)  # its old place and support
         self._goal = drop_pose_for(crossing, held.object_ahead - self.drop_offset)

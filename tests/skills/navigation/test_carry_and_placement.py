@@ -14,7 +14,12 @@ from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.footprint import loaded_base
 from bt_envtool.skills.map.grid import GridSpec
 from bt_envtool.skills.map.static_map import rasterise_convex
-from bt_envtool.skills.navigation.carry_planning import load_polygon, plan_carry_route
+from bt_envtool.skills.navigation.carry_planning import (
+    arms_floor_points,
+    load_polygon,
+    loaded_outline,
+    plan_carry_route,
+)
 from bt_envtool.skills.navigation.footprint_space import build_footprint_space
 from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig
 from bt_envtool.skills.perception.placement_check import (
@@ -24,6 +29,7 @@ from bt_envtool.skills.perception.placement_check import (
     observe_placed_object,
     traversable_polygon,
 )
+from tests.skills.manipulation.planar_arms import LEFT, RIGHT, PlanarArms
 
 RES = 0.05
 
@@ -192,3 +198,17 @@ def test_a_drop_pose_where_the_loaded_robot_does_not_fit_is_refused():
     cm = _building()
     with pytest.raises(UnreachableDropPose, match=r"drop pose \(11\.50, 6\.00\)"):
         plan_carry_route(cm, Pose2D(8.0, 6.0, 0.0), Pose2D(11.5, 6.0, 0.0), FOOT, PLANNER)
+
+
+def test_the_loaded_outline_holds_the_arms_that_stand_out_beside_the_load() -> None:
+    arms = PlanarArms()
+    sideways = {LEFT: np.array([math.pi / 2, 0.0, 0.0]), RIGHT: np.array([-math.pi / 2, 0.0, 0.0])}
+    points = arms_floor_points(arms, sideways, 0.0)  # type: ignore[arg-type]
+    assert points[:, 1].max() > 0.3 + 0.85, "the left arm reaches 0.9 m out from its mount"
+    load = load_polygon(0.6, 0.4, 0.7)
+    outline = loaded_outline(load, points)
+    assert outline[:, 1].max() == pytest.approx(points[:, 1].max(), abs=2e-3)
+    assert outline[:, 1].min() == pytest.approx(points[:, 1].min(), abs=2e-3)
+    assert outline[:, 0].max() == pytest.approx(load[:, 0].max(), abs=2e-3), "the load's far edge is still the front"
+    bare = loaded_outline(load, None)
+    assert bare[:, 1].max() == pytest.approx(load[:, 1].max(), abs=1e-6)
