@@ -35,6 +35,8 @@ class ErrorCode(enum.StrEnum):
     ``start_occupied``          the start pose is blocked (final)
     ``goal_occupied``           the goal is blocked (final)
     ``no_path_found``           no path, not even across obstructions (final)
+    ``obstacles_block_the_way`` no path, only because of obstacles the robot has seen (the
+                                map and the obstructions alone leave a way): may change
     ``planning_timeout``        the planner's time budget ran out
     ``manipulation_error``      base manipulation failure (never raised bare)
     ``invalid_candidate``       the object cannot be pinched (degenerate, out of reach) or
@@ -84,6 +86,7 @@ class ErrorCode(enum.StrEnum):
     START_OCCUPIED = "start_occupied"
     GOAL_OCCUPIED = "goal_occupied"
     NO_PATH_FOUND = "no_path_found"
+    OBSTACLES_BLOCK_THE_WAY = "obstacles_block_the_way"
     PLANNING_TIMEOUT = "planning_timeout"
     MANIPULATION_ERROR = "manipulation_error"
     INVALID_CANDIDATE = "invalid_candidate"
@@ -170,6 +173,8 @@ class ObstaclesBlockTheWay(NoPathFound):
     """No path, but only because of obstacles the robot has seen (the static map and the
     obstructions alone leave a way): they may move, or be seen again for what they are.
     ``details["look_xy"]``: the first of them along the way the map leaves [m]."""
+
+    code = ErrorCode.OBSTACLES_BLOCK_THE_WAY
 
 
 class PlanningTimeout(PlanningError):

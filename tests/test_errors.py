@@ -24,6 +24,7 @@ REPORTED_STRINGS = {
     "start_occupied",
     "goal_occupied",
     "no_path_found",
+    "obstacles_block_the_way",
     "planning_timeout",
     "manipulation_error",
     "invalid_candidate",

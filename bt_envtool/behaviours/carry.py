@@ -26,6 +26,7 @@ from bt_envtool.skills.navigation.carry_planning import (
     load_polygon,
     loaded_outline,
     plan_carry_route,
+    slide_drop_pose,
 )
 from bt_envtool.skills.navigation.guarded_following import GuardConfig, GuardedFollower
 from bt_envtool.skills.navigation.path_following import FollowerConfig
@@ -67,9 +68,15 @@ class PlanCarry(RobotBehaviour):
     planner; the loaded robot turns where its swept footprint fits, never across an
     obstruction, and ends at the exact drop heading).
 
+    Where the loaded robot (its load and the arms holding it) does not fit at the drop pose,
+    the crossing slides sideways along the obstruction to the nearest place where it does
+    (:func:`~bt_envtool.skills.navigation.carry_planning.slide_drop_pose`).
+
     Inputs: /manipulation/held (GraspedObject), /manipulation/crossing_pose (Pose2D),
-        /map/costmap, /perception/base_pose.
-    Outputs: /manipulation/carry_route (CarryRoute), /manipulation/drop_pose (Pose2D).
+        /map/costmap, /perception/base_pose, /manipulation/violation,
+        /perception/obstructions.
+    Outputs: /manipulation/carry_route (CarryRoute), /manipulation/drop_pose (Pose2D),
+        /manipulation/crossing_pose (slid), /manipulation/drop_slide (float) [m].
     Failure codes: ``no_carry_route`` (no route without crossing an obstruction; the
         tool-use loop may try again, where the task's own ``no_path_found`` is final),
         ``unreachable_drop_pose``, ``start_occupied``, ``planning_timeout``, ``no_held_object``.
@@ -84,10 +91,12 @@ class PlanCarry(RobotBehaviour):
         # Unscanned floor is planned through optimistically, as for the global plan;
         # CarryToCrossing stops short of it and looks (over the board) until it is seen.
         self.planner = planner or PlannerConfig(unscanned_is_lethal=False, time_budget_s=20.0)
-        self.reads(keys.HELD, keys.CROSSING_POSE, keys.COSTMAP, keys.BASE_POSE)
-        self.writes(keys.CARRY_ROUTE, keys.DROP_POSE)
+        self.reads(keys.HELD, keys.CROSSING_POSE, keys.COSTMAP, keys.BASE_POSE, keys.VIOLATION, keys.OBSTRUCTIONS)
+        self.writes(keys.CARRY_ROUTE, keys.DROP_POSE, keys.CROSSING_POSE, keys.DROP_SLIDE)
         self._job: Job[CarryRoute] = Job()
         self._goal: Pose2D | None = None
+        self._crossing: Pose2D | None = None
+        self._slide = 0.0
 
     def initialise(self) -> None:
         held: GraspedObject | None = self.read(keys.HELD)
@@ -110,6 +119,8 @@ class PlanCarry(RobotBehaviour):
         costmap: LayeredCostmap = self.read(keys.COSTMAP)
         exempt = object_cells(costmap.grid, box_estimate(held.candidate), 0.1)  # its old place and support
         self._goal = drop_pose_for(crossing, held.object_ahead - self.drop_offset)
+        self._crossing, self._slide = crossing, 0.0
+        self._slide_if_it_does_not_fit(costmap, footprint, exempt)
         self._job.start(
             self.services,
             _plan_carry_job,
@@ -119,6 +130,29 @@ class PlanCarry(RobotBehaviour):
             footprint,
             self.planner,
             exempt,
+        )
+
+    def _slide_if_it_does_not_fit(self, costmap: LayeredCostmap, footprint: Footprint, exempt: np.ndarray) -> None:
+        """Where the loaded robot does not fit at the drop pose, slide the crossing sideways
+        along the obstruction to the nearest place where it does (``slide_drop_pose``)."""
+        assert self._goal is not None and self._crossing is not None
+        violation = self.read(keys.VIOLATION)
+        track = next(
+            (t for t in self.read(keys.OBSTRUCTIONS, []) if violation and t.report_id == violation.obstruction_id),
+            None,
+        )
+        if track is None:
+            return
+        slide = slide_drop_pose(costmap, footprint, self._goal, track.polygon, load_exempt=exempt)
+        if not slide:
+            return
+        nx, ny = -math.sin(self._goal.yaw), math.cos(self._goal.yaw)
+        self._goal = Pose2D(self._goal.x + slide * nx, self._goal.y + slide * ny, self._goal.yaw)
+        c = self._crossing
+        self._crossing = Pose2D(c.x + slide * nx, c.y + slide * ny, c.yaw)
+        self._slide = slide
+        _log.info(
+            "%s: the loaded robot does not fit at the drop pose; the crossing slides %.2f m sideways", self.name, slide
         )
 
     def update(self) -> Status:
@@ -136,6 +170,8 @@ class PlanCarry(RobotBehaviour):
         assert route is not None
         self.write(keys.CARRY_ROUTE, route)
         self.write(keys.DROP_POSE, self._goal)
+        self.write(keys.CROSSING_POSE, self._crossing)
+        self.write(keys.DROP_SLIDE, self._slide)
         self.feedback_message = f"carry route: {route.length_m:.1f} m, {route.turns_in_place} turn(s) in place"
         return Status.SUCCESS
 

@@ -39,7 +39,7 @@ class RefineDropPose(RobotBehaviour):
 
     Inputs: /manipulation/violation, /perception/obstructions, /manipulation/held,
         /manipulation/crossing_pose, /manipulation/drop_pose, /map/costmap,
-        /perception/base_velocity.
+        /perception/base_velocity, /manipulation/drop_slide.
     Outputs: /manipulation/query, /manipulation/crossing_pose, /manipulation/drop_pose.
     Failure codes: ``obstruction_grew`` (the held object is now too short or too narrow for
         it), ``manipulation_timeout`` (the move took over ``budget_s``).
@@ -65,6 +65,7 @@ class RefineDropPose(RobotBehaviour):
             keys.DROP_POSE,
             keys.COSTMAP,
             keys.BASE_VELOCITY,
+            keys.DROP_SLIDE,
         )
         self.writes(keys.QUERY, keys.CROSSING_POSE, keys.DROP_POSE)
         self._moving = False
@@ -95,6 +96,8 @@ class RefineDropPose(RobotBehaviour):
             )
             return
         new = query.crossing_pose
+        slide = float(self.read(keys.DROP_SLIDE, 0.0))  # PlanCarry slid the crossing sideways: keep it
+        new = Pose2D(new.x - slide * np.sin(new.yaw), new.y + slide * np.cos(new.yaw), new.yaw)
         self.write(keys.CROSSING_POSE, new)
         shift = np.array([new.x - old.x, new.y - old.y])
         pose = self.robot.base_pose()

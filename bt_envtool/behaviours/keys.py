@@ -134,6 +134,7 @@ HELD = "/manipulation/held"
 GRASP_FAILURES = "/manipulation/grasp_failures"
 CARRY_ROUTE = "/manipulation/carry_route"
 DROP_POSE = "/manipulation/drop_pose"
+DROP_SLIDE = "/manipulation/drop_slide"  # [m] the crossing slid sideways (left +) so that the loaded robot fits
 PLACED = "/manipulation/placed"
 
 

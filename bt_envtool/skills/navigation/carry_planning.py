@@ -14,6 +14,10 @@ The robot has just docked at the object's support, closer than the planner's mar
 allows: when the start is blocked, the route first backs straight out to the nearest pose
 behind it where the footprint fits.
 
+Where the loaded robot does not fit at the drop pose (a crossing beside a wall, the elbows
+holding a wide board), :func:`slide_drop_pose` slides the crossing sideways, along the
+obstruction's edge, to the nearest place where it fits and the crossing is no longer.
+
 Units: metres, radians. Poses in the world frame; footprint polygons in the base frame.
 """
 
@@ -166,3 +170,50 @@ def load_polygon(length: float, width: float, ahead: float, hand_clearance: floa
     ``ahead`` of the base centre, ``width`` across plus the hands outside its edges [m]."""
     hx, hy = length / 2, width / 2 + hand_clearance
     return np.array([[ahead - hx, -hy], [ahead + hx, -hy], [ahead + hx, hy], [ahead - hx, hy]])
+
+
+def chord_length(polygon: FloatArray, point: tuple[float, float], yaw: float) -> float:
+    """The length [m] of the line through ``point`` at heading ``yaw`` [rad] from where it
+    first enters the polygon to where it last leaves it (0 when it misses)."""
+    p = np.asarray(polygon, dtype=float)
+    u = np.array([math.cos(yaw), math.sin(yaw)])
+    n = np.array([-u[1], u[0]])
+    rel = p - np.asarray(point, dtype=float)
+    side, along = rel @ n, rel @ u
+    ts = []
+    for i in range(len(p)):
+        j = (i + 1) % len(p)
+        if (side[i] > 0.0) == (side[j] > 0.0):
+            continue
+        f = side[i] / (side[i] - side[j])
+        ts.append(along[i] + f * (along[j] - along[i]))
+    return float(max(ts) - min(ts)) if len(ts) >= 2 else 0.0
+
+
+def slide_drop_pose(
+    costmap: LayeredCostmap,
+    footprint: Footprint,
+    drop: Pose2D,
+    obstruction: FloatArray,
+    max_slide: float = 0.6,
+    step: float = 0.05,
+    length_slack: float = 0.01,
+    load_exempt: BoolGrid | None = None,
+) -> float | None:
+    """The sideways slide [m] (left of the drop heading positive) of the drop pose to the
+    nearest place within ``max_slide`` where the loaded ``footprint`` fits (unscanned floor
+    not lethal, as the carry planner has it) and the crossing of the ``obstruction``
+    polygon is no longer than at the drop pose itself (+ ``length_slack``): 0 when it fits
+    where it is, None when it fits nowhere within reach."""
+    if pose_is_free(costmap, footprint, drop, unscanned_is_lethal=False, load_exempt=load_exempt):
+        return 0.0
+    n = np.array([-math.sin(drop.yaw), math.cos(drop.yaw)])
+    limit = chord_length(obstruction, (drop.x, drop.y), drop.yaw) + length_slack
+    for k in range(1, int(max_slide / step + 1e-9) + 1):
+        for slide in (k * step, -k * step):
+            pose = Pose2D(drop.x + slide * n[0], drop.y + slide * n[1], drop.yaw)
+            if not 0.0 < chord_length(obstruction, (pose.x, pose.y), pose.yaw) <= limit:
+                continue
+            if pose_is_free(costmap, footprint, pose, unscanned_is_lethal=False, load_exempt=load_exempt):
+                return slide
+    return None

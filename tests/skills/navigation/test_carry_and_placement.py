@@ -16,9 +16,11 @@ from bt_envtool.skills.map.grid import GridSpec
 from bt_envtool.skills.map.static_map import rasterise_convex
 from bt_envtool.skills.navigation.carry_planning import (
     arms_floor_points,
+    chord_length,
     load_polygon,
     loaded_outline,
     plan_carry_route,
+    slide_drop_pose,
 )
 from bt_envtool.skills.navigation.footprint_space import build_footprint_space
 from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig
@@ -212,3 +214,26 @@ def test_the_loaded_outline_holds_the_arms_that_stand_out_beside_the_load() -> N
     assert outline[:, 0].max() == pytest.approx(load[:, 0].max(), abs=2e-3), "the load's far edge is still the front"
     bare = loaded_outline(load, None)
     assert bare[:, 1].max() == pytest.approx(load[:, 1].max(), abs=1e-6)
+
+
+def test_chord_length_spans_first_entry_to_last_exit() -> None:
+    square = rectangle_corners((0.0, 0.0), (1.0, 2.0), 0.0)
+    assert chord_length(square, (-3.0, 0.5), 0.0) == pytest.approx(1.0)
+    assert chord_length(square, (0.0, 0.0), math.pi / 2) == pytest.approx(2.0)
+    assert chord_length(square, (0.0, 1.5), 0.0) == 0.0, "misses"
+
+
+def test_a_drop_pose_beside_a_wall_slides_along_the_hole_to_where_the_loaded_robot_fits() -> None:
+    grid = GridSpec.covering(8.0, 4.0, 0.05)
+    static = np.zeros(grid.shape, dtype=bool)
+    rasterise_convex(static, grid, rectangle_corners((4.0, 3.5), (8.0, 0.2), 0.0))  # a wall at y 3.4-3.6
+    costmap = LayeredCostmap(grid, static)
+    costmap.scanned[:] = True
+    hole = rectangle_corners((5.0, 2.0), (0.5, 3.0), 0.0)  # across y 0.5-3.5
+    footprint = loaded_base(load_polygon(1.0, 1.0, 0.88), 0.05)
+    drop = Pose2D(5.0 - 0.88, 3.0, 0.0)  # the board would reach y 3.56: into the wall
+    slide = slide_drop_pose(costmap, footprint, drop, hole)
+    assert slide is not None and -0.6 <= slide < -0.1, "slides away from the wall, not more than needed"
+    assert slide_drop_pose(costmap, footprint, Pose2D(drop.x, 2.0, 0.0), hole) == 0.0, "fits: stays"
+    narrow = rectangle_corners((5.0, 3.1), (0.5, 0.6), 0.0)  # a hole only by the wall: sliding leaves it
+    assert slide_drop_pose(costmap, footprint, drop, narrow) is None
