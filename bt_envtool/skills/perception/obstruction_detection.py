@@ -162,7 +162,12 @@ class DetectionConfig:
     Attributes:
         stride: find components on every ``stride``-th pixel in each direction (2 keeps
             a 640x480 SAPIEN frame at ~3-6 ms); outlines are measured at full resolution.
-        max_range: ignore points farther than this along the optical axis [m].
+        max_range: ignore points farther than this along the optical axis [m]. 4 m, a
+            Kinect's rated range: beyond it the depth noise (sigma 2.6 cm at 4 m, 6 cm at
+            6 m, along the ray; disparity steps of 4.6 cm at 4 m) puts whole bands of
+            floor pixels below the hole threshold at the grazing angles there, and the
+            track's union of per-frame outlines kept those bands: a 0.55 m hole measured
+            0.66-0.70 m long in a run with the noise on (spill_then_hole).
         opening_px: side of the square kernel of the morphological opening [sampled px];
             1 disables it.
         full_confidence_pixels: pixel count at which the size factor reaches ~63 %.
@@ -171,7 +176,7 @@ class DetectionConfig:
     hole: HoleClassConfig = field(default_factory=HoleClassConfig)
     spill: SpillClassConfig = field(default_factory=SpillClassConfig)
     stride: int = 2
-    max_range: float = 8.0
+    max_range: float = 4.0
     opening_px: int = 3
     full_confidence_pixels: float = 150.0
 

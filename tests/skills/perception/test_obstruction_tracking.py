@@ -156,7 +156,8 @@ def test_driving_towards_a_hole_reports_it_once_it_stops_growing() -> None:
     scene = Scene(pits=[pit], boxes=room_walls(12.0, 8.0))
     tracker = ObstructionTracker(TrackerConfig(stable_frames=3, report_distance=1.0))
     reported_at = None
-    for stamp, x in enumerate(np.arange(0.5, 3.0, 0.3)):
+    # (from 2.9 m to the near edge: within the detection range of 4 m along the optical axis)
+    for stamp, x in enumerate(np.arange(1.1, 3.0, 0.3)):
         base = (float(x), 6.0)
         frame = head_view(scene, base, (float(x) + 2.2, 6.0, 0.0), stamp=float(stamp))
         (track,) = tracker.update(detect_obstructions(frame), base, float(stamp))
