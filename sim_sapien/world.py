@@ -65,10 +65,23 @@ class WorldConfig:
     pr2: PR2Config = field(default_factory=PR2Config)
 
 
-def create_scene(timestep: float) -> sapien.Scene:
-    """A SAPIEN scene, or :class:`RenderingUnavailable` with a useful message."""
+def cuda_render_device() -> sapien.Device | None:
+    """A CUDA GPU SAPIEN can render on, or None (then SAPIEN picks its Vulkan device: on the
+    CPU-only machines, lavapipe)."""
     try:
-        scene = sapien.Scene()
+        device = sapien.Device("cuda")
+    except RuntimeError:  # "failed to find device": no CUDA GPU that Vulkan sees
+        return None
+    return device if device.can_render() else None
+
+
+def create_scene(timestep: float) -> sapien.Scene:
+    """A SAPIEN scene (PhysX on the CPU; rendering on a CUDA GPU when there is one, see
+    :func:`cuda_render_device`), or :class:`RenderingUnavailable` with a useful message."""
+    try:
+        device = cuda_render_device()
+        render = sapien.render.RenderSystem(device) if device is not None else sapien.render.RenderSystem()
+        scene = sapien.Scene([sapien.physx.PhysxCpuSystem(), render])
     except RuntimeError as exc:
         if "rendering device" in str(exc) or "Vulkan" in str(exc) or "vk" in str(exc).lower():
             raise RenderingUnavailable(
@@ -78,7 +91,15 @@ def create_scene(timestep: float) -> sapien.Scene:
             ) from exc
         raise
     scene.set_timestep(timestep)
+    _log.info("SAPIEN renders on %s", render_device_name(scene))
     return scene
+
+
+def render_device_name(scene: sapien.Scene) -> str:
+    """The device ``scene`` renders on, e.g. ``"llvmpipe (LLVM 15.0.6, 256 bits)"`` (CPU) or
+    ``"cuda:0 NVIDIA H100 80GB HBM3"``."""
+    device = scene.render_system.device
+    return f"cuda:{device.cuda_id} {device.name}" if device.is_cuda() else str(device.name)
 
 
 def _render_material(color: RGB, roughness: float = 0.8) -> sapien.render.RenderMaterial:
