@@ -91,8 +91,12 @@ def camera_points(depth: FloatImage, intrinsics: CameraIntrinsics) -> FloatImage
     h, w = depth.shape
     u = (np.arange(w, dtype=np.float32) + 0.5 - intrinsics.cx) / intrinsics.fx
     v = (np.arange(h, dtype=np.float32) + 0.5 - intrinsics.cy) / intrinsics.fy
-    z = depth.astype(np.float32)
-    return np.stack([u[None, :] * z, v[:, None] * z, z], axis=-1)
+    z = np.asarray(depth, dtype=np.float32)
+    out = np.empty((h, w, 3), dtype=np.float32)  # written in place: no per-axis temporaries
+    np.multiply(u[None, :], z, out=out[..., 0])
+    np.multiply(v[:, None], z, out=out[..., 1])
+    out[..., 2] = z
+    return out
 
 
 def world_points(depth: FloatImage, intrinsics: CameraIntrinsics, camera_to_world: NDArray[np.float64]) -> FloatImage:
