@@ -3,10 +3,10 @@
 The shader is chosen per camera (the ``shader_dir`` of
 :class:`sapien.render.RenderCameraComponent`; ``sapien.render.set_camera_shader_dir`` only
 sets the default for cameras created after it, for all of them). The head camera renders
-with SAPIEN's ``minimal`` shader: one forward pass that lights the same way as the
-``default`` deferred one (same lights, same BRDF, no shadows here since no light casts
-any) and writes colour and the camera-frame position in integer millimetres, read back as
-RGBA8 and int16 (a quarter and a half of the default's float32 buffers). Its frames mean
+with SAPIEN's ``minimal`` shader: one forward pass that lights the scene with the same
+light functions as the ``default`` deferred one (no shadow pass: no light here casts
+shadows) and writes colour and the camera-frame position in integer millimetres, read
+back as RGBA8 and int16 (a quarter and a half of the 32-bit buffers' bytes). Its frames mean
 the same as the default shader's: :meth:`HeadCamera.capture` converts them (the position
 to metres at the centre of its 1 mm bin, so within 0.5 mm of the exact one; the empty
 background to the default's colour, the ambient light). ``tests/sim/test_head_camera.py``
@@ -73,9 +73,9 @@ def background_rgb(ambient: FloatArray) -> NDArray[np.uint8]:
 class CameraConfig:
     """A Kinect-like head camera, mounted on ``mount_link`` looking along its +x.
 
-    ``shader``: ``"minimal"`` (the default; 27-29 ms a 640x480 frame on lavapipe against
-    42-47 ms, see ``benchmarks/sim_speed.py``) or SAPIEN's ``"default"``; both give the
-    same frames to within 0.5 mm of depth and one colour level.
+    ``shader``: ``"minimal"`` (the default: a 640x480 head frame in 0.55-0.65 of the time
+    the ``default`` shader takes on lavapipe, ``benchmarks/sim_speed.py``) or SAPIEN's
+    ``"default"``; both give the same frames to within 0.5 mm of depth and one colour level.
     """
 
     width: int = HEAD_CAMERA_WIDTH
