@@ -16,7 +16,8 @@ typo is an ``AttributeError`` at import, not a silent new key.
     base_pose (Pose2D, odometry this tick), base_velocity (ndarray (3,): vx, vy [m/s] base
     frame, wz [rad/s]), stamp ([s] simulated time of this tick), frame (CameraFrame | None,
     the latest head frame), frame_seq (int, frames captured), self_filter
-    (list[OrientedBox], world boxes around the robot for that frame), observations
+    (list[OrientedBox], world boxes around the robot for that frame), frame_points
+    (FramePoints, that frame's per-pixel cells and self-filter mask), observations
     (list[ObstructionObservation] in that frame), obstructions (list[TrackedObstruction],
     reported ones), obstructions_version (int, the tracker's version), candidates
     (list[Candidate], present ones), candidates_version (int), clusters
@@ -78,6 +79,7 @@ STAMP = "/perception/stamp"
 FRAME = "/perception/frame"
 FRAME_SEQ = "/perception/frame_seq"
 SELF_FILTER = "/perception/self_filter"
+FRAME_POINTS = "/perception/frame_points"
 OBSERVATIONS = "/perception/observations"
 OBSTRUCTIONS = "/perception/obstructions"
 OBSTRUCTIONS_VERSION = "/perception/obstructions_version"

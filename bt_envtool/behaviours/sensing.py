@@ -24,6 +24,7 @@ from bt_envtool.skills.map.kernels import disc_cells
 from bt_envtool.skills.perception.boxes import OrientedBox
 from bt_envtool.skills.perception.clusters import ClusterConfig, find_object_clusters
 from bt_envtool.skills.perception.depth_filter import DepthFilterConfig, filter_depth_frame
+from bt_envtool.skills.perception.frame_points import FramePoints, prepare_frame_points
 from bt_envtool.skills.perception.observations import ObjectCluster
 from bt_envtool.skills.perception.obstruction_detection import DetectionConfig, detect_obstructions
 from bt_envtool.skills.perception.scanned_space import ScanConfig, update_scanned_space
@@ -67,6 +68,8 @@ class CaptureHeadFrame(RobotBehaviour):
         /perception/frame_seq (int): frames captured so far.
         /perception/self_filter (list[OrientedBox]): world boxes around the robot's own
             body (and what it carries) for that frame; perception ignores points inside.
+        /perception/frame_points (FramePoints): that frame's per-pixel map cells and
+            self-filter hits, prepared once for the three perception skills.
     """
 
     def __init__(
@@ -80,7 +83,7 @@ class CaptureHeadFrame(RobotBehaviour):
         self._lost = 0
         self._ticks = 0
         self.reads(keys.HELD_OBJECT_BOX)
-        self.writes(keys.FRAME, keys.FRAME_SEQ, keys.SELF_FILTER)
+        self.writes(keys.FRAME, keys.FRAME_SEQ, keys.SELF_FILTER, keys.FRAME_POINTS)
 
     def update(self) -> Status:
         due = self._ticks % self.every_n_ticks == 0
@@ -106,7 +109,10 @@ class CaptureHeadFrame(RobotBehaviour):
             {g: r.joint_positions(g) for g in ARMS},
             float(r.joint_positions(JointGroup.TORSO)[0]),
         )
-        self.write(keys.SELF_FILTER, robot_self_filter(frame.base_pose, carried=carried) + arms)
+        boxes = robot_self_filter(frame.base_pose, carried=carried) + arms
+        self.write(keys.SELF_FILTER, boxes)
+        with self.services.timings.measure("frame_points"):
+            self.write(keys.FRAME_POINTS, prepare_frame_points(frame, self.services.costmap.grid, boxes))
         seq = self.increment(keys.FRAME_SEQ)
         self.feedback_message = f"frame {seq} at t={frame.stamp:.2f} s"
         return Status.SUCCESS
@@ -117,7 +123,7 @@ class _FrameConsumer(RobotBehaviour):
 
     def __init__(self, name: str) -> None:
         super().__init__(name)
-        self.reads(keys.FRAME, keys.FRAME_SEQ, keys.SELF_FILTER, keys.BASE_POSE)
+        self.reads(keys.FRAME, keys.FRAME_SEQ, keys.SELF_FILTER, keys.FRAME_POINTS, keys.BASE_POSE)
         self._seen_seq = 0
 
     def new_frame(self) -> CameraFrame | None:
@@ -130,6 +136,11 @@ class _FrameConsumer(RobotBehaviour):
 
     def self_filter(self) -> list[OrientedBox]:
         return list(self.read(keys.SELF_FILTER, []))
+
+    def frame_points(self) -> FramePoints | None:
+        """The prepared points of the latest frame (the skills check that they match)."""
+        points: FramePoints | None = self.read(keys.FRAME_POINTS)
+        return points
 
 
 class TrackObstructions(_FrameConsumer):
@@ -157,7 +168,9 @@ class TrackObstructions(_FrameConsumer):
             self.feedback_message = f"{len(tracker.reported())} reported (no new frame)"
             return Status.SUCCESS
         with self.services.timings.measure("obstruction_detection"):
-            observations = detect_obstructions(frame, self.detection, exclude=self.self_filter())
+            observations = detect_obstructions(
+                frame, self.detection, exclude=self.self_filter(), points=self.frame_points()
+            )
         before = tracker.version
         tracker.update(observations, frame.base_pose.xy, frame.stamp)
         reported = tracker.reported()
@@ -217,7 +230,9 @@ class UpdateScannedSpace(_FrameConsumer):
             self.feedback_message = f"{int(costmap.scanned.sum())} cells scanned (no new frame)"
             return Status.SUCCESS
         with self.services.timings.measure("scanned_space"):
-            change = update_scanned_space(costmap, frame, self.scan, exclude=self.self_filter())
+            change = update_scanned_space(
+                costmap, frame, self.scan, exclude=self.self_filter(), points=self.frame_points()
+            )
         if change.obstacles_added or change.obstacles_cleared:
             self.increment(keys.MAP_VERSION)
         if change.newly_scanned:
@@ -231,10 +246,15 @@ class UpdateScannedSpace(_FrameConsumer):
 
 
 def _cluster_view(
-    frame: CameraFrame, grid: GridSpec, static: np.ndarray, config: ClusterConfig, exclude: list[OrientedBox]
+    frame: CameraFrame,
+    grid: GridSpec,
+    static: np.ndarray,
+    config: ClusterConfig,
+    exclude: list[OrientedBox],
+    points: FramePoints | None,
 ) -> tuple[list[ObjectCluster], float]:
     t0 = time.perf_counter()
-    clusters = find_object_clusters(frame, grid, static, config, exclude)
+    clusters = find_object_clusters(frame, grid, static, config, exclude, points)
     return clusters, time.perf_counter() - t0
 
 
@@ -274,7 +294,9 @@ class UpdateCandidates(_FrameConsumer):
             if not self._job.running:  # a view still being clustered: skip this one
                 costmap = self.services.costmap
                 self._job.start(
-                    self.services, _cluster_view, frame, costmap.grid, costmap.static.copy(), self.clustering, exclude
+                    self.services,
+                    _cluster_view,
+                    *(frame, costmap.grid, costmap.static.copy(), self.clustering, exclude, self.frame_points()),
                 )
         if changed or not self.blackboard.exists(keys.CANDIDATES):
             self.write(keys.CANDIDATES, tracker.candidates())

@@ -39,10 +39,11 @@ from scipy.sparse.csgraph import connected_components
 from bt_envtool.geometry import FloatArray, points_in_convex_polygon
 from bt_envtool.robot import CameraFrame
 from bt_envtool.skills.map.grid import GridSpec
-from bt_envtool.skills.perception.boxes import OrientedBox, inside_any_box
-from bt_envtool.skills.perception.observations import ObjectCluster, RestsOn, frame_problem
+from bt_envtool.skills.perception.boxes import OrientedBox
+from bt_envtool.skills.perception.frame_points import FramePoints, prepare_frame_points
+from bt_envtool.skills.perception.observations import ObjectCluster, RestsOn
 from bt_envtool.skills.perception.polygons import convex_hull_xy, min_area_rect
-from bt_envtool.skills.perception.scanned_space import cell_indices, static_explained
+from bt_envtool.skills.perception.scanned_space import static_explained_flat
 
 logger = logging.getLogger(__name__)
 
@@ -111,6 +112,7 @@ def find_object_clusters(
     static: NDArray[np.bool_],
     config: ClusterConfig | None = None,
     exclude: Sequence[OrientedBox] = (),
+    points: FramePoints | None = None,
 ) -> list[ObjectCluster]:
     """Objects the map does not explain in one frame, measured (see the module docstring).
 
@@ -119,32 +121,33 @@ def find_object_clusters(
         grid, static: the a-priori occupancy map (``LayeredCostmap.grid`` / ``.static``).
         config: settings (defaults: :class:`ClusterConfig`).
         exclude: self-filter boxes; points inside them are ignored.
+        points: the frame's points prepared for this grid and these boxes
+            (:func:`~bt_envtool.skills.perception.frame_points.prepare_frame_points`);
+            prepared here when None or prepared for another frame.
     """
     cfg = config or ClusterConfig()
-    problem = frame_problem(frame)
-    if problem is not None:
-        logger.warning("candidate search skipped: %s", problem)
+    if points is None or not points.matches(frame, grid, exclude):
+        points = prepare_frame_points(frame, grid, exclude)
+    if points.problem is not None:
+        logger.warning("candidate search skipped: %s", points.problem)
         return []
     s = cfg.stride
     h, w = frame.depth.shape
-    # Filter in the frame's float32 (a 640x480 frame is 300k points; every pass counts),
-    # convert only what is left.
-    raw = np.asarray(frame.points_world[::s, ::s]).reshape(-1, 3)
-    depth = np.asarray(frame.depth[::s, ::s]).reshape(-1)
-    z = raw[:, 2]
+    # The points on the stride (flat pixel index ``on``), filtered in the frame's float32
+    # (a 640x480 frame is 300k points; every pass counts); only what is left is converted.
+    on = np.arange(h * w).reshape(h, w)[::s, ::s].reshape(-1) if s > 1 else None
+    z, depth = (points.z, points.depth) if on is None else (points.z[on], points.depth[on])
     with np.errstate(invalid="ignore"):
         keep = (depth > 0) & (depth <= cfg.max_range) & (z > cfg.floor_tol) & (z < cfg.max_height)
     keep_idx = np.flatnonzero(keep)
-    candidates32 = raw[keep_idx]
-    cell, inside = cell_indices(grid, candidates32[:, :2])
-    explained = static_explained(static, cfg.static_margin_cells).reshape(-1)
-    unexplained = inside & ~explained[cell]
-    if exclude:
-        unexplained &= ~inside_any_box(candidates32, exclude)
+    pixel_idx = keep_idx if on is None else on[keep_idx]
+    explained = static_explained_flat(static, cfg.static_margin_cells)
+    unexplained = points.in_grid[pixel_idx] & ~points.robot[pixel_idx]
+    unexplained &= ~explained[points.cell[pixel_idx]]
     keep_idx = keep_idx[unexplained]
     if len(keep_idx) < cfg.min_points:
         return []
-    pts32 = candidates32[unexplained]
+    pts32 = np.asarray(frame.points_world).reshape(-1, 3)[pixel_idx[unexplained]]
     pts = pts32.astype(np.float64)
     strided_height, strided_width = len(range(0, h, s)), len(range(0, w, s))
     row, col = keep_idx // strided_width, keep_idx % strided_width

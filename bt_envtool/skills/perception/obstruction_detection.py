@@ -34,8 +34,9 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import cv2
 import numpy as np
@@ -44,6 +45,7 @@ from numpy.typing import NDArray
 from bt_envtool.geometry import polygon_area
 from bt_envtool.robot import CameraFrame
 from bt_envtool.skills.perception.boxes import OrientedBox, inside_any_box
+from bt_envtool.skills.perception.frame_points import FramePoints
 from bt_envtool.skills.perception.observations import ObstructionKind, ObstructionObservation, frame_problem
 from bt_envtool.skills.perception.polygons import convex_hull_xy
 
@@ -183,7 +185,10 @@ class DetectionConfig:
 
 
 def detect_obstructions(
-    frame: CameraFrame, config: DetectionConfig | None = None, exclude: Sequence[OrientedBox] = ()
+    frame: CameraFrame,
+    config: DetectionConfig | None = None,
+    exclude: Sequence[OrientedBox] = (),
+    points: FramePoints | None = None,
 ) -> list[ObstructionObservation]:
     """Holes and spills visible in one frame, as world-frame polygons.
 
@@ -191,6 +196,10 @@ def detect_obstructions(
         frame: the RGB-D frame.
         config: thresholds (defaults: :class:`DetectionConfig`).
         exclude: self-filter boxes; points inside them are ignored.
+        points: the frame's points prepared for these boxes (any grid;
+            :func:`~bt_envtool.skills.perception.frame_points.prepare_frame_points`): its
+            ``robot`` mask replaces the box test. None, or prepared for another frame or
+            other boxes: the boxes are tested here.
 
     Returns:
         One :class:`ObstructionObservation` per cleaned connected component; empty (with a
@@ -204,12 +213,31 @@ def detect_obstructions(
         logger.warning("obstruction detection skipped: %s", problem)
         return []
     s = cfg.stride
-    points = np.asarray(frame.points_world[::s, ::s], dtype=np.float32)
-    masks = _class_masks(points, np.asarray(frame.depth[::s, ::s]), np.asarray(frame.rgb[::s, ::s]), cfg, exclude)
+    full = np.asarray(frame.points_world, dtype=np.float32)
+    if points is not None and points.matches(frame, None, exclude):
+        robot_image = points.robot.reshape(full.shape[:2])
+
+        def robot(rows: Any, cols: Any) -> NDArray[np.bool_]:
+            return np.asarray(robot_image[rows, cols])
+    else:
+
+        def robot(rows: Any, cols: Any) -> NDArray[np.bool_]:
+            return inside_any_box(full[rows, cols], exclude)
+
+    sampled = full[::s, ::s]
+    every = slice(None, None, s)
+    masks = _class_masks(
+        sampled, np.asarray(frame.depth[::s, ::s]), np.asarray(frame.rgb[::s, ::s]), cfg, robot(every, every)
+    )
     out: list[ObstructionObservation] = []
     for kind in ("hole", "spill"):
-        out.extend(_components(kind, masks, points, frame, cfg, exclude))
+        out.extend(_components(kind, masks, sampled, frame, cfg, robot))
     return out
+
+
+# Which of the full-resolution pixels at (rows, cols) (index arrays or slices) hold a point
+# inside a self-filter box.
+_RobotMask = Callable[[Any, Any], NDArray[np.bool_]]
 
 
 @dataclass(frozen=True, eq=False)
@@ -229,14 +257,12 @@ def _class_masks(
     depth: NDArray[np.float32],
     rgb: NDArray[np.uint8],
     cfg: DetectionConfig,
-    exclude: Sequence[OrientedBox],
+    robot: NDArray[np.bool_],
 ) -> _ClassMasks:
-    """Hole, spill and dark masks of pixels given as (..., 3) points, (...) depths and
-    (..., 3) colours: an image, or a list of pixels shaped (N, 1)."""
+    """Hole, spill and dark masks of pixels given as (..., 3) points, (...) depths, (..., 3)
+    colours and (...) self-filter hits: an image, or a list of pixels shaped (N, 1)."""
     z = points[..., 2]
-    valid = np.isfinite(z) & (depth > 0) & (depth <= cfg.max_range)
-    if exclude:
-        valid &= ~inside_any_box(points, exclude)
+    valid = np.isfinite(z) & (depth > 0) & (depth <= cfg.max_range) & ~robot
     hsv: NDArray[np.uint8] = np.asarray(cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2HSV))
     with np.errstate(invalid="ignore"):
         below = valid & (z < -(cfg.hole.below_floor_tol + cfg.hole.below_floor_growth * depth * depth))
@@ -250,7 +276,7 @@ def _components(
     points: NDArray[np.float32],
     frame: CameraFrame,
     cfg: DetectionConfig,
-    exclude: Sequence[OrientedBox],
+    robot: _RobotMask,
 ) -> list[ObstructionObservation]:
     """Clean a class mask (on the strided image), split it into components and measure each."""
     mask = masks.of(kind)
@@ -272,7 +298,7 @@ def _components(
         sub = labels[y0 : y0 + h, x0 : x0 + w] == label
         # The polygon is convex: the component's outline pixels decide it, read at full
         # resolution; its inner pixels (between their neighbours) add nothing.
-        pts = _outline_at_full_resolution(kind, sub, (x0, y0), frame, cfg, exclude) if cfg.stride > 1 else None
+        pts = _outline_at_full_resolution(kind, sub, (x0, y0), frame, cfg, robot) if cfg.stride > 1 else None
         if pts is None or len(pts) < 3:
             pts = points[y0 : y0 + h, x0 : x0 + w][sub].astype(np.float64)
         polygon = _outline_polygon(kind, pts, camera, cfg)
@@ -321,7 +347,7 @@ def _outline_at_full_resolution(
     corner: tuple[int, int],
     frame: CameraFrame,
     cfg: DetectionConfig,
-    exclude: Sequence[OrientedBox],
+    robot: _RobotMask,
 ) -> NDArray[np.float64]:
     """(K, 3) points [m] of the class among the full-resolution pixels along a strided
     component's outline (one strided pixel either side of it).
@@ -346,7 +372,11 @@ def _outline_at_full_resolution(
     fr, fc = full_r[ok], full_c[ok]
     pts = np.asarray(frame.points_world[fr, fc], dtype=np.float32)[:, None, :]
     masks = _class_masks(
-        pts, np.asarray(frame.depth[fr, fc])[:, None], np.asarray(frame.rgb[fr, fc])[:, None, :], cfg, exclude
+        pts,
+        np.asarray(frame.depth[fr, fc])[:, None],
+        np.asarray(frame.rgb[fr, fc])[:, None, :],
+        cfg,
+        robot(fr, fc)[:, None],
     )
     return np.asarray(pts[masks.of(kind)[:, 0], 0], dtype=np.float64)
 
