@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 
 from bt_envtool.robot import CameraFrame
 from bt_envtool.skills.map.grid import GridSpec
-from bt_envtool.skills.perception.boxes import OrientedBox
+from bt_envtool.skills.perception.boxes import OrientedBox, inside_any_box
 from bt_envtool.skills.perception.observations import frame_problem
 
 __all__ = ["FramePoints", "box_reach_cells", "flat_cells", "prepare_frame_points"]
@@ -121,16 +121,11 @@ def prepare_frame_points(frame: CameraFrame, grid: GridSpec, exclude: Sequence[O
 _INNER_MARGIN = 1e-3
 
 
-def _cell_codes(grid: GridSpec, box: OrientedBox) -> NDArray[np.uint8]:
-    """Flat code per cell, plus a last entry (1) for points off the grid: 0 where the cell
-    lies wholly outside the box's footprint, 2 wholly inside it (``_INNER_MARGIN`` from its
+def _cell_codes(grid: GridSpec, box: OrientedBox) -> tuple[NDArray[np.intp], NDArray[np.uint8]]:
+    """The flat cells within the box's reach and a code for each: 0 where the cell lies
+    wholly outside the box's footprint, 2 wholly inside it (``_INNER_MARGIN`` from its
     sides either way), 1 where it may straddle a side."""
-    window = box_reach_cells(grid, (box,), slack_cells=1)
-    code = np.zeros(grid.width * grid.height + 1, dtype=np.uint8)
-    code[-1] = 1
-    idx = np.flatnonzero(window)
-    if not len(idx):
-        return code
+    idx = np.flatnonzero(box_reach_cells(grid, (box,), slack_cells=1))
     rows, cols = np.divmod(idx, grid.width)
     c, s = math.cos(box.yaw), math.sin(box.yaw)
     hx, hy = 0.5 * box.size[0], 0.5 * box.size[1]
@@ -148,8 +143,41 @@ def _cell_codes(grid: GridSpec, box: OrientedBox) -> NDArray[np.uint8]:
     u, v = local(0.5, 0.5)  # the cell's centre: outside when farther than its half-diagonal
     gap = np.hypot(np.maximum(u - hx, 0.0), np.maximum(v - hy, 0.0))
     near = gap <= grid.resolution * math.sqrt(0.5) + _INNER_MARGIN
-    code[idx] = np.where(inner, 2, np.where(near, 1, 0))
-    return code
+    return idx, np.where(inner, 2, np.where(near, 1, 0)).astype(np.uint8)
+
+
+@dataclass(frozen=True, eq=False)
+class _CellTable:
+    """Per flat cell: ``kind`` 0 (no box near), 1 (only boxes it lies wholly inside, at
+    most two: their height tests decide), 2 (test in full); for kind 1 the boxes' count,
+    centre heights and half heights [m] (float32, as :meth:`OrientedBox.contains` compares
+    them)."""
+
+    kind: NDArray[np.uint8]
+    inner_count: NDArray[np.int8]
+    center_z: NDArray[np.float32]  # (2, cells)
+    half_z: NDArray[np.float32]  # (2, cells)
+
+
+def _cell_table(grid: GridSpec, boxes: tuple[OrientedBox, ...]) -> _CellTable:
+    n = grid.width * grid.height
+    inner_count = np.zeros(n, dtype=np.int8)
+    straddled = np.zeros(n, dtype=bool)
+    center_z = np.zeros((2, n), dtype=np.float32)
+    half_z = np.zeros((2, n), dtype=np.float32)
+    for box in boxes:
+        idx, code = _cell_codes(grid, box)
+        straddled[idx[code == 1]] = True
+        inner = idx[code == 2]
+        slot = inner_count[inner]
+        for k in (0, 1):
+            cells = inner[slot == k]
+            center_z[k, cells] = box.center[2]
+            half_z[k, cells] = 0.5 * box.size[2]
+        inner_count[inner] += 1
+    kind = (inner_count > 0).astype(np.uint8)
+    kind[straddled | (inner_count > 2)] = 2
+    return _CellTable(kind, inner_count, center_z, half_z)
 
 
 def _inside_boxes(
@@ -161,31 +189,26 @@ def _inside_boxes(
     boxes: tuple[OrientedBox, ...],
 ) -> NDArray[np.bool_]:
     """Which of the (N, 3) points lie inside a box: what :func:`inside_any_box` says, with
-    the exact test run only where it can decide. A point in a cell outside every box's
-    reach is outside; in a cell wholly inside a box's footprint only the height test of
-    :meth:`OrientedBox.contains` is left (the same arithmetic); elsewhere (near a box's
-    sides, or off the grid) the full test runs."""
+    the exact test run only where it can decide. A point in a cell no box reaches is
+    outside; in a cell wholly inside the footprints of the boxes that reach it only the
+    height tests of :meth:`OrientedBox.contains` are left (the same float32 arithmetic);
+    elsewhere (near a box's sides, or off the grid) the full test runs."""
     robot = np.zeros(len(z), dtype=bool)
     if not boxes:
         return robot
-    reach = box_reach_cells(grid, boxes, slack_cells=1)
-    maybe = np.flatnonzero(np.where(in_grid, reach[cell], np.isfinite(z)))
-    if not len(maybe):
-        return robot
-    todo_cell = np.where(in_grid[maybe], cell[maybe], -1)  # -1: off the grid, always tested in full
-    todo_z = z[maybe]
-    todo = np.arange(len(maybe))  # into maybe: the points no box has taken yet
-    hit = np.zeros(len(maybe), dtype=bool)
-    for box in boxes:
-        where = _cell_codes(grid, box)[todo_cell]
-        inner = np.flatnonzero(where == 2)
-        taken = inner[np.abs(todo_z[inner] - box.center[2]) <= 0.5 * box.size[2]]
-        edge = np.flatnonzero(where == 1)
-        taken = np.concatenate([taken, edge[box.contains(pts[maybe[todo[edge]]])]])
-        if len(taken):
-            hit[todo[taken]] = True
-            rest = np.ones(len(todo), dtype=bool)
-            rest[taken] = False
-            todo, todo_cell, todo_z = todo[rest], todo_cell[rest], todo_z[rest]
-    robot[maybe] = hit
+    table = _cell_table(grid, boxes)
+    kind = table.kind[cell]
+    off = np.flatnonzero(~in_grid)
+    kind[off] = np.where(np.isfinite(z[off]), 2, 0)  # off the grid: the full test; no return: never inside
+    inner = np.flatnonzero(kind == 1)
+    inner_cell, inner_z = cell[inner], z[inner]
+    hit = np.abs(inner_z - table.center_z[0, inner_cell]) <= table.half_z[0, inner_cell]
+    two = np.flatnonzero(table.inner_count[inner_cell] == 2)
+    if len(two):
+        second = np.abs(inner_z[two] - table.center_z[1, inner_cell[two]]) <= table.half_z[1, inner_cell[two]]
+        hit[two] |= second
+    robot[inner] = hit
+    full = np.flatnonzero(kind == 2)
+    if len(full):
+        robot[full] = inside_any_box(pts[full], boxes)
     return robot

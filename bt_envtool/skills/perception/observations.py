@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
+from numpy.typing import NDArray
 
 from bt_envtool.geometry import FloatArray
 from bt_envtool.robot import CameraFrame
@@ -201,6 +202,15 @@ def frame_problem(frame: CameraFrame) -> str | None:
         return f"inconsistent frame shapes: rgb {rgb.shape}, depth {depth.shape}, points {points.shape}"
     if not np.all(np.isfinite(np.asarray(frame.camera_to_world, dtype=float))):
         return "camera pose is not finite"
-    if not np.any(frame.valid_mask()):
+    if not _any_valid(depth, points):
         return "no valid depth in frame (all zero depth or NaN points)"
     return None
+
+
+def _any_valid(depth: NDArray[np.floating], points: NDArray[np.floating], rows: int = 64) -> bool:
+    """Whether any pixel has a depth return and a finite point (``CameraFrame.valid_mask``),
+    read a band of ``rows`` at a time: a usable frame answers in its first band."""
+    for r in range(0, depth.shape[0], rows):
+        if np.any(np.isfinite(points[r : r + rows, :, 0]) & (depth[r : r + rows] > 0)):
+            return True
+    return False

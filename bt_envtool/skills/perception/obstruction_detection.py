@@ -32,6 +32,7 @@ Units: metres, seconds; HSV hue in degrees [0, 360), saturation and value in [0,
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 from collections.abc import Callable, Sequence
@@ -87,17 +88,34 @@ class HsvThreshold:
         _check(0.0 <= self.val_min <= self.val_max <= 1.0, f"value bounds must satisfy 0 <= min <= max <= 1: {self}")
 
     def matches(self, hsv: NDArray[np.uint8]) -> NDArray[np.bool_]:
-        """Mask of an OpenCV HSV image (H in [0, 180), S and V in [0, 255]) inside the box."""
-        h = hsv[..., 0].astype(np.float32) * 2.0
-        s = hsv[..., 1].astype(np.float32) / 255.0
-        v = hsv[..., 2].astype(np.float32) / 255.0
-        ok = (s >= self.sat_min) & (s <= self.sat_max) & (v >= self.val_min) & (v <= self.val_max)
-        if self.hue_min <= self.hue_max:
-            if self.hue_min > 0.0 or self.hue_max < 360.0:
-                ok &= (h >= self.hue_min) & (h <= self.hue_max)
-        else:
-            ok &= (h >= self.hue_min) | (h <= self.hue_max)
-        return np.asarray(ok)
+        """Mask of an OpenCV HSV image (H in [0, 180), S and V in [0, 255]) inside the box.
+
+        Each channel's test is looked up in a table of its 256 values (:meth:`channel_tables`)."""
+        hue, sat, val = self.channel_tables()
+        return np.asarray(hue[hsv[..., 0]] & sat[hsv[..., 1]] & val[hsv[..., 2]])
+
+    def channel_tables(self) -> tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_]]:
+        """For each channel value 0..255 (H, S, V in OpenCV's units), whether it passes the
+        box's test on that channel; the box holds a pixel when all three pass. The tests
+        read the value as float32 degrees (2 H) or fraction (S / 255, V / 255)."""
+        return _channel_tables(self)
+
+
+@functools.lru_cache(maxsize=32)
+def _channel_tables(box: HsvThreshold) -> tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_]]:
+    values = np.arange(256, dtype=np.uint8).astype(np.float32)
+    h, s, v = values * 2.0, values / 255.0, values / 255.0
+    sat = (s >= box.sat_min) & (s <= box.sat_max)
+    val = (v >= box.val_min) & (v <= box.val_max)
+    hue = np.ones(256, dtype=bool)
+    if box.hue_min <= box.hue_max:
+        if box.hue_min > 0.0 or box.hue_max < 360.0:
+            hue = (h >= box.hue_min) & (h <= box.hue_max)
+    else:
+        hue = (h >= box.hue_min) | (h <= box.hue_max)
+    for table in (hue, sat, val):
+        table.setflags(write=False)
+    return hue, sat, val
 
 
 @dataclass(frozen=True)
@@ -206,7 +224,8 @@ def detect_obstructions(
         logged warning) when the frame is unusable.
     """
     cfg = config or DetectionConfig()
-    problem = frame_problem(frame)
+    prepared = points is not None and points.matches(frame, None, exclude)
+    problem = points.problem if points is not None and prepared else frame_problem(frame)
     if problem is None and np.asarray(frame.rgb).dtype != np.uint8:
         problem = f"rgb must be uint8, got {np.asarray(frame.rgb).dtype}"
     if problem is not None:
@@ -214,7 +233,7 @@ def detect_obstructions(
         return []
     s = cfg.stride
     full = np.asarray(frame.points_world, dtype=np.float32)
-    if points is not None and points.matches(frame, None, exclude):
+    if points is not None and prepared:
         robot_image = points.robot.reshape(full.shape[:2])
 
         def robot(rows: Any, cols: Any) -> NDArray[np.bool_]:

@@ -17,7 +17,7 @@ from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.perception.boxes import OrientedBox, inside_any_box
 from bt_envtool.skills.perception.clusters import find_object_clusters
 from bt_envtool.skills.perception.frame_points import prepare_frame_points
-from bt_envtool.skills.perception.obstruction_detection import detect_obstructions
+from bt_envtool.skills.perception.obstruction_detection import HsvThreshold, detect_obstructions
 from bt_envtool.skills.perception.scanned_space import cell_indices, update_scanned_space
 from bt_envtool.skills.perception.self_filter import robot_self_filter
 from tests.skills.perception.board_scene import BOARD_CENTER, CRATE, GRID, STATIC, WALLS
@@ -140,3 +140,39 @@ def test_points_prepared_for_another_frame_or_other_boxes_are_not_used() -> None
         assert update_scanned_space(costmap, frame, exclude=boxes, points=points) == reference_update_scanned_space(
             reference, frame, exclude=boxes
         )
+
+
+@pytest.mark.parametrize(
+    "box",
+    [
+        HsvThreshold(hue_min=15.0, hue_max=75.0, sat_min=0.25, val_max=0.45),  # the spill's
+        HsvThreshold(val_max=0.3),  # the pit's darkness
+        HsvThreshold(hue_min=340.0, hue_max=20.0, sat_min=0.5, val_min=0.2),  # through 0 deg
+    ],
+)
+def test_hsv_tables_give_the_float_tests_for_every_pixel_value(box: HsvThreshold) -> None:
+    values = np.arange(256, dtype=np.uint8)
+    rng = np.random.default_rng(0)
+    # Every value of each channel with every value of another (the third at random), and
+    # random triples.
+    grid = np.stack(np.meshgrid(values, values, indexing="ij"), axis=-1).reshape(-1, 2)
+    third = rng.integers(0, 256, len(grid)).astype(np.uint8)
+    hsv = np.concatenate(
+        [
+            np.column_stack([grid, third]),
+            np.column_stack([third, grid]),
+            np.column_stack([grid[:, 0], third, grid[:, 1]]),
+            rng.integers(0, 256, (200_000, 3)).astype(np.uint8),
+        ]
+    )
+    h = hsv[..., 0].astype(np.float32) * 2.0
+    s = hsv[..., 1].astype(np.float32) / 255.0
+    v = hsv[..., 2].astype(np.float32) / 255.0
+    want = (s >= box.sat_min) & (s <= box.sat_max) & (v >= box.val_min) & (v <= box.val_max)
+    if box.hue_min <= box.hue_max:
+        if box.hue_min > 0.0 or box.hue_max < 360.0:
+            want &= (h >= box.hue_min) & (h <= box.hue_max)
+    else:
+        want &= (h >= box.hue_min) | (h <= box.hue_max)
+    assert want.any() and not want.all()
+    np.testing.assert_array_equal(box.matches(hsv), want)
