@@ -4,9 +4,15 @@
 
 For each scenario: the outcome, simulated time, wall time of the control loop (world
 building and shader warm-up excluded, reported apart as setup) and the real-time factor
-(simulated over wall time), and the camera rate. Target: damaged_building at RTF >= 1.0
-with the camera at >= 5 Hz. ``--json`` writes
-``{"scenarios": {NAME: {"outcome", "sim_s", "wall_s", "rtf", "setup_s", "camera_hz"}}}``.
+(simulated over wall time), the camera rate, and per head frame the median milliseconds
+of its capture and of perception (from the report's timings: ``frame_capture``,
+``depth_filter``; ``frame_points``, ``scanned_space``, ``obstruction_detection``,
+``candidate_evaluation``). ``frame_ms_median`` is the sum of those parts' medians, each
+part once per frame (candidate evaluation runs on the compute thread beside the tick, so
+the sum is an upper bound of the frame's wall time). Target: damaged_building at RTF >=
+1.0 with the camera at >= 5 Hz. ``--json`` writes ``{"scenarios": {NAME: {"outcome",
+"sim_s", "wall_s", "rtf", "setup_s", "camera_hz", "frame_ms_median",
+"perception_ms_median", "frame_parts_ms": {PART: median}}}}``.
 Runs are deterministic (the default of ``bt-envtool run``): wall time includes the time
 the robot spends planning while simulated time stands still.
 """
@@ -19,11 +25,32 @@ import json
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bt_envtool.app.run import RunOptions, run_episode
 from bt_envtool.scenario_loader import load_scenario, shipped_scenarios
+
+CAPTURE_PARTS = ("frame_capture", "depth_filter")
+PERCEPTION_PARTS = ("frame_points", "scanned_space", "obstruction_detection", "candidate_evaluation")
+
+
+def frame_figures(timings: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """Per-frame medians [ms] from a report's ``timings`` section: each part's, perception's
+    (their sum) and the whole frame's (capture plus perception); parts a run never timed
+    are left out."""
+    parts = {
+        name: round(1000.0 * float(timings[name]["median_s"]), 2)
+        for name in (*CAPTURE_PARTS, *PERCEPTION_PARTS)
+        if timings.get(name, {}).get("count")
+    }
+    perception = sum(v for k, v in parts.items() if k in PERCEPTION_PARTS)
+    return {
+        "frame_ms_median": round(sum(parts.values()), 2),
+        "perception_ms_median": round(perception, 2),
+        "frame_parts_ms": parts,
+    }
 
 
 def main() -> int:
@@ -55,11 +82,13 @@ def main() -> int:
                 "rtf": report["rtf"],
                 "setup_s": report["setup_s"],
                 "camera_hz": report["camera_hz"],
+                **frame_figures(report["timings"]),
             }
             r = results[name]
             print(
                 f"{name:18s} {r['outcome']:22s} sim {r['sim_s']:7.1f} s  wall {r['wall_s']:7.1f} s  "
-                f"RTF {r['rtf']:5.2f}  camera {r['camera_hz']:.1f} Hz  (setup {r['setup_s']:.1f} s)",
+                f"RTF {r['rtf']:5.2f}  camera {r['camera_hz']:.1f} Hz  frame {r['frame_ms_median']:.1f} ms "
+                f"(perception {r['perception_ms_median']:.1f} ms)  (setup {r['setup_s']:.1f} s)",
                 flush=True,
             )
     if args.json:
