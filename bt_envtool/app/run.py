@@ -284,7 +284,7 @@ class _Episode:
         static map cell, or None. The base is driven stiffly enough to push through walls,
         so a behaviour that drives without looking must end the run, not tunnel on."""
         pose = self.world.pr2.base_pose()
-        xy = np.array([pose.to_world(p) for p in self._body_samples])
+        xy = pose.to_world(self._body_samples)  # all samples at once: the same arithmetic as one by one
         rows, cols, ok = self.services.costmap.grid.points_to_cells(xy)
         inside = np.zeros(len(xy), dtype=bool)
         inside[ok] = self.services.costmap.static[rows[ok], cols[ok]]

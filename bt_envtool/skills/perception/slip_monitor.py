@@ -72,11 +72,13 @@ def base_frame_points(frame: CameraFrame, base: Pose2D) -> FloatArray:
     base tilted by the frame's ``base_tilt`` (roll about x, then pitch about y, on the floor
     under the base centre): what the robot holds stays put in this frame while a wheel
     climbs a board, where in a level frame a load's far end would rise by centimetres."""
-    pts = frame.points_world.reshape(-1, 3)
-    pts = pts[np.isfinite(pts[:, 0])].astype(float)
+    flat = np.asarray(frame.points_world).reshape(-1, 3)
+    # Index arrays per column: a boolean row mask over an (N, 3) array gathers ~10x slower.
+    keep = np.flatnonzero(np.isfinite(flat[:, 0]))
+    x, y, z = (flat[keep, k].astype(float) for k in range(3))
     c, s = np.cos(base.yaw), np.sin(base.yaw)
-    d = pts[:, :2] - base.xy
-    level = np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1], pts[:, 2]])
+    dx, dy = x - base.xy[0], y - base.xy[1]
+    level = np.column_stack([c * dx + s * dy, -s * dx + c * dy, z])
     roll, pitch = frame.base_tilt
     if roll == 0.0 and pitch == 0.0:
         return level
