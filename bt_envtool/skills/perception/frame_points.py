@@ -112,6 +112,8 @@ def prepare_frame_points(frame: CameraFrame, grid: GridSpec, exclude: Sequence[O
     depth = np.ascontiguousarray(frame.depth).reshape(-1)
     cell, in_grid = flat_cells(grid, pts[..., 0].reshape(-1), pts[..., 1].reshape(-1))
     robot = _inside_boxes(pts.reshape(-1, 3), z, cell, in_grid, grid, boxes)
+    for array in (z, depth, cell, in_grid, robot):  # shared with the compute thread: never written
+        array.setflags(write=False)
     return FramePoints(frame, grid, boxes, problem, z, depth, cell, in_grid, robot)
 
 
