@@ -20,7 +20,9 @@ median over frames):
 * candidate evaluation: :func:`find_object_clusters` + :func:`evaluate_candidates`
   against the query for the hole (inverse affordance mapping of its true polygon crossed
   along the corridor) (paper: 2.72 s per exploration pose; target <= 50 ms);
-* scanned space: :func:`update_scanned_space` (not in the paper; for the frame budget).
+* scanned space: :func:`update_scanned_space` (not in the paper; for the frame budget);
+* frame points: :func:`prepare_frame_points`, the cells and self-filter hits the three
+  skills above share (computed once a frame, as the robot does, and handed to each).
 
 The head camera has the Kinect's noise (``--sensor-noise kinect``, the default; ``none``
 for the renderer's exact depth), and every frame is cleaned as the robot cleans it
@@ -30,7 +32,8 @@ the hole's and spill's edges and the board's size, centre and yaw, per view of
 and 3 degrees).
 
 ``--json`` writes {"sensor_noise", "detect_ms_median", "candidates_ms_median",
-"render_ms_median", "filter_ms_median", "frames", "accuracy": {...}}. The paper's figures
+"render_ms_median", "filter_ms_median", "scan_ms_median", "frame_points_ms_median", "frames",
+"accuracy": {...}}. The paper's figures
 come from a 2013 PC running ROS/PCL on Kinect data; ours from this machine; they are
 beside each other for scale, not as a like-for-like race.
 """
@@ -65,6 +68,7 @@ from bt_envtool.skills.navigation.relaxed_planner import Violation
 from bt_envtool.skills.perception.candidate_evaluation import CandidateEvaluation, evaluate_candidates
 from bt_envtool.skills.perception.clusters import find_object_clusters
 from bt_envtool.skills.perception.depth_filter import filter_depth_frame
+from bt_envtool.skills.perception.frame_points import prepare_frame_points
 from bt_envtool.skills.perception.observations import ObjectCluster
 from bt_envtool.skills.perception.obstruction_detection import detect_obstructions
 from bt_envtool.skills.perception.scanned_space import update_scanned_space
@@ -143,7 +147,7 @@ def main() -> int:
     query = hole_query(world)
     costmap = LayeredCostmap(grid, occupied)
     robot.capture_head()  # the first frame compiles the shaders
-    render, detect, candidates, scan, cleaning = [], [], [], [], []
+    render, detect, candidates, scan, cleaning, preparing = [], [], [], [], [], []
     holes_seen = boards_seen = boards_accepted = 0
     for base, target in route_poses(args.frames):
         world.pr2.reset(base)
@@ -156,12 +160,15 @@ def main() -> int:
         frame, ms = timed(lambda: filter_depth_frame(captured))  # noqa: B023
         cleaning.append(ms)
         exclude = robot_self_filter(base)
-        found, ms = timed(lambda: detect_obstructions(frame, exclude=exclude))  # noqa: B023
+        # As the robot does: the frame's cells and self-filter hits once, for all three skills.
+        points, ms = timed(lambda: prepare_frame_points(frame, grid, exclude))  # noqa: B023
+        preparing.append(ms)
+        found, ms = timed(lambda: detect_obstructions(frame, exclude=exclude, points=points))  # noqa: B023
         detect.append(ms)
         holes_seen += any(o.kind == "hole" for o in found)
 
         def evaluate() -> CandidateEvaluation[ObjectCluster]:
-            clusters = find_object_clusters(frame, grid, occupied, exclude=exclude)  # noqa: B023
+            clusters = find_object_clusters(frame, grid, occupied, exclude=exclude, points=points)  # noqa: B023
             return evaluate_candidates(clusters, query, robot_xy=(base.x, base.y))  # noqa: B023
 
         evaluation, ms = timed(evaluate)
@@ -169,7 +176,7 @@ def main() -> int:
         measured = [c.item for c in evaluation.accepted] + [c.item for c in evaluation.rejected]
         boards_seen += any(math.dist(c.center_xy, BOARD[:2]) < 0.3 for c in measured)
         boards_accepted += any(math.dist(c.item.center_xy, BOARD[:2]) < 0.3 for c in evaluation.accepted)
-        _, ms = timed(lambda: update_scanned_space(costmap.copy(), frame, exclude=exclude))  # noqa: B023
+        _, ms = timed(lambda: update_scanned_space(costmap.copy(), frame, exclude=exclude, points=points))  # noqa: B023
         scan.append(ms)
 
     out: dict[str, object] = {
@@ -178,6 +185,8 @@ def main() -> int:
         "candidates_ms_median": round(statistics.median(candidates), 2),
         "render_ms_median": round(statistics.median(render), 2),
         "filter_ms_median": round(statistics.median(cleaning), 2),
+        "scan_ms_median": round(statistics.median(scan), 2),
+        "frame_points_ms_median": round(statistics.median(preparing), 2),
         "frames": len(render),
     }
     scan_ms = statistics.median(scan)
@@ -210,6 +219,7 @@ def main() -> int:
             f"<= {TARGET_CANDIDATES_MS:.0f}",
         ),
         ("scanned-space update / frame [ms]", "-", scan_ms, p90(scan), "-"),
+        ("frame points (shared) / frame [ms]", "-", statistics.median(preparing), p90(preparing), "-"),
         ("render 640x480 / frame [ms]", "-", out["render_ms_median"], p90(render), "-"),
         ("depth cleaning / frame [ms]", "-", out["filter_ms_median"], p90(cleaning), "-"),
     ]
