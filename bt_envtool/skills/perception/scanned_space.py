@@ -81,6 +81,8 @@ class ScanConfig:
     def __post_init__(self) -> None:
         if not (self.floor_tol > 0.0 and math.isfinite(self.floor_tol)):
             raise ValueError(f"floor_tol must be > 0 [m], got {self.floor_tol}")
+        if not (self.opening_tol >= 0.0 and self.opening_growth >= 0.0):
+            raise ValueError("opening_tol and opening_growth must be >= 0")
         if not self.obstacle_min_height >= self.floor_tol:
             raise ValueError("obstacle_min_height must be >= floor_tol")
         if not self.obstacle_max_height > self.obstacle_min_height:
@@ -170,10 +172,12 @@ def _low_only(
 def _opening_cells(frame: CameraFrame, points: FramePoints, grid: GridSpec, cfg: ScanConfig) -> NDArray[np.intp]:
     """In-grid cells where the rays of the points that lie below the floor (beyond the
     noise's reach) crossed z = 0: inside an opening (see the module docstring)."""
-    depth, z = points.depth, points.z
+    # The tolerance is at least ``opening_tol``: only the few points below that are candidates.
     with np.errstate(invalid="ignore"):
+        below = np.flatnonzero(points.z < -cfg.opening_tol)
+        depth, z = points.depth[below], points.z[below]
         tol = cfg.opening_tol + cfg.opening_growth * depth * depth
-        below = np.flatnonzero((depth > 0) & (depth <= cfg.max_range) & (z < -tol))
+        below = below[(depth > 0) & (depth <= cfg.max_range) & (z < -tol)]
     camera = frame.camera_position
     p = np.asarray(frame.points_world).reshape(-1, 3)[below].astype(np.float64)
     t = camera[2] / (camera[2] - p[:, 2])

@@ -173,6 +173,7 @@ def test_bad_frames_change_nothing(depth: np.ndarray, points: np.ndarray, caplog
         {"max_range": 0.0},
         {"min_floor_points": 0},
         {"stride": 0},
+        {"opening_growth": -0.001},
     ],
 )
 def test_invalid_scan_config_is_refused(kwargs: dict[str, float]) -> None:
