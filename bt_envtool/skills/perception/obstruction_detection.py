@@ -32,10 +32,12 @@ Units: metres, seconds; HSV hue in degrees [0, 360), saturation and value in [0,
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import cv2
 import numpy as np
@@ -44,6 +46,7 @@ from numpy.typing import NDArray
 from bt_envtool.geometry import polygon_area
 from bt_envtool.robot import CameraFrame
 from bt_envtool.skills.perception.boxes import OrientedBox, inside_any_box
+from bt_envtool.skills.perception.frame_points import FramePoints
 from bt_envtool.skills.perception.observations import ObstructionKind, ObstructionObservation, frame_problem
 from bt_envtool.skills.perception.polygons import convex_hull_xy
 
@@ -85,17 +88,34 @@ class HsvThreshold:
         _check(0.0 <= self.val_min <= self.val_max <= 1.0, f"value bounds must satisfy 0 <= min <= max <= 1: {self}")
 
     def matches(self, hsv: NDArray[np.uint8]) -> NDArray[np.bool_]:
-        """Mask of an OpenCV HSV image (H in [0, 180), S and V in [0, 255]) inside the box."""
-        h = hsv[..., 0].astype(np.float32) * 2.0
-        s = hsv[..., 1].astype(np.float32) / 255.0
-        v = hsv[..., 2].astype(np.float32) / 255.0
-        ok = (s >= self.sat_min) & (s <= self.sat_max) & (v >= self.val_min) & (v <= self.val_max)
-        if self.hue_min <= self.hue_max:
-            if self.hue_min > 0.0 or self.hue_max < 360.0:
-                ok &= (h >= self.hue_min) & (h <= self.hue_max)
-        else:
-            ok &= (h >= self.hue_min) | (h <= self.hue_max)
-        return np.asarray(ok)
+        """Mask of an OpenCV HSV image (H in [0, 180), S and V in [0, 255]) inside the box.
+
+        Each channel's test is looked up in a table of its 256 values (:meth:`channel_tables`)."""
+        hue, sat, val = self.channel_tables()
+        return np.asarray(hue[hsv[..., 0]] & sat[hsv[..., 1]] & val[hsv[..., 2]])
+
+    def channel_tables(self) -> tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_]]:
+        """For each channel value 0..255 (H, S, V in OpenCV's units), whether it passes the
+        box's test on that channel; the box holds a pixel when all three pass. The tests
+        read the value as float32 degrees (2 H) or fraction (S / 255, V / 255)."""
+        return _channel_tables(self)
+
+
+@functools.lru_cache(maxsize=32)
+def _channel_tables(box: HsvThreshold) -> tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_]]:
+    values = np.arange(256, dtype=np.uint8).astype(np.float32)
+    h, s, v = values * 2.0, values / 255.0, values / 255.0
+    sat = (s >= box.sat_min) & (s <= box.sat_max)
+    val = (v >= box.val_min) & (v <= box.val_max)
+    hue = np.ones(256, dtype=bool)
+    if box.hue_min <= box.hue_max:
+        if box.hue_min > 0.0 or box.hue_max < 360.0:
+            hue = (h >= box.hue_min) & (h <= box.hue_max)
+    else:
+        hue = (h >= box.hue_min) | (h <= box.hue_max)
+    for table in (hue, sat, val):
+        table.setflags(write=False)
+    return hue, sat, val
 
 
 @dataclass(frozen=True)
@@ -188,7 +208,10 @@ class DetectionConfig:
 
 
 def detect_obstructions(
-    frame: CameraFrame, config: DetectionConfig | None = None, exclude: Sequence[OrientedBox] = ()
+    frame: CameraFrame,
+    config: DetectionConfig | None = None,
+    exclude: Sequence[OrientedBox] = (),
+    points: FramePoints | None = None,
 ) -> list[ObstructionObservation]:
     """Holes and spills visible in one frame, as world-frame polygons.
 
@@ -196,25 +219,49 @@ def detect_obstructions(
         frame: the RGB-D frame.
         config: thresholds (defaults: :class:`DetectionConfig`).
         exclude: self-filter boxes; points inside them are ignored.
+        points: the frame's points prepared for these boxes (any grid;
+            :func:`~bt_envtool.skills.perception.frame_points.prepare_frame_points`): its
+            ``robot`` mask replaces the box test. None, or prepared for another frame or
+            other boxes: the boxes are tested here.
 
     Returns:
         One :class:`ObstructionObservation` per cleaned connected component; empty (with a
         logged warning) when the frame is unusable.
     """
     cfg = config or DetectionConfig()
-    problem = frame_problem(frame)
+    prepared = points is not None and points.matches(frame, None, exclude)
+    problem = points.problem if points is not None and prepared else frame_problem(frame)
     if problem is None and np.asarray(frame.rgb).dtype != np.uint8:
         problem = f"rgb must be uint8, got {np.asarray(frame.rgb).dtype}"
     if problem is not None:
         logger.warning("obstruction detection skipped: %s", problem)
         return []
     s = cfg.stride
-    points = np.asarray(frame.points_world[::s, ::s], dtype=np.float32)
-    masks = _class_masks(points, np.asarray(frame.depth[::s, ::s]), np.asarray(frame.rgb[::s, ::s]), cfg, exclude)
+    full = np.asarray(frame.points_world, dtype=np.float32)
+    if points is not None and prepared:
+        robot_image = points.robot.reshape(full.shape[:2])
+
+        def robot(rows: Any, cols: Any) -> NDArray[np.bool_]:
+            return np.asarray(robot_image[rows, cols])
+    else:
+
+        def robot(rows: Any, cols: Any) -> NDArray[np.bool_]:
+            return inside_any_box(full[rows, cols], exclude)
+
+    sampled = full[::s, ::s]
+    every = slice(None, None, s)
+    masks = _class_masks(
+        sampled, np.asarray(frame.depth[::s, ::s]), np.asarray(frame.rgb[::s, ::s]), cfg, robot(every, every)
+    )
     out: list[ObstructionObservation] = []
     for kind in ("hole", "spill"):
-        out.extend(_components(kind, masks, points, frame, cfg, exclude))
+        out.extend(_components(kind, masks, sampled, frame, cfg, robot))
     return out
+
+
+# Which of the full-resolution pixels at (rows, cols) (index arrays or slices) hold a point
+# inside a self-filter box.
+_RobotMask = Callable[[Any, Any], NDArray[np.bool_]]
 
 
 @dataclass(frozen=True, eq=False)
@@ -234,14 +281,12 @@ def _class_masks(
     depth: NDArray[np.float32],
     rgb: NDArray[np.uint8],
     cfg: DetectionConfig,
-    exclude: Sequence[OrientedBox],
+    robot: NDArray[np.bool_],
 ) -> _ClassMasks:
-    """Hole, spill and dark masks of pixels given as (..., 3) points, (...) depths and
-    (..., 3) colours: an image, or a list of pixels shaped (N, 1)."""
+    """Hole, spill and dark masks of pixels given as (..., 3) points, (...) depths, (..., 3)
+    colours and (...) self-filter hits: an image, or a list of pixels shaped (N, 1)."""
     z = points[..., 2]
-    valid = np.isfinite(z) & (depth > 0) & (depth <= cfg.max_range)
-    if exclude:
-        valid &= ~inside_any_box(points, exclude)
+    valid = np.isfinite(z) & (depth > 0) & (depth <= cfg.max_range) & ~robot
     hsv: NDArray[np.uint8] = np.asarray(cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2HSV))
     with np.errstate(invalid="ignore"):
         below = valid & (z < -(cfg.hole.below_floor_tol + cfg.hole.below_floor_growth * depth * depth))
@@ -255,7 +300,7 @@ def _components(
     points: NDArray[np.float32],
     frame: CameraFrame,
     cfg: DetectionConfig,
-    exclude: Sequence[OrientedBox],
+    robot: _RobotMask,
 ) -> list[ObstructionObservation]:
     """Clean a class mask (on the strided image), split it into components and measure each."""
     mask = masks.of(kind)
@@ -277,7 +322,7 @@ def _components(
         sub = labels[y0 : y0 + h, x0 : x0 + w] == label
         # The polygon is convex: the component's outline pixels decide it, read at full
         # resolution; its inner pixels (between their neighbours) add nothing.
-        pts = _outline_at_full_resolution(kind, sub, (x0, y0), frame, cfg, exclude) if cfg.stride > 1 else None
+        pts = _outline_at_full_resolution(kind, sub, (x0, y0), frame, cfg, robot) if cfg.stride > 1 else None
         if pts is None or len(pts) < 3:
             pts = points[y0 : y0 + h, x0 : x0 + w][sub].astype(np.float64)
         polygon = _outline_polygon(kind, pts, camera, cfg)
@@ -326,7 +371,7 @@ def _outline_at_full_resolution(
     corner: tuple[int, int],
     frame: CameraFrame,
     cfg: DetectionConfig,
-    exclude: Sequence[OrientedBox],
+    robot: _RobotMask,
 ) -> NDArray[np.float64]:
     """(K, 3) points [m] of the class among the full-resolution pixels along a strided
     component's outline (one strided pixel either side of it).
@@ -351,7 +396,11 @@ def _outline_at_full_resolution(
     fr, fc = full_r[ok], full_c[ok]
     pts = np.asarray(frame.points_world[fr, fc], dtype=np.float32)[:, None, :]
     masks = _class_masks(
-        pts, np.asarray(frame.depth[fr, fc])[:, None], np.asarray(frame.rgb[fr, fc])[:, None, :], cfg, exclude
+        pts,
+        np.asarray(frame.depth[fr, fc])[:, None],
+        np.asarray(frame.rgb[fr, fc])[:, None, :],
+        cfg,
+        robot(fr, fc)[:, None],
     )
     return np.asarray(pts[masks.of(kind)[:, 0], 0], dtype=np.float64)
 
