@@ -20,7 +20,8 @@ class ErrorCode(enum.StrEnum):
 
     The values are the strings the run report and the logs show. Who reacts:
     *infeasible* codes (``bt_envtool.behaviours.keys.INFEASIBLE_CODES``) make
-    DeclareInfeasible end the run with ``infeasible_no_object``; *final* codes
+    DeclareInfeasible end the run with ``infeasible_no_object``, ``unreachable_goal`` ends
+    it with ``unreachable_goal``, any other code with ``error``; *final* codes
     (``bt_envtool.behaviours.tool_use.FINAL_CODES``: the infeasible ones and those marked
     final below) make RecoverableFailure? refuse another tool-use attempt; every other
     code lets the tool-use loop try again. CountGraspFailure excludes a candidate at once
@@ -34,6 +35,8 @@ class ErrorCode(enum.StrEnum):
     ``start_occupied``          the start pose is blocked (final)
     ``goal_occupied``           the goal is blocked (final)
     ``no_path_found``           no path, not even across obstructions (final)
+    ``obstacles_block_the_way`` no path, only because of obstacles the robot has seen (the
+                                map and the obstructions alone leave a way): may change
     ``planning_timeout``        the planner's time budget ran out
     ``manipulation_error``      base manipulation failure (never raised bare)
     ``invalid_candidate``       the object cannot be pinched (degenerate, out of reach) or
@@ -67,6 +70,9 @@ class ErrorCode(enum.StrEnum):
     ``no_placement``                  MarkTraversableAndReplan: no verified placement
     ``no_target``                     PlanGraspApproach, GraspObject: no target candidate
     ``no_held_object``                PlanCarry, VerifyGrasp: nothing held
+    ``unreachable_goal``              RelaxedPlan: no configuration within the goal's
+                                      tolerance is free, or none can be reached even
+                                      across obstructions (final; the run's outcome)
     ``no_carry_route``                PlanCarry: the robot with its load cannot get to the
                                       drop pose without crossing an obstruction
     ``obstruction_grew``              RefineDropPose: seen closer, the obstruction needs more
@@ -80,6 +86,7 @@ class ErrorCode(enum.StrEnum):
     START_OCCUPIED = "start_occupied"
     GOAL_OCCUPIED = "goal_occupied"
     NO_PATH_FOUND = "no_path_found"
+    OBSTACLES_BLOCK_THE_WAY = "obstacles_block_the_way"
     PLANNING_TIMEOUT = "planning_timeout"
     MANIPULATION_ERROR = "manipulation_error"
     INVALID_CANDIDATE = "invalid_candidate"
@@ -105,6 +112,7 @@ class ErrorCode(enum.StrEnum):
     NO_PLACEMENT = "no_placement"
     NO_TARGET = "no_target"
     NO_HELD_OBJECT = "no_held_object"
+    UNREACHABLE_GOAL = "unreachable_goal"
     NO_CARRY_ROUTE = "no_carry_route"
     OBSTRUCTION_GREW = "obstruction_grew"
 
@@ -159,6 +167,14 @@ class GoalOccupied(PlanningError):
 
 class NoPathFound(PlanningError):
     code = ErrorCode.NO_PATH_FOUND
+
+
+class ObstaclesBlockTheWay(NoPathFound):
+    """No path, but only because of obstacles the robot has seen (the static map and the
+    obstructions alone leave a way): they may move, or be seen again for what they are.
+    ``details["look_xy"]``: the first of them along the way the map leaves [m]."""
+
+    code = ErrorCode.OBSTACLES_BLOCK_THE_WAY
 
 
 class PlanningTimeout(PlanningError):

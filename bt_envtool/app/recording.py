@@ -204,7 +204,7 @@ class RunRecording:
         if self._changed("targets", (id(stance), id(crossing), id(route), id(drop))) and (
             stance or crossing or route or drop
         ):
-            route_poses = None if route is None else [p for leg in route.legs for p in leg.poses]
+            route_poses = None if route is None else list(route.poses)
             scene_log.log_targets(
                 self.stream, None if stance is None else stance.base_pose, crossing, route_poses, drop
             )

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import logging
 import math
+from dataclasses import replace
 
 import numpy as np
 from py_trees.common import Status
@@ -15,17 +16,28 @@ from bt_envtool.behaviours.base import Job, RobotBehaviour, look_at, result_or_e
 from bt_envtool.behaviours.motion import GraspedObject, box_estimate, to_world_box
 from bt_envtool.errors import ErrorCode, NoPathFound, ObjectSlipped
 from bt_envtool.geometry import Pose2D
-from bt_envtool.robot import GRIPPERS
-from bt_envtool.robot_model import base_footprint_world
+from bt_envtool.robot import ARMS, GRIPPERS, JointGroup
 from bt_envtool.skills.manipulation.grasp_stance import object_cells
 from bt_envtool.skills.map.costmap import LayeredCostmap
-from bt_envtool.skills.navigation.carry_planning import CarryFootprint, CarryRoute, load_polygon, plan_carry_route
+from bt_envtool.skills.map.footprint import Footprint, loaded_base
+from bt_envtool.skills.navigation.carry_planning import (
+    CarryRoute,
+    arms_floor_points,
+    load_polygon,
+    loaded_outline,
+    plan_carry_route,
+    slide_drop_pose,
+)
 from bt_envtool.skills.navigation.guarded_following import GuardConfig, GuardedFollower
 from bt_envtool.skills.navigation.path_following import FollowerConfig
 from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig
 from bt_envtool.skills.perception.slip_monitor import HeldObjectMonitor
 
 _log = logging.getLogger(__name__)
+
+# The loaded footprint is grown by this on every side when planning (the follower's
+# corner cutting and heading error, larger at the load's far end 1.4 m ahead).
+CARRY_MARGIN = 0.04  # [m]
 
 
 # --- carry ---------------------------------------------------------------------------------------
@@ -42,7 +54,7 @@ def _plan_carry_job(
     costmap: LayeredCostmap,
     start: Pose2D,
     goal: Pose2D,
-    footprint: CarryFootprint,
+    footprint: Footprint,
     planner: PlannerConfig,
     exempt: np.ndarray,
 ) -> CarryRoute:
@@ -51,16 +63,23 @@ def _plan_carry_job(
 
 class PlanCarry(RobotBehaviour):
     """Plan the carry to the drop pose (the object's centre over the crossing centre,
-    heading along the crossing) with the footprint of the robot and its load: translations
-    at a fixed heading, one turn in place where the swept disc is free, never across an
-    obstruction.
+    heading along the crossing) with the footprint of the robot and its load
+    (:func:`~bt_envtool.skills.navigation.carry_planning.plan_carry_route`: the footprint
+    planner; the loaded robot turns where its swept footprint fits, never across an
+    obstruction, and ends at the exact drop heading).
+
+    Where the loaded robot (its load and the arms holding it) does not fit at the drop pose,
+    the crossing slides sideways along the obstruction to the nearest place where it does
+    (:func:`~bt_envtool.skills.navigation.carry_planning.slide_drop_pose`).
 
     Inputs: /manipulation/held (GraspedObject), /manipulation/crossing_pose (Pose2D),
-        /map/costmap, /perception/base_pose.
-    Outputs: /manipulation/carry_route (CarryRoute), /manipulation/drop_pose (Pose2D).
+        /map/costmap, /perception/base_pose, /manipulation/violation,
+        /perception/obstructions.
+    Outputs: /manipulation/carry_route (CarryRoute), /manipulation/drop_pose (Pose2D),
+        /manipulation/crossing_pose (slid), /manipulation/drop_slide (float) [m].
     Failure codes: ``no_carry_route`` (no route without crossing an obstruction; the
         tool-use loop may try again, where the task's own ``no_path_found`` is final),
-        ``start_occupied``, ``no_held_object``.
+        ``unreachable_drop_pose``, ``start_occupied``, ``planning_timeout``, ``no_held_object``.
 
     ``drop_offset`` [m] moves the drop pose along the crossing (an experiment's knob: a
     deliberately misplaced drop; 0 in normal runs).
@@ -71,11 +90,13 @@ class PlanCarry(RobotBehaviour):
         self.drop_offset = drop_offset
         # Unscanned floor is planned through optimistically, as for the global plan;
         # CarryToCrossing stops short of it and looks (over the board) until it is seen.
-        self.planner = planner or PlannerConfig(unscanned_is_lethal=False)
-        self.reads(keys.HELD, keys.CROSSING_POSE, keys.COSTMAP, keys.BASE_POSE)
-        self.writes(keys.CARRY_ROUTE, keys.DROP_POSE)
+        self.planner = planner or PlannerConfig(unscanned_is_lethal=False, time_budget_s=20.0)
+        self.reads(keys.HELD, keys.CROSSING_POSE, keys.COSTMAP, keys.BASE_POSE, keys.VIOLATION, keys.OBSTRUCTIONS)
+        self.writes(keys.CARRY_ROUTE, keys.DROP_POSE, keys.CROSSING_POSE, keys.DROP_SLIDE)
         self._job: Job[CarryRoute] = Job()
         self._goal: Pose2D | None = None
+        self._crossing: Pose2D | None = None
+        self._slide = 0.0
 
     def initialise(self) -> None:
         held: GraspedObject | None = self.read(keys.HELD)
@@ -83,12 +104,23 @@ class PlanCarry(RobotBehaviour):
         if held is None or crossing is None:
             return
         b = held.box_base
-        load = load_polygon(b.size[0], b.size[1], b.center[0])
-        base = tuple(map(tuple, base_footprint_world(Pose2D(0.0, 0.0, 0.0), 0.0)))
-        footprint = CarryFootprint(base=base, load=tuple(map(tuple, load)))  # type: ignore[arg-type]
+        torso = float(self.robot.joint_positions(JointGroup.TORSO)[0])
+        arms = arms_floor_points(self.robot.kinematics, {g: self.robot.joint_positions(g) for g in ARMS}, torso)
+        load = loaded_outline(load_polygon(b.size[0], b.size[1], b.center[0]), arms)
+        footprint = loaded_base(load, CARRY_MARGIN)
+        _log.info(
+            "%s: the load with the arms holding it spans x [%.2f, %.2f], y [%.2f, %.2f] m (base frame)",
+            self.name,
+            load[:, 0].min(),
+            load[:, 0].max(),
+            load[:, 1].min(),
+            load[:, 1].max(),
+        )
         costmap: LayeredCostmap = self.read(keys.COSTMAP)
         exempt = object_cells(costmap.grid, box_estimate(held.candidate), 0.1)  # its old place and support
         self._goal = drop_pose_for(crossing, held.object_ahead - self.drop_offset)
+        self._crossing, self._slide = crossing, 0.0
+        self._slide_if_it_does_not_fit(costmap, footprint, exempt)
         self._job.start(
             self.services,
             _plan_carry_job,
@@ -98,6 +130,29 @@ class PlanCarry(RobotBehaviour):
             footprint,
             self.planner,
             exempt,
+        )
+
+    def _slide_if_it_does_not_fit(self, costmap: LayeredCostmap, footprint: Footprint, exempt: np.ndarray) -> None:
+        """Where the loaded robot does not fit at the drop pose, slide the crossing sideways
+        along the obstruction to the nearest place where it does (``slide_drop_pose``)."""
+        assert self._goal is not None and self._crossing is not None
+        violation = self.read(keys.VIOLATION)
+        track = next(
+            (t for t in self.read(keys.OBSTRUCTIONS, []) if violation and t.report_id == violation.obstruction_id),
+            None,
+        )
+        if track is None:
+            return
+        slide = slide_drop_pose(costmap, footprint, self._goal, track.polygon, load_exempt=exempt)
+        if not slide:
+            return
+        nx, ny = -math.sin(self._goal.yaw), math.cos(self._goal.yaw)
+        self._goal = Pose2D(self._goal.x + slide * nx, self._goal.y + slide * ny, self._goal.yaw)
+        c = self._crossing
+        self._crossing = Pose2D(c.x + slide * nx, c.y + slide * ny, c.yaw)
+        self._slide = slide
+        _log.info(
+            "%s: the loaded robot does not fit at the drop pose; the crossing slides %.2f m sideways", self.name, slide
         )
 
     def update(self) -> Status:
@@ -115,7 +170,9 @@ class PlanCarry(RobotBehaviour):
         assert route is not None
         self.write(keys.CARRY_ROUTE, route)
         self.write(keys.DROP_POSE, self._goal)
-        self.feedback_message = f"carry route: {len(route.legs)} leg(s), {route.length_m:.1f} m"
+        self.write(keys.CROSSING_POSE, self._crossing)
+        self.write(keys.DROP_SLIDE, self._slide)
+        self.feedback_message = f"carry route: {route.length_m:.1f} m, {route.turns_in_place} turn(s) in place"
         return Status.SUCCESS
 
     def terminate(self, new_status: Status) -> None:
@@ -124,8 +181,8 @@ class PlanCarry(RobotBehaviour):
 
 
 class CarryToCrossing(RobotBehaviour):
-    """Drive the carry route (fixed-heading translations and turns in place) with the guarded
-    follower while watching the object: the fingers every tick, the camera every frame
+    """Drive the carry route with the guarded follower, holding the route's headings and
+    checking the loaded footprint ahead, while watching the object: the fingers every tick, the camera every frame
     (paper V-B's slips). The head looks past the load's far end, or at unscanned floor
     that stops the base (over the board: the floor ~2.5 m ahead shows above its far edge).
 
@@ -139,13 +196,13 @@ class CarryToCrossing(RobotBehaviour):
 
     def __init__(self, name: str = "CarryToCrossing", speed: float = 0.3, blocked_timeout_s: float = 20.0) -> None:
         super().__init__(name)
-        self.config = FollowerConfig(max_speed=speed, face_travel=False)
+        self.config = FollowerConfig(max_speed=speed, track_heading=True)
         self.guard = GuardConfig(blocked_timeout_s=blocked_timeout_s, look_ahead=None, turn_to_look=None)
         self.reads(
             keys.CARRY_ROUTE, keys.HELD, keys.BASE_POSE, keys.BASE_VELOCITY, keys.FRAME, keys.FRAME_SEQ, keys.COSTMAP
         )
         self.writes(keys.HELD_OBJECT_BOX, keys.SLIPS)
-        self._leg = 0
+        self._started = False
         self._follower = GuardedFollower(self.config, self.guard)
         self._monitor: HeldObjectMonitor | None = None
         self._seq = 0
@@ -153,14 +210,13 @@ class CarryToCrossing(RobotBehaviour):
     def initialise(self) -> None:
         held: GraspedObject = self.read(keys.HELD)
         self._monitor = HeldObjectMonitor(held.box_base, held.hold_angles)
-        self._leg = -1
+        self._started = False
         self._seq = int(self.read(keys.FRAME_SEQ, 0))
 
-    def _start_leg(self, route: CarryRoute) -> None:
-        self._leg += 1
-        if self._leg < len(route.legs):
-            leg = route.legs[self._leg]
-            self._follower.start(list(leg.poses), final_yaw=leg.yaw)
+    def _start(self, route: CarryRoute) -> None:
+        self._follower.guard = replace(self.guard, footprint=route.footprint.with_margin(0.0))
+        self._follower.start(route.poses, load_exempt=route.load_exempt)
+        self._started = True
 
     def update(self) -> Status:
         route: CarryRoute = self.read(keys.CARRY_ROUTE)
@@ -174,9 +230,8 @@ class CarryToCrossing(RobotBehaviour):
             stop_base(self.robot)
             self.increment(keys.SLIPS)
             return self.fail_from(exc)
-        if self._leg < 0:
-            self._start_leg(route)
-        leg = route.legs[min(self._leg, len(route.legs) - 1)]
+        if not self._started:
+            self._start(route)
         cmd = self._follower.step(
             self.read(keys.COSTMAP),
             pose,
@@ -199,12 +254,10 @@ class CarryToCrossing(RobotBehaviour):
             far = pose.to_world((held.box_base.center[0] + held.box_base.size[0] / 2 + 1.0, 0.0))
             look_at(self, pose, (float(far[0]), float(far[1]), 0.0))
         if cmd.done:
-            self._start_leg(route)
-            if self._leg >= len(route.legs):
-                stop_base(self.robot)
-                self.feedback_message = "at the drop pose"
-                return Status.SUCCESS
-        self.feedback_message = f"carrying: leg {self._leg + 1}/{len(route.legs)} ({leg.kind})" + (
+            stop_base(self.robot)
+            self.feedback_message = "at the drop pose"
+            return Status.SUCCESS
+        self.feedback_message = f"carrying: {cmd.follow.distance_remaining:.1f} m to go" + (
             "" if cmd.blocking_xy is None else ", looking at unscanned floor ahead"
         )
         return Status.RUNNING

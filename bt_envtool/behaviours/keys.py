@@ -7,7 +7,8 @@ typo is an ``AttributeError`` at import, not a silent new key.
 ``/task``
     goal (tuple[float, float], [m], world xy of the base centre; written by the runner),
     goal_tolerance ([m], runner), tick (int, ticks so far), outcome (str | None: why the run
-    ended when the tree says so: ``infeasible_no_object``, ``error``), reason (str),
+    ended when the tree says so: ``infeasible_no_object``, ``unreachable_goal``, ``error``),
+    reason (str),
     error (:class:`TaskError` | None: the latest failure with its code), attempt_tick
     (int: the tick the current tool-use attempt began), attempts_per_obstruction
     (dict[int, int]: tool-use attempts per obstruction id), and counters
@@ -125,7 +126,8 @@ CANDIDATE_VERDICTS = "/manipulation/candidate_verdicts"
 # the base stands to pinch the target), approach_path / approach_path_version (the base
 # path to the stance's approach pose), held (GraspedObject | None: what the hands hold, its
 # box in the base frame and the finger angles it settled at), grasp_failures (dict[int,
-# int]: failed grasps per candidate), carry_route (CarryRoute), drop_pose (Pose2D),
+# int]: failed grasps per candidate), carry_route (CarryRoute: poses with the heading to
+# hold, the loaded footprint), drop_pose (Pose2D),
 # placed (PlacedObject | None: the dropped object as the camera saw it).
 STANCE = "/manipulation/stance"
 APPROACH_PATH = "/manipulation/approach_path"
@@ -134,6 +136,7 @@ HELD = "/manipulation/held"
 GRASP_FAILURES = "/manipulation/grasp_failures"
 CARRY_ROUTE = "/manipulation/carry_route"
 DROP_POSE = "/manipulation/drop_pose"
+DROP_SLIDE = "/manipulation/drop_slide"  # [m] the crossing slid sideways (left +) so that the loaded robot fits
 PLACED = "/manipulation/placed"
 
 
@@ -210,6 +213,7 @@ class Verdict:
 
 # Outcomes the run report knows (the runner adds reached_goal, fell, timeout).
 INFEASIBLE_NO_OBJECT = "infeasible_no_object"
+UNREACHABLE_GOAL: str = ErrorCode.UNREACHABLE_GOAL.value  # the outcome bears its error code's name
 OUTCOME_ERROR = "error"
 
 # Error codes that mean "no object can resolve the obstruction": the task is infeasible.

@@ -16,34 +16,44 @@ Replanning policy of :class:`RelaxedPlan` (a replan takes one tick in determinis
 When planning fails (no path even across obstructions, the start or goal blocked), the
 failure stands, FAILURE every tick with its code, until the map, the goal or the robot's
 position changes: retrying each tick would make the branch RUNNING every other tick and
-keep restarting whatever runs below it.
+keep restarting whatever runs below it. A goal that no configuration within its tolerance
+can reach, even across obstructions (inside a wall, boxed in: the planner's
+``goal_occupied`` or ``no_path_found``), fails with ``unreachable_goal``, which ends the
+run with that outcome.
+
+The planner is the footprint planner (:data:`DEFAULT_PLANNER`: the PR2's square base grown
+by :data:`BASE_MARGIN`, over (cell, heading)); the plan's poses carry the heading to hold.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+from dataclasses import replace
 
 import numpy as np
 from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
-from bt_envtool.behaviours.base import Job, RobotBehaviour, result_or_error
-from bt_envtool.errors import ErrorCode
+from bt_envtool.behaviours.base import Job, RobotBehaviour, look_at, result_or_error
+from bt_envtool.errors import ErrorCode, GoalOccupied, NoPathFound, ObstaclesBlockTheWay, SkillError
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot_model import PR2_BASE
+from bt_envtool.skills.map.footprint import bare_base
 from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, RelaxedPath
 from bt_envtool.skills.navigation.replanning import distance_to_path, plan_path, remaining_path_problem
 
 _log = logging.getLogger(__name__)
 
-# The planner keeps this much more than the body radius from lethal cells: the follower
-# cuts corners by up to ~4 cm, and the footprint check ahead uses the bare body radius.
-BODY_PADDING = 0.06  # [m]
+# The planner grows the base's square by this on every side: the follower cuts corners by
+# ~1.5-2.5 cm and holds its heading within a few degrees (2 deg turns a corner of the
+# square by 1.6 cm), while the footprint check ahead uses the bare square. A 0.75 m door
+# leaves 4.1 cm on each side of the bare base, so the margin must stay below that.
+BASE_MARGIN = 0.03  # [m]
 DEFAULT_PLANNER = PlannerConfig(
-    body_radius=PR2_BASE.body_radius + BODY_PADDING,
-    support_half_extents=PR2_BASE.support_half_extents,
+    footprint=bare_base(BASE_MARGIN),
     unscanned_is_lethal=False,
+    time_budget_s=10.0,  # a runaway guard only: max_expansions is the deterministic bound
 )
 
 
@@ -79,15 +89,23 @@ class RelaxedPlan(RobotBehaviour):
     (paper IV-B; the replanning policy is in the module docstring). Unscanned space counts
     as free here (optimistic); the follower refuses to enter it.
 
+    The plan ends at the goal configuration nearest the goal point within
+    /task/goal_tolerance, at any heading.
+
     Inputs:
-        /task/goal (tuple[float, float]) [m], /perception/base_pose (Pose2D),
-        /map/costmap (LayeredCostmap), /map/version (int), /map/traversable_version (int).
+        /task/goal (tuple[float, float]) [m], /task/goal_tolerance (float) [m],
+        /perception/base_pose (Pose2D), /map/costmap (LayeredCostmap), /map/version (int),
+        /map/traversable_version (int).
     Outputs:
         /plan/relaxed (RelaxedPath | None), /plan/path (tuple[Pose2D, ...]),
         /plan/version (int), /plan/map_version (int),
         /plan/obstructions_to_resolve (tuple[int, ...]), /plan/violations (tuple[Violation, ...]).
-    Failure codes: the planner's (``no_path_found``, ``start_occupied``, ``goal_occupied``,
-        ``planning_timeout``) when no plan can be had; ``no_goal``.
+    Failure codes: ``unreachable_goal`` (the planner's ``goal_occupied`` or
+        ``no_path_found``: no configuration within the tolerance can be reached even across
+        obstructions; at once when the building's static map is why, after
+        ``obstacle_wait_s`` [s] of waiting, looking at them and replanning as the map
+        changes, when only obstacles the robot has seen block the way), the planner's
+        ``start_occupied`` and ``planning_timeout``; ``no_goal``.
     """
 
     def __init__(
@@ -96,12 +114,16 @@ class RelaxedPlan(RobotBehaviour):
         config: PlannerConfig = DEFAULT_PLANNER,
         fallback_body_radius: float | None = PR2_BASE.body_radius,
         off_path_distance: float = 0.75,
+        obstacle_wait_s: float = 15.0,
     ) -> None:
         super().__init__(name)
         self.config = config
+        self.obstacle_wait_s = obstacle_wait_s
         self.fallback_body_radius = fallback_body_radius
         self.off_path_distance = off_path_distance
-        self.reads(keys.GOAL, keys.BASE_POSE, keys.COSTMAP, keys.MAP_VERSION, keys.TRAVERSABLE_VERSION)
+        self.reads(
+            keys.GOAL, keys.GOAL_TOLERANCE, keys.BASE_POSE, keys.COSTMAP, keys.MAP_VERSION, keys.TRAVERSABLE_VERSION
+        )
         self.writes(
             keys.PLAN,
             keys.PLAN_PATH,
@@ -120,6 +142,8 @@ class RelaxedPlan(RobotBehaviour):
         self._used_config = config
         self._job_start_xy = (math.nan, math.nan)
         self._failure: tuple[tuple[int, int, tuple[float, float]], tuple[float, float], ErrorCode, str] | None = None
+        # Waiting at seen obstacles that block every way: since when [s], where to look [m], why.
+        self._blocked: tuple[float, tuple[float, float] | None, str] | None = None
 
     def update(self) -> Status:
         goal = self.read(keys.GOAL)
@@ -139,6 +163,10 @@ class RelaxedPlan(RobotBehaviour):
             self.feedback_message = f"replanning in the background ({self._job_reason})"
             return Status.SUCCESS
         plan: RelaxedPath | None = self.read(keys.PLAN)
+        if plan is None and self._blocked is not None:
+            waiting = self._still_blocked(pose, goal_xy)
+            if waiting is not None:
+                return waiting
         standing = self._standing_failure(pose, goal_xy) if plan is None else None
         if standing is not None:
             return standing
@@ -198,13 +226,14 @@ class RelaxedPlan(RobotBehaviour):
         self._attempted_map_version = inputs[0]
         self._job_preempts = preempt
         self._job_reason = reason
+        tolerance = float(self.read(keys.GOAL_TOLERANCE, self.config.goal_tolerance))
         self._job.start(
             self.services,
             plan_path,
             costmap.copy(),
             pose,
             goal_xy,
-            self.config,
+            replace(self.config, goal_tolerance=tolerance),
             self.fallback_body_radius,
             self.services.timings,
         )
@@ -219,13 +248,57 @@ class RelaxedPlan(RobotBehaviour):
         assert error is not None
         if self._job_preempts or self.read(keys.PLAN) is None:
             self._clear()
-            self._failure = (self._job_inputs, self._job_start_xy, error.code, str(error))
-            return self.fail_from(error)
+            if isinstance(error, ObstaclesBlockTheWay):
+                return self._wait_at_obstacles(error)
+            code, message = self._failure_of(error)
+            self._failure = (self._job_inputs, self._job_start_xy, code, message)
+            return self.fail(code, message)
         _log.info("%s: background replan failed (%s); keeping the current plan", self.name, error)
         return None
 
+    def _wait_at_obstacles(self, error: ObstaclesBlockTheWay) -> Status:
+        """Seen obstacles block every way the map leaves: wait for them (RUNNING, looking at
+        the first) up to ``obstacle_wait_s`` of simulated time, replanning whenever the map
+        changes (a board seen while it jumped is seen flat again; a box may be taken away);
+        then ``unreachable_goal``."""
+        since = self.robot.time if self._blocked is None else self._blocked[0]
+        self._blocked = (since, error.details.get("look_xy"), str(error))
+        return self._still_blocked(self.read(keys.BASE_POSE), self._job_inputs[2], replanned=True) or Status.RUNNING
+
+    def _still_blocked(self, pose: Pose2D, goal_xy: tuple[float, float], replanned: bool = False) -> Status | None:
+        """While waiting at seen obstacles: RUNNING (looking at them) until the map changes
+        (None: replan) or the wait is over (FAILURE, ``unreachable_goal``)."""
+        assert self._blocked is not None
+        since, look_xy, why = self._blocked
+        waited = self.robot.time - since
+        if waited >= self.obstacle_wait_s:
+            self._blocked = None
+            x, y = goal_xy
+            message = f"the goal ({x:.2f}, {y:.2f}) cannot be reached: {why}, for {waited:.0f} s"
+            self._failure = (self._job_inputs, self._job_start_xy, ErrorCode.UNREACHABLE_GOAL, message)
+            return self.fail(ErrorCode.UNREACHABLE_GOAL, message)
+        now = (int(self.read(keys.MAP_VERSION, 0)), int(self.read(keys.TRAVERSABLE_VERSION, 0)), goal_xy)
+        if not replanned and now != self._job_inputs:
+            return None
+        if look_xy is not None:
+            look_at(self, pose, (look_xy[0], look_xy[1], 0.0))
+        self.feedback_message = f"seen obstacles block every way; waiting for them ({waited:.0f} s)"
+        return Status.RUNNING
+
+    def _failure_of(self, error: SkillError) -> tuple[ErrorCode, str]:
+        """The code and message a planning failure ends in: ``unreachable_goal`` (naming the
+        goal) when no goal configuration is free or none can be reached."""
+        if isinstance(error, GoalOccupied | NoPathFound):
+            x, y = self._job_inputs[2]
+            tolerance = float(self.read(keys.GOAL_TOLERANCE, self.config.goal_tolerance))
+            return ErrorCode.UNREACHABLE_GOAL, (
+                f"the goal ({x:.2f}, {y:.2f}) cannot be reached within its {tolerance:.2f} m tolerance: {error}"
+            )
+        return error.code, str(error)
+
     def _adopt(self, plan: RelaxedPath, used: PlannerConfig) -> None:
         self._failure = None
+        self._blocked = None
         self._plan_inputs = self._job_inputs
         self._checked_map_version = self._job_inputs[0]
         self._used_config = used

@@ -14,9 +14,12 @@ from bt_envtool.behaviours import keys
 from bt_envtool.geometry import Pose2D
 from bt_envtool.services import TimingRecorder
 from bt_envtool.skills.manipulation.grasp_stance import GraspStance
-from bt_envtool.skills.navigation.carry_planning import CarryLeg, CarryRoute
+from bt_envtool.skills.map.footprint import loaded_base
+from bt_envtool.skills.navigation.carry_planning import CarryRoute, load_polygon
 from tests.app import picture_inputs as inputs
 from tests.app.rrd_contents import EntityData, labels, read_recording, texts
+
+FOOTPRINT = loaded_base(load_polygon(1.0, 0.8, 0.9))  # the base carrying a 1.0 x 0.8 m board
 
 
 def _blackboard(frame_seq: int) -> None:
@@ -39,7 +42,7 @@ def _blackboard(frame_seq: int) -> None:
         keys.EXCLUDED_CANDIDATES: frozenset({4}),
         keys.STANCE: GraspStance(Pose2D(2.8, 5.5, 0.0), Pose2D(2.4, 5.5, 0.0), 0.7),
         keys.CROSSING_POSE: Pose2D(9.25, 6.0, 0.0),
-        keys.CARRY_ROUTE: CarryRoute((CarryLeg("translate", 0.0, (Pose2D(3.0, 5.5, 0.0), Pose2D(8.5, 6.0, 0.0))),)),
+        keys.CARRY_ROUTE: CarryRoute((Pose2D(3.0, 5.5, 0.0), Pose2D(8.5, 6.0, 0.0)), FOOTPRINT),
         keys.DROP_POSE: Pose2D(8.4, 6.0, 0.0),
     }
     for key, value in values.items():

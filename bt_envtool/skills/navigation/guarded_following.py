@@ -4,8 +4,9 @@ each leg of a carry).
 
 Each control tick :meth:`GuardedFollower.step`:
 
-1. measures how far the body can move along the path before it would touch a lethal cell
-   (map, seen obstacle, unscanned floor or outside the map:
+1. measures how far the footprint (the base, with a carried load when there is one) can
+   move along the path at the path's headings before it would touch a lethal cell (map,
+   seen obstacle, unscanned floor or outside the map:
    :func:`~bt_envtool.skills.navigation.path_clearance.free_distance_ahead`), over the
    follower's braking distance plus ``extra_check``;
 2. asks the :class:`~bt_envtool.skills.navigation.path_following.PathFollower` for the twist,
@@ -15,7 +16,11 @@ Each control tick :meth:`GuardedFollower.step`:
    caller chooses, e.g. past a carried load);
 4. turns the standing base towards a blocking cell far off its heading (the head camera
    cannot see the floor beside the base past the tucked arms), when ``turn_to_look`` is set;
-5. times how long the base has stood still in front of unscanned floor; past
+5. crawls onto a placed object: where the wheels' support (grown by ``crawl_lead``) will
+   reach a traversable override cell (a board across a hole), the speed is bounded so that
+   the base is down to ``crawl_speed`` when its casters get there (a caster that meets a
+   3 cm board edge fast kicks the board away instead of climbing it);
+6. times how long the base has stood still in front of unscanned floor; past
    ``blocked_timeout_s`` [s] of simulated time the step reports ``timed_out``.
 
 Pure and deterministic: the caller passes the costmap, odometry, ``dt`` and the clock.
@@ -31,10 +36,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from bt_envtool.geometry import Pose2D, wrap_angle
-from bt_envtool.robot_model import PR2_BASE
+from bt_envtool.geometry import BoolGrid, Pose2D, wrap_angle
 from bt_envtool.skills.map.costmap import LayeredCostmap
-from bt_envtool.skills.navigation.path_clearance import free_distance_ahead
+from bt_envtool.skills.map.footprint import Footprint
+from bt_envtool.skills.navigation.path_clearance import BARE_BASE, distance_to_traversable, free_distance_ahead
 from bt_envtool.skills.navigation.path_following import FollowCommand, FollowerConfig, PathFollower
 
 _STOPPED_SPEED = 1e-3  # [m/s] a commanded speed below this counts as standing still
@@ -45,7 +50,7 @@ class GuardConfig:
     """Parameters of :class:`GuardedFollower`.
 
     Attributes:
-        check_radius: radius [m] of the body disc checked along the path.
+        footprint: the footprint checked along the path (the bare base by default).
         extra_check: checked this much [m] beyond the follower's braking distance.
         blocked_timeout_s: simulated time [s] the base may stand at unscanned floor.
         look_ahead: the head looks this far [m] along the path when the way is clear;
@@ -53,17 +58,25 @@ class GuardConfig:
         turn_to_look: a blocking cell more than this [rad] off the heading of the standing
             base turns it towards the cell; None: never turn.
         turn_rate: yaw rate bound [rad/s] of that turn.
+        crawl_speed: speed bound [m/s] while the wheels' support is on, or reaching, a
+            traversable override (a placed object); None: no bound.
+        crawl_lead: the support rectangle is grown by this [m] for that test (the wheels'
+            radius ahead of their axles, and a little more).
+        crawl_decel: deceleration [m/s^2] of the speed profile down to ``crawl_speed``.
     """
 
-    check_radius: float = PR2_BASE.body_radius
+    footprint: Footprint = BARE_BASE
     extra_check: float = 0.3
     blocked_timeout_s: float = 20.0
     look_ahead: float | None = 1.8
     turn_to_look: float | None = 0.6
     turn_rate: float = 0.6
+    crawl_speed: float | None = 0.15
+    crawl_lead: float = 0.12
+    crawl_decel: float = 0.3
 
     def __post_init__(self) -> None:
-        for name in ("check_radius", "extra_check", "blocked_timeout_s", "turn_rate"):
+        for name in ("extra_check", "blocked_timeout_s", "turn_rate", "crawl_lead", "crawl_decel"):
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0.0:
                 raise ValueError(f"GuardConfig.{name} must be a finite value >= 0, got {value!r}")
@@ -113,15 +126,19 @@ class GuardedFollower:
         self._path: tuple[Pose2D, ...] = ()
         self._index = 0
         self._standing_since: float | None = None
+        self._load_exempt: BoolGrid | None = None
 
     @property
     def path(self) -> tuple[Pose2D, ...]:
         return self._path
 
-    def start(self, path: Sequence[Pose2D], final_yaw: float | None = None) -> None:
+    def start(
+        self, path: Sequence[Pose2D], final_yaw: float | None = None, load_exempt: BoolGrid | None = None
+    ) -> None:
         """Follow ``path`` (world frame, at least one pose) to ``final_yaw`` [rad] (the last
-        pose's yaw when None)."""
+        pose's yaw when None); a carried load may pass above the ``load_exempt`` cells."""
         self._follower.start(path, final_yaw=final_yaw)
+        self._load_exempt = load_exempt
         self._path = tuple(path)
         self._index = 0
         self._standing_since = None
@@ -136,11 +153,17 @@ class GuardedFollower:
             self._path,
             self._index,
             self._follower.check_distance + g.extra_check,
-            g.check_radius,
-            (pose.x, pose.y),
+            g.footprint,
+            pose,
+            load_exempt=self._load_exempt,
         )
         cmd = self._follower.command(
-            pose, velocity, dt, clear_ahead=blocking is None, clear_distance=None if blocking is None else free
+            pose,
+            velocity,
+            dt,
+            clear_ahead=blocking is None,
+            clear_distance=None if blocking is None else free,
+            speed_limit=self._crawl_limit(costmap, pose),
         )
         self._index = cmd.path_index
         turn = self._turn_to_look(pose, cmd, blocking)
@@ -156,6 +179,19 @@ class GuardedFollower:
             timed_out=standing_s > g.blocked_timeout_s,
             follow=cmd,
         )
+
+    def _crawl_limit(self, costmap: LayeredCostmap, pose: Pose2D) -> float | None:
+        """The speed bound [m/s] that has the base crawling when its wheels reach a placed
+        object (None: no bound)."""
+        g = self.guard
+        if g.crawl_speed is None:
+            return None
+        v_max = self._follower.config.max_speed
+        reach = max(v_max**2 - g.crawl_speed**2, 0.0) / (2.0 * g.crawl_decel) if g.crawl_decel > 0.0 else 0.0
+        d = distance_to_traversable(costmap, self._path, self._index, reach, g.footprint, pose, g.crawl_lead)
+        if d is None:
+            return None
+        return math.sqrt(g.crawl_speed**2 + 2.0 * g.crawl_decel * d)
 
     def _look_target(self, cmd: FollowCommand, blocking: tuple[float, float] | None) -> tuple[float, float] | None:
         if blocking is not None:
