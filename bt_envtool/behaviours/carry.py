@@ -14,7 +14,7 @@ from py_trees.common import Status
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, look_at, result_or_error, stop_base
 from bt_envtool.behaviours.motion import GraspedObject, box_estimate, to_world_box
-from bt_envtool.errors import ErrorCode, NoPathFound, ObjectSlipped
+from bt_envtool.errors import ErrorCode, NoPathFound, ObjectSlipped, StartOccupied
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import ARMS, GRIPPERS, JointGroup
 from bt_envtool.skills.manipulation.grasp_stance import object_cells
@@ -77,9 +77,10 @@ class PlanCarry(RobotBehaviour):
         /perception/obstructions.
     Outputs: /manipulation/carry_route (CarryRoute), /manipulation/drop_pose (Pose2D),
         /manipulation/crossing_pose (slid), /manipulation/drop_slide (float) [m].
-    Failure codes: ``no_carry_route`` (no route without crossing an obstruction; the
-        tool-use loop may try again, where the task's own ``no_path_found`` is final),
-        ``unreachable_drop_pose``, ``start_occupied``, ``planning_timeout``, ``no_held_object``.
+    Failure codes: ``no_carry_route`` (no route without crossing an obstruction, or the
+        loaded robot cannot move off its stance; the tool-use loop may try again, where the
+        task's own ``no_path_found`` and ``start_occupied`` are final),
+        ``unreachable_drop_pose``, ``planning_timeout``, ``no_held_object``.
 
     ``drop_offset`` [m] moves the drop pose along the crossing (an experiment's knob: a
     deliberately misplaced drop; 0 in normal runs).
@@ -165,6 +166,8 @@ class PlanCarry(RobotBehaviour):
         route, error = result_or_error(done)
         if isinstance(error, NoPathFound):  # the carry's, not the task's: the loop may try again
             return self.fail(ErrorCode.NO_CARRY_ROUTE, f"no route for the robot with its load: {error}")
+        if isinstance(error, StartOccupied):  # hemmed in with the load where it grasped: the world's doing
+            return self.fail(ErrorCode.NO_CARRY_ROUTE, f"the robot with its load cannot move off its stance: {error}")
         if error is not None:
             return self.fail_from(error)
         assert route is not None

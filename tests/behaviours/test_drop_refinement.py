@@ -1,5 +1,5 @@
 """RefineDropPose: the obstruction seen more fully on the way moves the drop, or makes the
-held object too short for it."""
+held object too short for it; PlanCarry, hemmed in with the load, fails in a way the loop retries."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ import pytest
 from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
-from bt_envtool.behaviours.carry import drop_pose_for
+from bt_envtool.behaviours.carry import PlanCarry, drop_pose_for
 from bt_envtool.behaviours.drop_refinement import RefineDropPose
 from bt_envtool.behaviours.motion import GraspedObject
-from bt_envtool.behaviours.tool_use import InverseAffordance
+from bt_envtool.behaviours.tool_use import FINAL_CODES, InverseAffordance
 from bt_envtool.errors import ErrorCode
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import JointGroup
@@ -95,3 +95,24 @@ def test_a_board_too_short_for_the_obstruction_seen_closer_is_given_up() -> None
     assert error.code == ErrorCode.OBSTRUCTION_GREW
     assert "0.60 x 0.80 m" in error.message
     assert robot.twists == [] or all(t == (0.0, 0.0, 0.0) for t in robot.twists)  # it did not move
+
+
+def test_plan_carry_hemmed_in_with_the_load_fails_no_carry_route_which_the_loop_retries() -> None:
+    robot, services = _carried_to_the_first_crossing(1.0)
+    pose = Pose2D(1.0, 2.0, 0.0)
+    robot.teleport(pose)
+    writer(keys.BASE_POSE).set(keys.BASE_POSE, pose)
+    box = np.zeros(services.costmap.grid.shape, dtype=bool)  # seen obstacles all round, touching the base
+    rasterise_convex(box, services.costmap.grid, [(0.4, 1.4), (1.6, 1.4), (1.6, 2.6), (0.4, 2.6)])
+    inner = np.zeros_like(box)
+    rasterise_convex(inner, services.costmap.grid, [(0.64, 1.64), (1.36, 1.64), (1.36, 2.36), (0.64, 2.36)])
+    services.costmap.obstacles |= box & ~inner
+    plan = PlanCarry()
+    setup(plan, robot, services)
+    for _ in range(400):
+        if tick(plan, robot, services) != Status.RUNNING:
+            break
+    assert plan.status == Status.FAILURE
+    error = writer(keys.ERROR).get(keys.ERROR)
+    assert error.code == ErrorCode.NO_CARRY_ROUTE and "cannot move off its stance" in error.message
+    assert error.code not in FINAL_CODES
