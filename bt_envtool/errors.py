@@ -29,27 +29,27 @@ class ErrorCode(enum.StrEnum):
 
     Raised by skills (the ``code`` of a :class:`SkillError` subclass):
 
-    ==========================  ===========================================================
-    ``skill_error``             a skill failed (base class; never raised bare)
-    ``planning_error``          base planning failure (never raised bare)
-    ``start_occupied``          the start pose is blocked (final)
-    ``goal_occupied``           the goal is blocked (final)
-    ``no_path_found``           no path, not even across obstructions (final)
-    ``obstacles_block_the_way`` no path, only because of obstacles the robot has seen (the
-                                map and the obstructions alone leave a way): may change
-    ``planning_timeout``        the planner's time budget ran out
-    ``manipulation_error``      base manipulation failure (never raised bare)
-    ``invalid_candidate``       the object cannot be pinched (degenerate, out of reach) or
-                                no end of it can be docked at
-    ``ik_failed``               no arm configuration reaches a hand pose
-    ``arm_planning_failed``     no collision-free arm motion
-    ``grasp_failed``            a gripper closed on nothing or on too much, felt no contact,
-                                or the camera does not see the object in the hands
-    ``object_slipped``          the object slid or pitched in the grip
-    ``drop_misplaced``          the dropped object does not bridge / cover the obstruction
-    ``unreachable_drop_pose``   the robot with its load does not fit at the drop pose
-    ``manipulation_timeout``    a manipulation phase ran out of simulated time
-    ==========================  ===========================================================
+    ============================  =========================================================
+    ``skill_error``               a skill failed (base class; never raised bare)
+    ``planning_error``            base planning failure (never raised bare)
+    ``start_occupied``            the start pose is blocked (final)
+    ``goal_occupied``             the goal is blocked (final)
+    ``no_path_found``             no path, not even across obstructions (final)
+    ``obstacles_block_the_way``   no path, only because of obstacles the robot has seen (the
+                                  map and the obstructions alone leave a way): may change
+    ``planning_timeout``          the planner's time budget ran out
+    ``manipulation_error``        base manipulation failure (never raised bare)
+    ``invalid_candidate``         the object cannot be pinched (degenerate, out of reach) or
+                                  no end of it can be docked at
+    ``ik_failed``                 no arm configuration reaches a hand pose
+    ``arm_planning_failed``       no collision-free arm motion
+    ``grasp_failed``              a gripper closed on nothing or on too much, felt no contact,
+                                  or the camera does not see the object in the hands
+    ``object_slipped``            the object slid or pitched in the grip
+    ``drop_misplaced``            the dropped object does not bridge / cover the obstruction
+    ``unreachable_drop_pose``     the robot with its load does not fit at the drop pose
+    ``manipulation_timeout``      a manipulation phase ran out of simulated time
+    ============================  =========================================================
 
     Behaviours' own failures (no skill error behind them):
 
