@@ -16,6 +16,7 @@ Pure. Units: metres, radians; world frame.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -68,31 +69,56 @@ def grasp_stance(box: BoxEstimate, base_yaw: float, config: GraspConfig | None =
 
 
 def choose_stance(
-    costmap: LayeredCostmap, box: BoxEstimate, crossing_yaw: float | None, config: GraspConfig | None = None
+    costmap: LayeredCostmap,
+    box: BoxEstimate,
+    crossing_yaw: float | None,
+    config: GraspConfig | None = None,
+    leads_on: Callable[[GraspStance], bool] | None = None,
 ) -> GraspStance:
     """Of the two ends of the object's length axis, the one whose straight dock is clear;
     when both are, the one facing closer to the crossing direction (less turning with the
     load). An end blocked only by floor not seen yet (often a strip beside the object that
     no view so far has covered) is a stance too, taken when no end is clear: the approach
     looks at it, and :class:`~bt_envtool.behaviours.grasp.Dock` checks the dock again
-    before driving in. Raises InvalidCandidate when the object cannot be pinched or neither
-    end can be docked at; then its message says what blocks each end and how far beyond it
-    (:func:`dock_blocker`), and its ``verdict`` detail is ``no_stance``."""
+    before driving in. With ``leads_on`` (does a carry route lead on from this stance to
+    the crossing?), the stances it accepts come before all others: the stances are ranked
+    by the carry they lead to. Raises InvalidCandidate when the object cannot be pinched
+    or neither end can be docked at; then its message says what blocks each end and how
+    far beyond it (:func:`dock_blocker`), and its ``verdict`` detail is ``no_stance``."""
     exempt = object_cells(costmap.grid, box, 0.075)
-    options: list[tuple[int, float, GraspStance]] = []
+    options: list[tuple[int, int, float, GraspStance]] = []
     blocked: list[str] = []
     for yaw in approach_yaws(box):
         stance = grasp_stance(box, yaw, config)
         turn = 0.0 if crossing_yaw is None else abs(wrap_angle(yaw - crossing_yaw))
         if straight_move_clear(costmap, stance.approach_pose, stance.base_pose, exempt):
-            options.append((0, turn, stance))
+            options.append((0, 0, turn, stance))
         elif straight_move_clear(costmap, stance.approach_pose, stance.base_pose, exempt, unscanned_blocks=False):
-            options.append((1, turn, stance))
+            options.append((0, 1, turn, stance))
         else:
             blocked.append(dock_blocker(costmap, box, stance, exempt))
     if not options:
         raise InvalidCandidate(f"both ends blocked ({'; '.join(blocked)})", verdict="no_stance")
-    return min(options, key=lambda o: o[:2])[2]
+    if leads_on is not None and len(options) > 1:
+        options = [(0 if leads_on(o[3]) else 1, *o[1:]) for o in options]
+    return min(options, key=lambda o: o[:3])[3]
+
+
+def stance_options(
+    costmap: LayeredCostmap, box: BoxEstimate, config: GraspConfig | None = None, margin: float = 0.075
+) -> list[GraspStance]:
+    """The stances at either end of the object's length axis whose straight dock is clear
+    of lethal cells (floor not seen yet does not block: a stance planned ahead, for an
+    object not yet lying there); the object's own cells grown by ``margin`` [m] are exempt.
+    Empty when it cannot be pinched."""
+    try:
+        stances = [grasp_stance(box, yaw, config) for yaw in approach_yaws(box)]
+    except InvalidCandidate:
+        return []
+    exempt = object_cells(costmap.grid, box, margin)
+    return [
+        s for s in stances if straight_move_clear(costmap, s.approach_pose, s.base_pose, exempt, unscanned_blocks=False)
+    ]
 
 
 # What a lethal cell is, in plain words, by the layer that makes it lethal (first wins).

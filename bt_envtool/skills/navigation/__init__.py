@@ -14,6 +14,8 @@
 * ``exploration``: exploration waypoints that cover the searchable floor.
 * ``visit_order``: a short order to visit waypoints in (drivable distances, 2-opt).
 * ``carry_planning``: routes for the base carrying an object (the footprint planner, load included).
+* ``regrasp_search``: where to put the object down and grasp it again when no carry route
+  reaches the crossing at its heading.
 * ``head_scan``: head angles to look at a point, and scan sequences.
 * ``base_moves``: short straight base moves next to objects (docking, backing off).
 

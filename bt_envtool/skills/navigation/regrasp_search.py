@@ -1,0 +1,255 @@
+"""Where to put the object down to grasp it again (a regrasp), when the loaded robot cannot
+reach the crossing at the heading it needs (issue 12: "a door or corridor too narrow to
+turn in").
+
+The object is held at one end, ahead of the base; where the robot can turn nowhere, the
+end it holds decides which way the object points for the rest of the carry. A regrasp puts
+the object down on a support and picks it up again from a stance that faces the other
+way. :func:`find_regrasp` searches the put-down places: every support (a table of pedestal
+height in the map, a perceived box) at each of ``yaws`` headings, with the object's centre
+over the support's centre. A place is taken when
+
+1. the loaded robot can carry the object there (:func:`plan_carry_route` to the put-down
+   pose: the base ``object_ahead`` behind the support's centre, the load over the
+   support);
+2. from the object lying there, a grasp stance exists (``stances_for``: the caller's
+   grasp geometry, e.g. both ends of the length axis with a clear dock) whose carry route
+   reaches the drop pose at the crossing's heading;
+3. the bare robot can walk from the put-down pose to that stance's approach pose.
+
+Places are ranked by the total path length (the carry there, the walk, the carry on).
+One plan, found by search; nothing about a particular building.
+
+Pure. Units: metres, radians; world frame.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from bt_envtool.errors import SkillError
+from bt_envtool.geometry import BoolGrid, Pose2D, points_in_convex_polygon, rectangle_corners, wrap_angle
+from bt_envtool.skills.map.costmap import LayeredCostmap
+from bt_envtool.skills.map.footprint import Footprint, bare_base, pose_is_free
+from bt_envtool.skills.navigation.carry_planning import CarryRoute, back_out_pose, plan_carry_route
+from bt_envtool.skills.navigation.footprint_planner import plan_footprint
+from bt_envtool.skills.navigation.planner_types import PlannerConfig
+
+_log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Support:
+    """A surface an object can be put down on and grasped from again (world frame).
+
+    Attributes:
+        center: centre of its top face [m]; size: its top face's extents (x, y) [m] in its
+        own frame; yaw: its heading [rad]; height: its top's height above the floor [m].
+    """
+
+    center: tuple[float, float]
+    size: tuple[float, float]
+    yaw: float
+    height: float
+
+    def corners(self) -> np.ndarray:
+        """Its top face's corners (4, 2) [m]."""
+        return rectangle_corners(self.center, self.size, self.yaw)
+
+
+@dataclass(frozen=True)
+class RegraspStance:
+    """A stance from which the put-down object can be grasped again (the caller's grasp
+    geometry): the base pose of the grasp, the approach pose behind it, and how far ahead
+    of the base centre the object's centre is then held [m]."""
+
+    base_pose: Pose2D
+    approach_pose: Pose2D
+    object_ahead: float
+
+
+# The caller's grasp geometry: the stances with a clear dock for the object's centre and
+# length-axis heading given as a Pose2D on this costmap.
+StancesFor = Callable[[LayeredCostmap, Pose2D], Sequence[RegraspStance]]
+
+
+@dataclass(frozen=True)
+class RegraspPlan:
+    """One regrasp: put the object down, walk round, grasp it again, carry it on.
+
+    Attributes:
+        support: where it is put down.
+        object_pose: the object's centre once put down and its length axis' heading.
+        put_down: the carry route to the put-down pose (its last pose).
+        stance: the stance it is grasped from again.
+        walk_m: the bare robot's path from the put-down pose to the stance's approach pose [m].
+        carry: the carry route from the stance to the drop pose.
+    """
+
+    support: Support
+    object_pose: Pose2D
+    put_down: CarryRoute
+    stance: RegraspStance
+    walk_m: float
+    carry: CarryRoute
+
+    @property
+    def length_m(self) -> float:
+        """Total path length [m]: carry there, walk round, carry on."""
+        return self.put_down.length_m + self.walk_m + self.carry.length_m
+
+
+def put_down_pose(object_pose: Pose2D, object_ahead: float) -> Pose2D:
+    """The base pose that holds the object's centre over ``object_pose``, facing its heading."""
+    return Pose2D(
+        object_pose.x - object_ahead * math.cos(object_pose.yaw),
+        object_pose.y - object_ahead * math.sin(object_pose.yaw),
+        object_pose.yaw,
+    )
+
+
+def polygon_cells(costmap: LayeredCostmap, polygon: np.ndarray) -> BoolGrid:
+    """The cells whose centres lie in the convex world ``polygon``."""
+    xs, ys = costmap.grid.cell_centers()
+    inside = points_in_convex_polygon(np.column_stack([xs.ravel(), ys.ravel()]), polygon)
+    return np.asarray(inside, dtype=bool).reshape(costmap.grid.shape)
+
+
+@dataclass(frozen=True)
+class RegraspSearch:
+    """The fixed inputs of one search (see :func:`find_regrasp`).
+
+    Attributes:
+        footprint: the loaded robot (margin included), as for the carry.
+        object_size: the object's length and width [m] (length along the held axis).
+        object_ahead: how far ahead of the base centre it is held now [m].
+        drop_for: the drop pose (at the heading the crossing needs) for a grasp that holds
+            the object ``object_ahead`` [m] ahead of the base centre.
+        planner: the carry planner's settings.
+        load_exempt: cells the load may pass above on the carry there (its old place).
+        exempt_margin: the object's own cells grow by this for the new place [m].
+        yaws: headings tried per support (evenly spaced from the support's own).
+    """
+
+    footprint: Footprint
+    object_size: tuple[float, float]
+    object_ahead: float
+    drop_for: Callable[[float], Pose2D]
+    planner: PlannerConfig
+    load_exempt: BoolGrid | None = None
+    exempt_margin: float = 0.1
+    yaws: int = 4
+
+
+def find_regrasp(
+    costmap: LayeredCostmap,
+    start: Pose2D,
+    supports: Sequence[Support],
+    stances_for: StancesFor,
+    search: RegraspSearch,
+) -> RegraspPlan | None:
+    """The shortest regrasp (see the module docstring) from the loaded robot at ``start``,
+    or None when no put-down place leads to the drop pose. Each support is tried at
+    ``search.yaws`` headings; the checks run cheapest first (the loaded robot fits at the
+    put-down pose, a stance with a carry on, the carry there, the walk)."""
+    best: RegraspPlan | None = None
+    for support in supports:
+        for k in range(search.yaws):
+            yaw = wrap_angle(support.yaw + 2.0 * math.pi * k / search.yaws)
+            plan = _try_place(
+                costmap, start, support, Pose2D(support.center[0], support.center[1], yaw), stances_for, search
+            )
+            if plan is not None and (best is None or plan.length_m < best.length_m):
+                best = plan
+    if best is not None:
+        o = best.object_pose
+        _log.info(
+            "regrasp: put it down at (%.2f, %.2f, %.0f deg), grasp it again facing %.0f deg: %.1f m in all",
+            o.x,
+            o.y,
+            math.degrees(o.yaw),
+            math.degrees(best.stance.base_pose.yaw),
+            best.length_m,
+        )
+    return best
+
+
+def _try_place(
+    costmap: LayeredCostmap,
+    start: Pose2D,
+    support: Support,
+    object_pose: Pose2D,
+    stances_for: StancesFor,
+    s: RegraspSearch,
+) -> RegraspPlan | None:
+    """The regrasp that puts the object down at ``object_pose`` on ``support``, or None."""
+    length, width = s.object_size
+    where = polygon_cells(
+        costmap,
+        rectangle_corners(
+            (object_pose.x, object_pose.y), (length + 2 * s.exempt_margin, width + 2 * s.exempt_margin), object_pose.yaw
+        ),
+    )
+    old = np.zeros(costmap.grid.shape, dtype=bool) if s.load_exempt is None else s.load_exempt
+    there_exempt = old | where | polygon_cells(costmap, support.corners())
+    down = put_down_pose(object_pose, s.object_ahead)
+    if not pose_is_free(costmap, s.footprint, down, unscanned_is_lethal=False, load_exempt=there_exempt):
+        return None
+    carry_on = _best_carry_on(costmap, object_pose, where, stances_for, s)
+    if carry_on is None:
+        return None
+    stance, carry = carry_on
+    try:
+        put_down = plan_carry_route(costmap, start, down, s.footprint, s.planner, load_exempt=there_exempt)
+    except SkillError as exc:
+        _log.debug("regrasp at (%.2f, %.2f): no carry there: %s", object_pose.x, object_pose.y, exc)
+        return None
+    walk = _walk_length(costmap, down, stance.approach_pose, where, s.planner)
+    if walk is None:
+        return None
+    return RegraspPlan(support, object_pose, put_down, stance, walk, carry)
+
+
+def _best_carry_on(
+    costmap: LayeredCostmap, object_pose: Pose2D, where: BoolGrid, stances_for: StancesFor, s: RegraspSearch
+) -> tuple[RegraspStance, CarryRoute] | None:
+    """Of the stances for the object at ``object_pose``, the one with the shortest carry
+    route to the drop pose, and that route; None when none has one."""
+    best: tuple[RegraspStance, CarryRoute] | None = None
+    for stance in stances_for(costmap, object_pose):
+        try:
+            route = plan_carry_route(
+                costmap, stance.base_pose, s.drop_for(stance.object_ahead), s.footprint, s.planner, load_exempt=where
+            )
+        except SkillError as exc:
+            _log.debug("regrasp stance (%.2f, %.2f): no carry on: %s", stance.base_pose.x, stance.base_pose.y, exc)
+            continue
+        if best is None or route.length_m < best[1].length_m:
+            best = (stance, route)
+    return best
+
+
+def _walk_length(
+    costmap: LayeredCostmap, start: Pose2D, goal: Pose2D, occupied: BoolGrid, planner: PlannerConfig
+) -> float | None:
+    """The bare robot's path length [m] from ``start`` (where it put the object down, its
+    front at the object's support) to ``goal`` round the object lying on ``occupied``
+    cells; None when there is none. The start backs out first, as a carry's does."""
+    walled = costmap.copy()
+    walled.obstacles |= occupied
+    footprint = bare_base(planner.footprint.margin if planner.footprint is not None else 0.04)
+    config = replace(planner, footprint=footprint, obstructions_hard=True, goal_tolerance=0.0)
+    free = back_out_pose(walled, footprint, start, 0.8, config.unscanned_is_lethal, None)
+    if free is None:
+        return None
+    try:
+        path = plan_footprint(walled, free, (goal.x, goal.y), config, goal.yaw)
+    except SkillError as exc:
+        _log.debug("regrasp walk to (%.2f, %.2f): %s", goal.x, goal.y, exc)
+        return None
+    return start.distance_to(free) + path.length_m
