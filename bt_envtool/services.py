@@ -34,7 +34,7 @@ from typing import Any, ParamSpec, TypeVar
 
 import numpy as np
 
-from bt_envtool.scenario import StaticMap
+from bt_envtool.scenario import MapBox, StaticMap
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.static_map import build_occupancy
 from bt_envtool.skills.perception.candidate_fusion import CandidateTracker, FusionConfig
@@ -160,6 +160,8 @@ class Services:
         control_dt: the control period [s]: how far the world advances per tick.
         seed: the run's seed (already wrapped into [0, 2**32)).
         rng: the run's random generator (seeded from ``seed``); use it, not global RNGs.
+        map_boxes: the static map's furniture (known a priori, like the walls): where a
+            regrasp may put an object down.
     """
 
     executor: ComputeExecutor
@@ -170,6 +172,7 @@ class Services:
     control_dt: float = CONTROL_DT
     seed: int = 0
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
+    map_boxes: tuple[MapBox, ...] = ()
 
     def shutdown(self) -> None:
         self.executor.shutdown()
@@ -197,4 +200,5 @@ def create_services(
         control_dt=control_dt,
         seed=seed,
         rng=np.random.default_rng(seed),
+        map_boxes=tuple(static_map.boxes),
     )

@@ -48,6 +48,7 @@ from bt_envtool.behaviours.grasp import (
 )
 from bt_envtool.behaviours.motion import MoveArmsTo
 from bt_envtool.behaviours.navigation import DEFAULT_PLANNER, AtGoal, PathIsSound, RelaxedPlan
+from bt_envtool.behaviours.regrasp import PlanRegrasp, PutDownToRegrasp, SeeObjectAgain
 from bt_envtool.behaviours.sensing import (
     CaptureHeadFrame,
     ReadOdometry,
@@ -204,9 +205,35 @@ def grasp_subtree(p: EscapeParams, t: ToolUseParams) -> Behaviour:
     return Retry(name="GraspWithRecovery", child=grasp_or_recover, num_failures=t.grasp_retries)
 
 
+def carry_or_regrasp_subtree(p: EscapeParams, t: ToolUseParams) -> Behaviour:
+    """Plan the carry from the grasp held; where no carry route reaches the drop pose at
+    the crossing's heading, regrasp (issue 12): carry the object to the put-down place
+    PlanRegrasp found, put it down, back off, tuck, see it there again, grasp it from the
+    stance that leads on, and plan the carry from there."""
+    execution = ExecutionConfig(grip_effort=t.grip_effort, nudge_speed=t.nudge_speed)
+    put_down = ExecutionConfig(grip_effort=t.grip_effort, nudge_speed=0.0)
+    regrasp = Sequence("Regrasp", memory=True)
+    regrasp.add_children(
+        [
+            PlanRegrasp(drop_offset=t.drop_offset),
+            CarryToCrossing(name="CarryToPutDown", speed=t.carry_speed),
+            PutDownToRegrasp(execution=put_down),
+            BackOff(name="BackOffFromPutDown", distance=0.6),
+            MoveArmsTo("tucked", name="ArmsTuckedToRegrasp", execution=execution),
+            SeeObjectAgain(),
+            grasp_subtree(p, t),
+            PlanCarry(name="PlanCarryAfterRegrasp", drop_offset=t.drop_offset),
+        ]
+    )
+    carry = Selector("CarryOrRegrasp", memory=True)
+    carry.add_children([PlanCarry(drop_offset=t.drop_offset), regrasp])
+    return carry
+
+
 def tool_use_subtree(p: EscapeParams | None = None, **params: object) -> Behaviour:
     """The manipulation of paper IV-D: grasp the target (with recovery), carry it to the
-    crossing with the load's footprint while watching for slips, drop it, back off, tuck,
+    crossing with the load's footprint while watching for slips (regrasping it first where
+    the grasp held leads to no carry route: :func:`carry_or_regrasp_subtree`), drop it, back off, tuck,
     and verify from the camera that it bridges (writing /manipulation/traversable_polygon).
     Keyword parameters are :class:`ToolUseParams` fields."""
     known = {f.name for f in fields(ToolUseParams)}
@@ -220,7 +247,7 @@ def tool_use_subtree(p: EscapeParams | None = None, **params: object) -> Behavio
     use.add_children(
         [
             grasp_subtree(p, t),
-            PlanCarry(drop_offset=t.drop_offset),
+            carry_or_regrasp_subtree(p, t),
             CarryToCrossing(speed=t.carry_speed),
             RefineDropPose(),
             DropObject(execution=execution),

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
@@ -14,10 +15,11 @@ from py_trees.common import Status
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, look_at, result_or_error, stop_base
 from bt_envtool.behaviours.motion import GraspedObject, box_estimate, to_world_box
-from bt_envtool.errors import ErrorCode, NoPathFound, ObjectSlipped
+from bt_envtool.errors import ErrorCode, NoPathFound, ObjectSlipped, SkillError
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import ARMS, GRIPPERS, JointGroup
-from bt_envtool.skills.manipulation.grasp_stance import object_cells
+from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate
+from bt_envtool.skills.manipulation.grasp_stance import GraspStance, object_cells
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.footprint import Footprint, loaded_base
 from bt_envtool.skills.navigation.carry_planning import (
@@ -38,6 +40,9 @@ _log = logging.getLogger(__name__)
 # The loaded footprint is grown by this on every side when planning (the follower's
 # corner cutting and heading error, larger at the load's far end 1.4 m ahead).
 CARRY_MARGIN = 0.04  # [m]
+# Unscanned floor is planned through optimistically, as for the global plan;
+# CarryToCrossing stops short of it and looks (over the board) until it is seen.
+CARRY_PLANNER = PlannerConfig(unscanned_is_lethal=False, time_budget_s=20.0)
 
 
 # --- carry ---------------------------------------------------------------------------------------
@@ -48,6 +53,46 @@ def drop_pose_for(crossing: Pose2D, object_ahead: float) -> Pose2D:
         crossing.y - object_ahead * math.sin(crossing.yaw),
         crossing.yaw,
     )
+
+
+def held_footprint(behaviour: RobotBehaviour, held: GraspedObject) -> Footprint:
+    """The loaded footprint (grown by :data:`CARRY_MARGIN`) of the robot holding ``held``:
+    the base, the load and the arms holding it at their joint positions now."""
+    b = held.box_base
+    robot = behaviour.robot
+    torso = float(robot.joint_positions(JointGroup.TORSO)[0])
+    arms = arms_floor_points(robot.kinematics, {g: robot.joint_positions(g) for g in ARMS}, torso)
+    load = loaded_outline(load_polygon(b.size[0], b.size[1], b.center[0]), arms)
+    _log.info(
+        "%s: the load with the arms holding it spans x [%.2f, %.2f], y [%.2f, %.2f] m (base frame)",
+        behaviour.name,
+        load[:, 0].min(),
+        load[:, 0].max(),
+        load[:, 1].min(),
+        load[:, 1].max(),
+    )
+    return loaded_base(load, CARRY_MARGIN)
+
+
+def carry_leads_on(
+    costmap: LayeredCostmap, box: BoxEstimate, crossing: Pose2D, planner: PlannerConfig | None = None
+) -> Callable[[GraspStance], bool]:
+    """Whether a carry route leads from a grasp stance at ``box`` to the drop pose at
+    ``crossing`` (for ranking stances by the carry they lead to, before the grasp): the
+    loaded footprint estimated from the box alone (the arms are not known yet)."""
+    config = planner or CARRY_PLANNER
+    exempt = object_cells(costmap.grid, box, 0.1)
+
+    def leads_on(stance: GraspStance) -> bool:
+        footprint = loaded_base(load_polygon(box.length, box.width, stance.object_ahead), CARRY_MARGIN)
+        drop = drop_pose_for(crossing, stance.object_ahead)
+        try:
+            plan_carry_route(costmap, stance.base_pose, drop, footprint, config, load_exempt=exempt)
+        except SkillError:
+            return False
+        return True
+
+    return leads_on
 
 
 def _plan_carry_job(
@@ -88,9 +133,7 @@ class PlanCarry(RobotBehaviour):
     def __init__(self, name: str = "PlanCarry", planner: PlannerConfig | None = None, drop_offset: float = 0.0) -> None:
         super().__init__(name)
         self.drop_offset = drop_offset
-        # Unscanned floor is planned through optimistically, as for the global plan;
-        # CarryToCrossing stops short of it and looks (over the board) until it is seen.
-        self.planner = planner or PlannerConfig(unscanned_is_lethal=False, time_budget_s=20.0)
+        self.planner = planner or CARRY_PLANNER
         self.reads(keys.HELD, keys.CROSSING_POSE, keys.COSTMAP, keys.BASE_POSE, keys.VIOLATION, keys.OBSTRUCTIONS)
         self.writes(keys.CARRY_ROUTE, keys.DROP_POSE, keys.CROSSING_POSE, keys.DROP_SLIDE)
         self._job: Job[CarryRoute] = Job()
@@ -103,19 +146,7 @@ class PlanCarry(RobotBehaviour):
         crossing: Pose2D | None = self.read(keys.CROSSING_POSE)
         if held is None or crossing is None:
             return
-        b = held.box_base
-        torso = float(self.robot.joint_positions(JointGroup.TORSO)[0])
-        arms = arms_floor_points(self.robot.kinematics, {g: self.robot.joint_positions(g) for g in ARMS}, torso)
-        load = loaded_outline(load_polygon(b.size[0], b.size[1], b.center[0]), arms)
-        footprint = loaded_base(load, CARRY_MARGIN)
-        _log.info(
-            "%s: the load with the arms holding it spans x [%.2f, %.2f], y [%.2f, %.2f] m (base frame)",
-            self.name,
-            load[:, 0].min(),
-            load[:, 0].max(),
-            load[:, 1].min(),
-            load[:, 1].max(),
-        )
+        footprint = held_footprint(self, held)
         costmap: LayeredCostmap = self.read(keys.COSTMAP)
         exempt = object_cells(costmap.grid, box_estimate(held.candidate), 0.1)  # its old place and support
         self._goal = drop_pose_for(crossing, held.object_ahead - self.drop_offset)

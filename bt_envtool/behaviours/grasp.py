@@ -14,6 +14,7 @@ from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, look_at, result_or_error, stop_base
+from bt_envtool.behaviours.carry import carry_leads_on
 from bt_envtool.behaviours.motion import (
     GraspedObject,
     ScriptBehaviour,
@@ -65,12 +66,14 @@ def _stance_and_path(
     costmap: LayeredCostmap,
     pose: Pose2D,
     candidate: Candidate,
-    crossing_yaw: float | None,
+    crossing: Pose2D | None,
     config: GraspConfig,
     planner: PlannerConfig,
 ) -> tuple[GraspStance, tuple[Pose2D, ...]]:
+    box = box_estimate(candidate)
+    leads_on = None if crossing is None else carry_leads_on(costmap, box, crossing)  # rank by the carry
     try:
-        stance = choose_stance(costmap, box_estimate(candidate), crossing_yaw, config)
+        stance = choose_stance(costmap, box, None if crossing is None else crossing.yaw, config, leads_on)
     except InvalidCandidate as exc:
         raise InvalidCandidate(f"candidate {candidate.candidate_id}: {exc}", **exc.details) from exc
     a = stance.approach_pose
@@ -90,7 +93,8 @@ def _stance_and_path(
 
 class PlanGraspApproach(RobotBehaviour):
     """Choose where to stand to pinch the target (the end of its length axis facing the
-    crossing) and plan the base path to the approach pose behind it.
+    crossing, unless only the other end leads to a carry route) and plan the base path to
+    the approach pose behind it.
 
     Inputs: /manipulation/target_candidate_id (int), /perception/candidates, /map/costmap,
         /perception/base_pose, /manipulation/crossing_pose (Pose2D).
@@ -126,7 +130,7 @@ class PlanGraspApproach(RobotBehaviour):
             self.read(keys.COSTMAP).copy(),
             self.read(keys.BASE_POSE),
             target,
-            None if crossing is None else crossing.yaw,
+            crossing,
             self.grasp,
             self.planner,
         )

@@ -12,7 +12,7 @@ typo is an ``AttributeError`` at import, not a silent new key.
     error (:class:`TaskError` | None: the latest failure with its code), attempt_tick
     (int: the tick the current tool-use attempt began), attempts_per_obstruction
     (dict[int, int]: tool-use attempts per obstruction id), and counters
-    (int): exploration_poses, grasp_attempts, slips, drops, tool_use_attempts.
+    (int): exploration_poses, grasp_attempts, slips, drops, tool_use_attempts, regrasps.
 ``/perception``
     base_pose (Pose2D, odometry this tick), base_velocity (ndarray (3,): vx, vy [m/s] base
     frame, wz [rad/s]), stamp ([s] simulated time of this tick), frame (CameraFrame | None,
@@ -68,9 +68,10 @@ GRASP_ATTEMPTS = "/task/grasp_attempts"
 SLIPS = "/task/slips"
 DROPS = "/task/drops"
 TOOL_USE_ATTEMPTS = "/task/tool_use_attempts"
+REGRASPS = "/task/regrasps"  # objects put down to be grasped again from another stance
 ATTEMPT_TICK = "/task/attempt_tick"
 ATTEMPTS_PER_OBSTRUCTION = "/task/attempts_per_obstruction"
-COUNTERS = (EXPLORATION_POSES, GRASP_ATTEMPTS, SLIPS, DROPS, TOOL_USE_ATTEMPTS)
+COUNTERS = (EXPLORATION_POSES, GRASP_ATTEMPTS, SLIPS, DROPS, TOOL_USE_ATTEMPTS, REGRASPS)
 
 # --- /perception ---------------------------------------------------------------------
 BASE_POSE = "/perception/base_pose"
@@ -126,7 +127,8 @@ CANDIDATE_VERDICTS = "/manipulation/candidate_verdicts"
 # box in the base frame and the finger angles it settled at), grasp_failures (dict[int,
 # int]: failed grasps per candidate), carry_route (CarryRoute: poses with the heading to
 # hold, the loaded footprint), drop_pose (Pose2D),
-# placed (PlacedObject | None: the dropped object as the camera saw it).
+# placed (PlacedObject | None: the dropped object as the camera saw it), regrasp
+# (RegraspPlan | None: where the object is put down to be grasped again, and how).
 STANCE = "/manipulation/stance"
 APPROACH_PATH = "/manipulation/approach_path"
 APPROACH_PATH_VERSION = "/manipulation/approach_path_version"
@@ -136,6 +138,7 @@ CARRY_ROUTE = "/manipulation/carry_route"
 DROP_POSE = "/manipulation/drop_pose"
 DROP_SLIDE = "/manipulation/drop_slide"  # [m] the crossing slid sideways (left +) so that the loaded robot fits
 PLACED = "/manipulation/placed"
+REGRASP = "/manipulation/regrasp"
 
 
 def relevant_error(error: TaskError | None, tick: int, attempt_tick: int | None) -> TaskError | None:

@@ -313,7 +313,7 @@ def test_the_tree_builds_and_draws_without_a_simulator() -> None:
     use = find(solve, "UseObject")
     assert [c.name for c in use.children] == [
         "GraspWithRecovery",
-        "PlanCarry",
+        "CarryOrRegrasp",
         "CarryToCrossing",
         "RefineDropPose",
         "DropObject",
@@ -392,3 +392,19 @@ def test_every_key_the_tree_registers_is_named_in_the_key_catalogue() -> None:
     assert set(used) <= catalogue, sorted(set(used) - catalogue)
     assert used[keys.PLAN]["write"] == ["RelaxedPlan"]
     assert "DeclareInfeasible" in used[keys.OUTCOME]["write"]
+
+
+def test_a_carry_without_a_route_falls_back_on_a_regrasp() -> None:
+    solve = find(create_root(), "Solve")
+    carry = find(solve, "CarryOrRegrasp")
+    assert [c.name for c in carry.children] == ["PlanCarry", "Regrasp"]
+    assert [c.name for c in carry.children[1].children] == [
+        "PlanRegrasp",
+        "CarryToPutDown",
+        "PutDownToRegrasp",
+        "BackOffFromPutDown",
+        "ArmsTuckedToRegrasp",
+        "SeeObjectAgain",
+        "GraspWithRecovery",
+        "PlanCarryAfterRegrasp",
+    ]

@@ -89,6 +89,7 @@ class RegraspPlan:
         stance: the stance it is grasped from again.
         walk_m: the bare robot's path from the put-down pose to the stance's approach pose [m].
         carry: the carry route from the stance to the drop pose.
+        object_size: the object's length and width [m].
     """
 
     support: Support
@@ -97,6 +98,7 @@ class RegraspPlan:
     stance: RegraspStance
     walk_m: float
     carry: CarryRoute
+    object_size: tuple[float, float] = (0.0, 0.0)
 
     @property
     def length_m(self) -> float:
@@ -212,7 +214,7 @@ def _try_place(
     walk = _walk_length(costmap, down, stance.approach_pose, where, s.planner)
     if walk is None:
         return None
-    return RegraspPlan(support, object_pose, put_down, stance, walk, carry)
+    return RegraspPlan(support, object_pose, put_down, stance, walk, carry, s.object_size)
 
 
 def _best_carry_on(

@@ -10,7 +10,7 @@ import pytest
 
 from bt_envtool.errors import InvalidCandidate
 from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate, GraspConfig
-from bt_envtool.skills.manipulation.grasp_stance import approach_yaws, choose_stance, grasp_stance
+from bt_envtool.skills.manipulation.grasp_stance import approach_yaws, choose_stance, grasp_stance, stance_options
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.grid import GridSpec
 
@@ -102,3 +102,21 @@ def test_a_clear_end_is_preferred_to_one_over_floor_not_seen_yet():
     costmap.scanned[GRID.world_to_cell(3.625, 4.725)] = False  # under the south dock
     stance = choose_stance(costmap, BOARD, crossing_yaw=math.pi / 2)  # the south end faces the crossing
     assert stance.base_pose.yaw == pytest.approx(-math.pi / 2)  # but the north end is seen clear
+
+
+def test_stances_are_ranked_by_the_carry_they_lead_to_before_the_turn() -> None:
+    # Both docks clear; the south end faces the crossing, but only the north one leads on.
+    costmap = _scanned_floor()
+    stance = choose_stance(costmap, BOARD, math.pi / 2, leads_on=lambda s: s.base_pose.yaw < 0)
+    assert stance.base_pose.yaw == pytest.approx(-math.pi / 2)
+    # Where both lead on (or neither does), the turn decides as before.
+    for leads in (True, False):
+        stance = choose_stance(costmap, BOARD, math.pi / 2, leads_on=lambda s, leads=leads: leads)
+        assert stance.base_pose.yaw == pytest.approx(math.pi / 2)
+
+
+def test_stance_options_are_both_ends_with_a_clear_dock() -> None:
+    assert len(stance_options(_scanned_floor(), BOARD)) == 2
+    (only,) = stance_options(_scanned_floor((3.5, 4.3)), BOARD)  # a crate on the south dock
+    assert only.base_pose.yaw == pytest.approx(-math.pi / 2)
+    assert stance_options(_scanned_floor(), BoxEstimate((3.5, 5.5), 0.0, 3.0, 0.8, 0.03, 0.48)) == []  # too long
