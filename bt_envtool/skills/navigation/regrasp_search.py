@@ -134,8 +134,11 @@ class RegraspSearch:
             the object ``object_ahead`` [m] ahead of the base centre.
         planner: the carry planner's settings.
         load_exempt: cells the load may pass above on the carry there (its old place).
-        exempt_margin: the object's own cells grow by this for the new place [m].
+        exempt_margin: the object's own cells grow by this for the new place [m] (as the
+            carry from a grasp has them: the object's place and its support).
         yaws: headings tried per support (evenly spaced from the support's own).
+        com_inset: the object's centre stays this far inside the support's edges [m].
+        place_step: the grid over the support's top the object's centre is tried on [m].
     """
 
     footprint: Footprint
@@ -145,7 +148,9 @@ class RegraspSearch:
     planner: PlannerConfig
     load_exempt: BoolGrid | None = None
     exempt_margin: float = 0.1
-    yaws: int = 4
+    yaws: int = 36
+    com_inset: float = 0.05
+    place_step: float = 0.05
 
 
 def find_regrasp(
@@ -157,15 +162,17 @@ def find_regrasp(
 ) -> RegraspPlan | None:
     """The shortest regrasp (see the module docstring) from the loaded robot at ``start``,
     or None when no put-down place leads to the drop pose. Each support is tried at
-    ``search.yaws`` headings; the checks run cheapest first (the loaded robot fits at the
-    put-down pose, a stance with a carry on, the carry there, the walk)."""
+    ``search.yaws`` headings, each with the object's centre at the point of the support's
+    top (inset by ``search.com_inset``) nearest its middle where the loaded robot fits
+    (:func:`put_down_places`) and a stance has a clear dock; the checks run cheapest first
+    (a stance with a carry on, the carry there, the walk)."""
     best: RegraspPlan | None = None
     for support in supports:
-        for k in range(search.yaws):
-            yaw = wrap_angle(support.yaw + 2.0 * math.pi * k / search.yaws)
-            plan = _try_place(
-                costmap, start, support, Pose2D(support.center[0], support.center[1], yaw), stances_for, search
-            )
+        for poses, exempt in put_down_places(costmap, support, search):
+            object_pose = next((p for p in poses if stances_for(costmap, p)), None)
+            if object_pose is None:
+                continue
+            plan = _try_place(costmap, start, support, object_pose, exempt, stances_for, search)
             if plan is not None and (best is None or plan.length_m < best.length_m):
                 best = plan
     if best is not None:
@@ -178,7 +185,39 @@ def find_regrasp(
             math.degrees(best.stance.base_pose.yaw),
             best.length_m,
         )
+    else:
+        _log.info("regrasp: none of %d support(s) is a put-down place that leads on", len(supports))
     return best
+
+
+def put_down_places(costmap: LayeredCostmap, support: Support, s: RegraspSearch) -> list[tuple[list[Pose2D], BoolGrid]]:
+    """Per heading (``s.yaws`` of them, from the support's own) where any fits, the object
+    poses over ``support`` (on a ``s.place_step`` grid over its top inset by
+    ``s.com_inset``: the object's centre of mass stays on it), nearest its middle first,
+    at which the loaded robot fits, the load above the support and its own old place; with
+    the cells its load may pass above there. A support against a wall leaves room only off its middle for the
+    elbows beside a wide object."""
+    old = np.zeros(costmap.grid.shape, dtype=bool) if s.load_exempt is None else s.load_exempt
+    exempt = old | polygon_cells(
+        costmap, rectangle_corners(support.center, (support.size[0] + 0.1, support.size[1] + 0.1), support.yaw)
+    )
+    hx = max(0.0, support.size[0] / 2 - s.com_inset)
+    hy = max(0.0, support.size[1] / 2 - s.com_inset)
+    offsets = [
+        (u, v)
+        for u in np.arange(-hx, hx + 1e-9, s.place_step).tolist() or [0.0]
+        for v in np.arange(-hy, hy + 1e-9, s.place_step).tolist() or [0.0]
+    ]
+    offsets.sort(key=lambda o: (math.hypot(*o), o))
+    c, n = math.cos(support.yaw), math.sin(support.yaw)
+    out = []
+    for k in range(s.yaws):
+        yaw = wrap_angle(support.yaw + 2.0 * math.pi * k / s.yaws)
+        poses = [Pose2D(support.center[0] + c * u - n * v, support.center[1] + n * u + c * v, yaw) for u, v in offsets]
+        fits = [p for p in poses if pose_is_free(costmap, s.footprint, put_down_pose(p, s.object_ahead), False, exempt)]
+        if fits:
+            out.append((fits, exempt))
+    return out
 
 
 def _try_place(
@@ -186,22 +225,15 @@ def _try_place(
     start: Pose2D,
     support: Support,
     object_pose: Pose2D,
+    there_exempt: BoolGrid,
     stances_for: StancesFor,
     s: RegraspSearch,
 ) -> RegraspPlan | None:
     """The regrasp that puts the object down at ``object_pose`` on ``support``, or None."""
     length, width = s.object_size
-    where = polygon_cells(
-        costmap,
-        rectangle_corners(
-            (object_pose.x, object_pose.y), (length + 2 * s.exempt_margin, width + 2 * s.exempt_margin), object_pose.yaw
-        ),
-    )
-    old = np.zeros(costmap.grid.shape, dtype=bool) if s.load_exempt is None else s.load_exempt
-    there_exempt = old | where | polygon_cells(costmap, support.corners())
+    size = (length + 2 * s.exempt_margin, width + 2 * s.exempt_margin)
+    where = polygon_cells(costmap, rectangle_corners((object_pose.x, object_pose.y), size, object_pose.yaw))
     down = put_down_pose(object_pose, s.object_ahead)
-    if not pose_is_free(costmap, s.footprint, down, unscanned_is_lethal=False, load_exempt=there_exempt):
-        return None
     carry_on = _best_carry_on(costmap, object_pose, where, stances_for, s)
     if carry_on is None:
         return None
