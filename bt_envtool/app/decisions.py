@@ -21,8 +21,9 @@ Report entries (JSON-ready; lengths [m], angles [rad], times [s] of simulated ti
   ``object`` (the last);
   ``started_t``; ``steps`` [{``t``, ``behaviour``, ``status``}]: the leaves of the tool-use
   loop it reached, in order (a leaf ticked on consecutive ticks is one step with its latest
-  status); ``ended`` {``t``, ``result``: ``success`` | ``failed`` | ``interrupted`` |
-  ``unfinished``, and for a failure ``code``, ``message``, ``source``}.
+  status); ``regrasps`` (how often it put the object down to grasp it again); ``ended``
+  {``t``, ``result``: ``success`` | ``failed`` | ``interrupted`` | ``unfinished``, and for
+  a failure ``code``, ``message``, ``source``}.
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ USED = "used"
 # Verdicts that are no rejection (the rest are: the printed summary lists those).
 NOT_REJECTIONS = frozenset({USED, "chosen", "not_chosen", NOT_JUDGED})
 TOOL_USE_LOOP = "ToolUseLoop"  # the subtree whose leaves are an attempt's steps
+REGRASP_STEP = "PutDownToRegrasp"  # an attempt's regrasps: this step's successes
 MAX_STEPS = 400  # per attempt; beyond, steps are counted, not listed
 
 
@@ -217,6 +219,7 @@ class AttemptLog:
                 "object": a.objects[-1] if a.objects else None,
                 "started_t": _r(a.started_t, 2),
                 "steps": list(a.steps),
+                "regrasps": sum(1 for s in a.steps if s["behaviour"] == REGRASP_STEP and s["status"] == "SUCCESS"),
                 "ended": a.ended or {"t": _r(end_t, 2), "result": "unfinished", "run_outcome": outcome},
             }
             if a.steps_dropped:

@@ -377,7 +377,8 @@ def summary_text(report: dict[str, Any], report_path: Path | None) -> str:
     counts = report["counts"]
     lines.append(
         f"  exploration poses {counts['exploration_poses']}, grasp attempts {counts['grasp_attempts']}, "
-        f"slips {counts['slips']}, drops {counts['drops']}, frames {counts['frames']}"
+        f"slips {counts['slips']}, drops {counts['drops']}, regrasps {counts.get('regrasps', 0)}, "
+        f"frames {counts['frames']}"
     )
     injected = [f"{f['fault']} at {f['at_s']:.1f} s" for f in report.get("faults", []) if f.get("injected")]
     if report.get("faults"):

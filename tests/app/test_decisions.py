@@ -49,7 +49,8 @@ class Board:
 def _loop() -> tuple[Behaviour, dict[str, Behaviour]]:
     """A tree with a ToolUseLoop holding a few leaves (and a real RecoverableFailure?)."""
     leaves: dict[str, Behaviour] = {
-        n: Success(name=n) for n in ("InverseAffordance", "PlanGraspApproach", "FollowApproachPath", "GraspObject")
+        n: Success(name=n)
+        for n in ("InverseAffordance", "PlanGraspApproach", "FollowApproachPath", "GraspObject", "PutDownToRegrasp")
     }
     leaves["RecoverableFailure?"] = RecoverableFailure()
     leaves["SuitableCandidateKnown?"] = SuitableCandidateKnown()
@@ -105,8 +106,21 @@ def test_a_placement_ends_an_attempt_in_success_and_an_open_one_is_unfinished() 
     log.update(61.0, board.get, [(leaf["InverseAffordance"], S)])
     first, second = log.section({1: "spill", 2: "hole"}, 90.0, "timeout")
     assert first["ended"] == {"t": 60.0, "result": "success"}
+    assert first["regrasps"] == 0
     assert second["obstruction"] == {"id": 2, "kind": "hole"} and second["objects"] == []
     assert second["ended"] == {"t": 90.0, "result": "unfinished", "run_outcome": "timeout"}
+
+
+def test_an_attempt_counts_its_regrasps() -> None:
+    root, leaf = _loop()
+    log = AttemptLog()
+    log.watch(root)
+    board = Board(**{keys.TOOL_USE_ATTEMPTS: 1, keys.QUERY: QUERY, keys.OBSTRUCTION_ID: 1, keys.TICK: 1})
+    log.update(1.0, board.get, [(leaf["InverseAffordance"], S), (leaf["PutDownToRegrasp"], R)])
+    log.update(1.05, board.get, [(leaf["PutDownToRegrasp"], R)])
+    log.update(1.1, board.get, [(leaf["PutDownToRegrasp"], S)])
+    (attempt,) = log.section({1: "hole"}, 2.0, "timeout")
+    assert attempt["regrasps"] == 1
 
 
 def test_every_candidate_has_a_verdict_and_the_rejected_ones_are_listed() -> None:
