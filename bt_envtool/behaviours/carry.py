@@ -95,6 +95,34 @@ def carry_leads_on(
     return leads_on
 
 
+def slid_crossing(
+    behaviour: RobotBehaviour,
+    costmap: LayeredCostmap,
+    footprint: Footprint,
+    drop: Pose2D,
+    crossing: Pose2D,
+    exempt: np.ndarray,
+) -> tuple[Pose2D, float]:
+    """Where the loaded robot does not fit at the ``drop`` pose, the crossing slid sideways
+    along the obstruction (/manipulation/violation's, among /perception/obstructions) to
+    the nearest place where it does (``slide_drop_pose``), and the slide [m] (left +)."""
+    violation = behaviour.read(keys.VIOLATION)
+    track = next(
+        (t for t in behaviour.read(keys.OBSTRUCTIONS, []) if violation and t.report_id == violation.obstruction_id),
+        None,
+    )
+    if track is None:
+        return crossing, 0.0
+    slide = slide_drop_pose(costmap, footprint, drop, track.polygon, load_exempt=exempt)
+    if not slide:
+        return crossing, 0.0
+    nx, ny = -math.sin(drop.yaw), math.cos(drop.yaw)
+    _log.info(
+        "%s: the loaded robot does not fit at the drop pose; the crossing slides %.2f m sideways", behaviour.name, slide
+    )
+    return Pose2D(crossing.x + slide * nx, crossing.y + slide * ny, crossing.yaw), slide
+
+
 def _plan_carry_job(
     costmap: LayeredCostmap,
     start: Pose2D,
@@ -164,27 +192,10 @@ class PlanCarry(RobotBehaviour):
         )
 
     def _slide_if_it_does_not_fit(self, costmap: LayeredCostmap, footprint: Footprint, exempt: np.ndarray) -> None:
-        """Where the loaded robot does not fit at the drop pose, slide the crossing sideways
-        along the obstruction to the nearest place where it does (``slide_drop_pose``)."""
         assert self._goal is not None and self._crossing is not None
-        violation = self.read(keys.VIOLATION)
-        track = next(
-            (t for t in self.read(keys.OBSTRUCTIONS, []) if violation and t.report_id == violation.obstruction_id),
-            None,
-        )
-        if track is None:
-            return
-        slide = slide_drop_pose(costmap, footprint, self._goal, track.polygon, load_exempt=exempt)
-        if not slide:
-            return
+        self._crossing, self._slide = slid_crossing(self, costmap, footprint, self._goal, self._crossing, exempt)
         nx, ny = -math.sin(self._goal.yaw), math.cos(self._goal.yaw)
-        self._goal = Pose2D(self._goal.x + slide * nx, self._goal.y + slide * ny, self._goal.yaw)
-        c = self._crossing
-        self._crossing = Pose2D(c.x + slide * nx, c.y + slide * ny, c.yaw)
-        self._slide = slide
-        _log.info(
-            "%s: the loaded robot does not fit at the drop pose; the crossing slides %.2f m sideways", self.name, slide
-        )
+        self._goal = Pose2D(self._goal.x + self._slide * nx, self._goal.y + self._slide * ny, self._goal.yaw)
 
     def update(self) -> Status:
         if self._goal is None:

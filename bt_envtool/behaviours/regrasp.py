@@ -18,7 +18,7 @@ from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, look_at, result_or_error
-from bt_envtool.behaviours.carry import drop_pose_for, held_footprint
+from bt_envtool.behaviours.carry import drop_pose_for, held_footprint, slid_crossing
 from bt_envtool.behaviours.drop import DropObject
 from bt_envtool.behaviours.motion import GraspedObject, box_estimate
 from bt_envtool.errors import ErrorCode
@@ -88,7 +88,8 @@ class PlanRegrasp(RobotBehaviour):
     ranked by total path length.
 
     Inputs: /manipulation/held, /manipulation/crossing_pose, /map/costmap,
-        /perception/base_pose.
+        /perception/base_pose, /manipulation/violation, /perception/obstructions (the
+        crossing slides where the loaded robot does not fit, as PlanCarry has it).
     Outputs: /manipulation/regrasp (RegraspPlan), /manipulation/carry_route (the carry to
         the put-down pose).
     Failure codes: ``no_carry_route`` (no put-down place leads on), ``no_held_object``.
@@ -105,7 +106,7 @@ class PlanRegrasp(RobotBehaviour):
         self.planner = planner or PlannerConfig(unscanned_is_lethal=False, time_budget_s=20.0)
         self.grasp = grasp or GraspConfig()
         self.drop_offset = drop_offset
-        self.reads(keys.HELD, keys.CROSSING_POSE, keys.COSTMAP, keys.BASE_POSE)
+        self.reads(keys.HELD, keys.CROSSING_POSE, keys.COSTMAP, keys.BASE_POSE, keys.VIOLATION, keys.OBSTRUCTIONS)
         self.writes(keys.REGRASP, keys.CARRY_ROUTE)
         self._job: Job[RegraspPlan | None] = Job()
         self._supports = 0
@@ -120,13 +121,18 @@ class PlanRegrasp(RobotBehaviour):
         supports = map_supports(self.services.map_boxes, candidate.thickness, self.grasp)
         self._supports = len(supports)
         offset = self.drop_offset
+        footprint = held_footprint(self, held)
+        exempt = object_cells(costmap.grid, box_estimate(candidate), 0.1)
+        # As PlanCarry will have it after the regrasp: slid to where the loaded robot fits.
+        drop = drop_pose_for(crossing, held.object_ahead - offset)
+        crossing, _ = slid_crossing(self, costmap, footprint, drop, crossing, exempt)
         search = RegraspSearch(
-            footprint=held_footprint(self, held),
+            footprint=footprint,
             object_size=(candidate.length, candidate.width),
             object_ahead=held.object_ahead,
             drop_for=lambda ahead: drop_pose_for(crossing, ahead - offset),
             planner=self.planner,
-            load_exempt=object_cells(costmap.grid, box_estimate(candidate), 0.1),
+            load_exempt=exempt,
         )
         self._job.start(
             self.services,
