@@ -4,6 +4,7 @@ too narrow to turn the load in, with and without a table beside it."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -16,12 +17,13 @@ from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.footprint import loaded_base
 from bt_envtool.skills.map.grid import GridSpec
 from bt_envtool.skills.map.static_map import rasterise_convex
-from bt_envtool.skills.navigation.carry_planning import load_polygon, plan_carry_route
+from bt_envtool.skills.navigation.carry_planning import load_polygon, loaded_outline, plan_carry_route
 from bt_envtool.skills.navigation.regrasp_search import (
     RegraspSearch,
     RegraspStance,
     Support,
     find_regrasp,
+    put_down_places,
     put_down_pose,
 )
 from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig
@@ -100,3 +102,19 @@ def test_without_a_table_there_is_no_regrasp() -> None:
     middle = Support((6.6, 2.0), (0.4, 0.4), 0.0, 0.45)
     rasterise_convex(cm.static, cm.grid, middle.corners())
     assert find_regrasp(cm, START, [middle], _stances, SEARCH) is None
+
+
+def test_against_a_wall_the_object_goes_down_off_the_supports_middle_where_the_elbows_fit() -> None:
+    # The elbows stand 0.74 m out beside a 0.8 m board: held square to the corridor over
+    # the table (0.2 m from the wall), the arm on the wall's side would be in the wall.
+    arms = np.array([[-0.18, 0.3], [-0.18, -0.3], [0.35, 0.74], [0.35, -0.74]])
+    foot = loaded_base(loaded_outline(load_polygon(1.0, 0.8, AHEAD), arms), margin=0.04)
+    cm = _corridor(table=False)
+    table = Support((6.6, 2.32), (0.4, 0.4), 0.0, 0.45)
+    rasterise_convex(cm.static, cm.grid, table.corners())
+    search = replace(SEARCH, footprint=foot)
+    places = {round(math.degrees(ps[0].yaw)) % 360: ps for ps, _ in put_down_places(cm, table, search)}
+    assert 180 not in places
+    turned = places[170]  # turned 10 degrees, the wall-side elbow swings off the wall
+    assert turned and all(p.y < 2.32 for p in turned)  # off the middle, away from the wall
+    assert all(abs(p.y - 2.32) <= 0.15 + 1e-9 and abs(p.x - 6.6) <= 0.15 + 1e-9 for p in turned)  # centre on it
