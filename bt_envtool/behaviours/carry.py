@@ -16,10 +16,10 @@ from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, look_at, result_or_error, stop_base
 from bt_envtool.behaviours.motion import GraspedObject, box_estimate, to_world_box
 from bt_envtool.errors import ErrorCode, NoPathFound, ObjectSlipped, SkillError
-from bt_envtool.geometry import Pose2D
+from bt_envtool.geometry import Pose2D, rectangle_corners
 from bt_envtool.robot import ARMS, GRIPPERS, JointGroup
 from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate
-from bt_envtool.skills.manipulation.grasp_stance import GraspStance, object_cells
+from bt_envtool.skills.manipulation.grasp_stance import GraspStance, cells_inside, object_cells
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.footprint import Footprint, loaded_base
 from bt_envtool.skills.navigation.carry_planning import (
@@ -40,6 +40,8 @@ _log = logging.getLogger(__name__)
 # The loaded footprint is grown by this on every side when planning (the follower's
 # corner cutting and heading error, larger at the load's far end 1.4 m ahead).
 CARRY_MARGIN = 0.04  # [m]
+# The held object's bottom (the fingers under its edges) passes this far above furniture [m].
+LOAD_CLEARANCE = 0.08
 # Unscanned floor is planned through optimistically, as for the global plan;
 # CarryToCrossing stops short of it and looks (over the board) until it is seen.
 CARRY_PLANNER = PlannerConfig(unscanned_is_lethal=False, time_budget_s=20.0)
@@ -93,6 +95,18 @@ def carry_leads_on(
         return True
 
     return leads_on
+
+
+def low_furniture_cells(behaviour: RobotBehaviour, costmap: LayeredCostmap, held: GraspedObject) -> np.ndarray:
+    """The cells of the static map's boxes that the held object passes above: their tops at
+    least ``LOAD_CLEARANCE`` below its bottom (a table of pedestal height under a board
+    carried lifted). The base itself still keeps off them."""
+    bottom = held.box_base.center[2] - held.box_base.size[2] / 2
+    out = np.zeros(costmap.grid.shape, dtype=bool)
+    for box in behaviour.services.map_boxes:
+        if box.size[2] <= bottom - LOAD_CLEARANCE:
+            out |= cells_inside(costmap.grid, rectangle_corners(box.center, box.size[:2], box.yaw))
+    return out
 
 
 def slid_crossing(
@@ -177,6 +191,7 @@ class PlanCarry(RobotBehaviour):
         footprint = held_footprint(self, held)
         costmap: LayeredCostmap = self.read(keys.COSTMAP)
         exempt = object_cells(costmap.grid, box_estimate(held.candidate), 0.1)  # its old place and support
+        exempt |= low_furniture_cells(self, costmap, held)
         self._goal = drop_pose_for(crossing, held.object_ahead - self.drop_offset)
         self._crossing, self._slide = crossing, 0.0
         self._slide_if_it_does_not_fit(costmap, footprint, exempt)

@@ -18,7 +18,7 @@ from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, look_at, result_or_error
-from bt_envtool.behaviours.carry import drop_pose_for, held_footprint, slid_crossing
+from bt_envtool.behaviours.carry import drop_pose_for, held_footprint, low_furniture_cells, slid_crossing
 from bt_envtool.behaviours.drop import DropObject
 from bt_envtool.behaviours.motion import GraspedObject, box_estimate
 from bt_envtool.errors import ErrorCode
@@ -122,7 +122,8 @@ class PlanRegrasp(RobotBehaviour):
         self._supports = len(supports)
         offset = self.drop_offset
         footprint = held_footprint(self, held)
-        exempt = object_cells(costmap.grid, box_estimate(candidate), 0.1)
+        furniture = low_furniture_cells(self, costmap, held)
+        exempt = object_cells(costmap.grid, box_estimate(candidate), 0.1) | furniture
         # As PlanCarry will have it after the regrasp: slid to where the loaded robot fits.
         drop = drop_pose_for(crossing, held.object_ahead - offset)
         crossing, _ = slid_crossing(self, costmap, footprint, drop, crossing, exempt)
@@ -133,6 +134,7 @@ class PlanRegrasp(RobotBehaviour):
             drop_for=lambda ahead: drop_pose_for(crossing, ahead - offset),
             planner=self.planner,
             load_exempt=exempt,
+            furniture_exempt=furniture,
         )
         self._job.start(
             self.services,

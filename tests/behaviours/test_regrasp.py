@@ -105,3 +105,14 @@ def test_the_object_put_down_becomes_the_target_once_it_is_seen_there() -> None:
     assert writer(keys.TARGET_CANDIDATE_ID).get(keys.TARGET_CANDIDATE_ID) == 7
     assert writer(keys.TARGET).get(keys.TARGET).center_xy == (6.55, 2.45)
     assert np.isfinite(robot.base_pose().x)
+
+
+@pytest.mark.parametrize(("height", "passes"), [(0.45, True), (0.75, False)])
+def test_the_load_passes_above_furniture_lower_than_it(height: float, passes: bool) -> None:
+    # Held facing the crossing, the board (bottom 0.585 m) passes over a 0.45 m bench along
+    # the north wall (0.9 m left beside it: room for the base, not for the 1 m load); a
+    # 0.75 m desk there leaves the loaded robot no room.
+    services = _corridor((MapBox((6.6, 2.45), (0.4, 1.0, height)),))
+    assert _run(PlanCarry(), FakeRobot(Pose2D(3.0, 2.0, 0.0)), services) == (
+        Status.SUCCESS if passes else Status.FAILURE
+    )

@@ -134,6 +134,8 @@ class RegraspSearch:
             the object ``object_ahead`` [m] ahead of the base centre.
         planner: the carry planner's settings.
         load_exempt: cells the load may pass above on the carry there (its old place).
+        furniture_exempt: cells the load may pass above on every carry (furniture lower
+            than the carried object).
         exempt_margin: the object's own cells grow by this for the new place [m] (as the
             carry from a grasp has them: the object's place and its support).
         yaws: headings tried per support (evenly spaced from the support's own).
@@ -147,6 +149,7 @@ class RegraspSearch:
     drop_for: Callable[[float], Pose2D]
     planner: PlannerConfig
     load_exempt: BoolGrid | None = None
+    furniture_exempt: BoolGrid | None = None
     exempt_margin: float = 0.1
     yaws: int = 36
     com_inset: float = 0.05
@@ -255,6 +258,8 @@ def _best_carry_on(
     """Of the stances for the object at ``object_pose``, the one with the shortest carry
     route to the drop pose, and that route; None when none has one."""
     best: tuple[RegraspStance, CarryRoute] | None = None
+    if s.furniture_exempt is not None:
+        where = where | s.furniture_exempt
     for stance in stances_for(costmap, object_pose):
         try:
             route = plan_carry_route(
