@@ -255,12 +255,15 @@ def _try_place(
 def _best_carry_on(
     costmap: LayeredCostmap, object_pose: Pose2D, where: BoolGrid, stances_for: StancesFor, s: RegraspSearch
 ) -> tuple[RegraspStance, CarryRoute] | None:
-    """Of the stances for the object at ``object_pose``, the one with the shortest carry
-    route to the drop pose, and that route; None when none has one."""
+    """Of the stances for the object at ``object_pose`` at its other end (the one it was
+    not held by), the one with the shortest carry route to the drop pose, and that route;
+    None when none has one."""
     best: tuple[RegraspStance, CarryRoute] | None = None
     if s.furniture_exempt is not None:
         where = where | s.furniture_exempt
     for stance in stances_for(costmap, object_pose):
+        if abs(wrap_angle(stance.base_pose.yaw - object_pose.yaw)) < math.pi / 2:
+            continue  # the end it held: no regrasp, only a carry by way of the support
         try:
             route = plan_carry_route(
                 costmap, stance.base_pose, s.drop_for(stance.object_ahead), s.footprint, s.planner, load_exempt=where
