@@ -103,9 +103,11 @@ def low_furniture_cells(behaviour: RobotBehaviour, costmap: LayeredCostmap, held
     carried lifted). The base itself still keeps off them."""
     bottom = held.box_base.center[2] - held.box_base.size[2] / 2
     out = np.zeros(costmap.grid.shape, dtype=bool)
+    res = costmap.grid.resolution
     for box in behaviour.services.map_boxes:
         if box.size[2] <= bottom - LOAD_CLEARANCE:
-            out |= cells_inside(costmap.grid, rectangle_corners(box.center, box.size[:2], box.yaw))
+            grown = (box.size[0] + 2 * res, box.size[1] + 2 * res)  # the map rasterises its edge cells too
+            out |= cells_inside(costmap.grid, rectangle_corners(box.center, grown, box.yaw))
     return out
 
 
