@@ -16,7 +16,7 @@ from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, look_at, result_or_error, stop_base
 from bt_envtool.behaviours.motion import GraspedObject, box_estimate, to_world_box
 from bt_envtool.errors import ErrorCode, NoPathFound, ObjectSlipped, SkillError
-from bt_envtool.geometry import Pose2D, rectangle_corners
+from bt_envtool.geometry import Pose2D, points_in_convex_polygon, rectangle_corners
 from bt_envtool.robot import ARMS, GRIPPERS, JointGroup
 from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate
 from bt_envtool.skills.manipulation.grasp_stance import GraspStance, cells_inside, object_cells
@@ -111,6 +111,23 @@ def low_furniture_cells(behaviour: RobotBehaviour, costmap: LayeredCostmap, held
     return out
 
 
+def lifted_off(behaviour: RobotBehaviour, costmap: LayeredCostmap, held: GraspedObject) -> LayeredCostmap:
+    """A copy of ``costmap`` for planning the carry. Where the held object was lifted off
+    map furniture (its centre over a map box), the obstacle cells seen where it lay are the
+    object's own (the furniture is in the static layer): they are cleared, so the base may
+    pass under where its overhang was. Lifted off a perceived support, they stay (they
+    hold the support too)."""
+    out = costmap.copy()
+    c = held.candidate
+    on_furniture = any(
+        points_in_convex_polygon(np.array([c.center_xy]), rectangle_corners(b.center, b.size[:2], b.yaw)).any()
+        for b in behaviour.services.map_boxes
+    )
+    if on_furniture:
+        out.obstacles &= ~object_cells(costmap.grid, box_estimate(c), 0.1)
+    return out
+
+
 def slid_crossing(
     behaviour: RobotBehaviour,
     costmap: LayeredCostmap,
@@ -191,7 +208,7 @@ class PlanCarry(RobotBehaviour):
         if held is None or crossing is None:
             return
         footprint = held_footprint(self, held)
-        costmap: LayeredCostmap = self.read(keys.COSTMAP)
+        costmap = lifted_off(self, self.read(keys.COSTMAP), held)
         exempt = object_cells(costmap.grid, box_estimate(held.candidate), 0.1)  # its old place and support
         exempt |= low_furniture_cells(self, costmap, held)
         self._goal = drop_pose_for(crossing, held.object_ahead - self.drop_offset)
@@ -200,7 +217,7 @@ class PlanCarry(RobotBehaviour):
         self._job.start(
             self.services,
             _plan_carry_job,
-            costmap.copy(),
+            costmap,
             self.read(keys.BASE_POSE),
             self._goal,
             footprint,

@@ -10,7 +10,7 @@ import pytest
 from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
-from bt_envtool.behaviours.carry import PlanCarry, drop_pose_for
+from bt_envtool.behaviours.carry import PlanCarry, drop_pose_for, lifted_off
 from bt_envtool.behaviours.motion import GraspedObject
 from bt_envtool.behaviours.regrasp import PlanRegrasp, SeeObjectAgain, map_supports
 from bt_envtool.errors import ErrorCode
@@ -116,3 +116,22 @@ def test_the_load_passes_above_furniture_lower_than_it(height: float, passes: bo
     assert _run(PlanCarry(), FakeRobot(Pose2D(3.0, 2.0, 0.0)), services) == (
         Status.SUCCESS if passes else Status.FAILURE
     )
+
+
+@pytest.mark.parametrize(("boxes", "cleared"), [((TABLE,), True), ((), False)])
+def test_an_object_lifted_off_map_furniture_leaves_no_obstacle_behind(boxes: tuple[MapBox, ...], cleared: bool) -> None:
+    # Lying on the table it was seen as an obstacle (its overhang too); held now, the cells
+    # are free. Lifted off a perceived pedestal, the obstacle there is the pedestal too.
+    services = _corridor(boxes)
+    held = GraspedObject(
+        _candidate(7, 1.0, 0.8, at=TABLE.center),
+        OrientedBox((AHEAD, 0.0, 0.6), (1.0, 0.8, 0.03)),
+        {JointGroup.LEFT_GRIPPER: 0.16, JointGroup.RIGHT_GRIPPER: 0.16},
+        AHEAD,
+    )
+    services.costmap.obstacles[services.costmap.grid.world_to_cell(6.6, 2.1)] = True  # the overhang, seen
+    behaviour = PlanCarry()
+    setup(behaviour, FakeRobot(START), services)
+    planning = lifted_off(behaviour, services.costmap, held)
+    assert planning.obstacles[services.costmap.grid.world_to_cell(6.6, 2.1)] == (not cleared)
+    assert services.costmap.obstacles[services.costmap.grid.world_to_cell(6.6, 2.1)]  # the shared map keeps it
