@@ -7,11 +7,16 @@ and the robot supported (it never fell).
   stand there; the loaded robot's elbows do not fit at the straight drop pose either);
 - ``board_near_wall``: a wall close beyond one end of the board (one end cannot be docked at);
 - ``corridor_north``: the exit runs north and the board lies at 45 degrees.
+
+And the regrasp (issue 12, item 3) in ``tests/e2e/data/regrasp_corridor.yaml``: a
+corridor too narrow to turn in with the load, the board graspable only facing away from
+the crossing, a table where it is put down and grasped again from its other end.
 """
 
 from __future__ import annotations
 
 import io
+from pathlib import Path
 
 import pytest
 
@@ -34,3 +39,14 @@ def test_the_robot_bridges_the_hole_and_reaches_the_goal(name: str, tmp_path: ob
     assert truth["within_goal_tolerance"] and truth["supported"], truth["distance_to_goal_m"]
     assert truth["object"]["across_obstruction"] and truth["object"]["lies_across"] == "hole 0"
     assert truth["obstructions_crossed"] == ["hole 0"]
+
+
+def test_where_it_cannot_turn_with_the_load_the_robot_regrasps_and_reaches_the_goal(tmp_path: object) -> None:
+    report = _run(str(Path(__file__).parent / "data" / "regrasp_corridor.yaml"), tmp_path).report
+    assert report["outcome"] == "reached_goal", report["reason"]
+    assert report["counts"]["regrasps"] >= 1
+    last = report["attempts"][-1]
+    assert last["regrasps"] == 1 and last["ended"]["result"] == "success"
+    truth = report["ground_truth"]
+    assert truth["within_goal_tolerance"] and truth["supported"], truth["distance_to_goal_m"]
+    assert truth["object"]["across_obstruction"] and truth["object"]["lies_across"] == "hole 0"
