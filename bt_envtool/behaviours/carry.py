@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
@@ -14,10 +15,11 @@ from py_trees.common import Status
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, look_at, result_or_error, stop_base
 from bt_envtool.behaviours.motion import GraspedObject, box_estimate, to_world_box
-from bt_envtool.errors import ErrorCode, NoPathFound, ObjectSlipped, StartOccupied
-from bt_envtool.geometry import Pose2D
+from bt_envtool.errors import ErrorCode, NoPathFound, ObjectSlipped, SkillError, StartOccupied
+from bt_envtool.geometry import Pose2D, points_in_convex_polygon, rectangle_corners
 from bt_envtool.robot import ARMS, GRIPPERS, JointGroup
-from bt_envtool.skills.manipulation.grasp_stance import object_cells
+from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate
+from bt_envtool.skills.manipulation.grasp_stance import GraspStance, cells_inside, object_cells
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.footprint import Footprint, loaded_base
 from bt_envtool.skills.navigation.carry_planning import (
@@ -38,6 +40,11 @@ _log = logging.getLogger(__name__)
 # The loaded footprint is grown by this on every side when planning (the follower's
 # corner cutting and heading error, larger at the load's far end 1.4 m ahead).
 CARRY_MARGIN = 0.04  # [m]
+# The held object's bottom (the fingers under its edges) passes this far above furniture [m].
+LOAD_CLEARANCE = 0.08
+# Unscanned floor is planned through optimistically, as for the global plan;
+# CarryToCrossing stops short of it and looks (over the board) until it is seen.
+CARRY_PLANNER = PlannerConfig(unscanned_is_lethal=False, time_budget_s=20.0)
 
 
 # --- carry ---------------------------------------------------------------------------------------
@@ -48,6 +55,105 @@ def drop_pose_for(crossing: Pose2D, object_ahead: float) -> Pose2D:
         crossing.y - object_ahead * math.sin(crossing.yaw),
         crossing.yaw,
     )
+
+
+def held_footprint(behaviour: RobotBehaviour, held: GraspedObject) -> Footprint:
+    """The loaded footprint (grown by :data:`CARRY_MARGIN`) of the robot holding ``held``:
+    the base, the load and the arms holding it at their joint positions now."""
+    b = held.box_base
+    robot = behaviour.robot
+    torso = float(robot.joint_positions(JointGroup.TORSO)[0])
+    arms = arms_floor_points(robot.kinematics, {g: robot.joint_positions(g) for g in ARMS}, torso)
+    load = loaded_outline(load_polygon(b.size[0], b.size[1], b.center[0]), arms)
+    _log.info(
+        "%s: the load with the arms holding it spans x [%.2f, %.2f], y [%.2f, %.2f] m (base frame)",
+        behaviour.name,
+        load[:, 0].min(),
+        load[:, 0].max(),
+        load[:, 1].min(),
+        load[:, 1].max(),
+    )
+    return loaded_base(load, CARRY_MARGIN)
+
+
+def carry_leads_on(
+    costmap: LayeredCostmap, box: BoxEstimate, crossing: Pose2D, planner: PlannerConfig | None = None
+) -> Callable[[GraspStance], bool]:
+    """Whether a carry route leads from a grasp stance at ``box`` to the drop pose at
+    ``crossing`` (for ranking stances by the carry they lead to, before the grasp): the
+    loaded footprint estimated from the box alone (the arms are not known yet)."""
+    config = planner or CARRY_PLANNER
+    exempt = object_cells(costmap.grid, box, 0.1)
+
+    def leads_on(stance: GraspStance) -> bool:
+        footprint = loaded_base(load_polygon(box.length, box.width, stance.object_ahead), CARRY_MARGIN)
+        drop = drop_pose_for(crossing, stance.object_ahead)
+        try:
+            plan_carry_route(costmap, stance.base_pose, drop, footprint, config, load_exempt=exempt)
+        except SkillError:
+            return False
+        return True
+
+    return leads_on
+
+
+def low_furniture_cells(behaviour: RobotBehaviour, costmap: LayeredCostmap, held: GraspedObject) -> np.ndarray:
+    """The cells of the static map's boxes that the held object passes above: their tops at
+    least ``LOAD_CLEARANCE`` below its bottom (a table of pedestal height under a board
+    carried lifted). The base itself still keeps off them."""
+    bottom = held.box_base.center[2] - held.box_base.size[2] / 2
+    out = np.zeros(costmap.grid.shape, dtype=bool)
+    res = costmap.grid.resolution
+    for box in behaviour.services.map_boxes:
+        if box.size[2] <= bottom - LOAD_CLEARANCE:
+            grown = (box.size[0] + 2 * res, box.size[1] + 2 * res)  # the map rasterises its edge cells too
+            out |= cells_inside(costmap.grid, rectangle_corners(box.center, grown, box.yaw))
+    return out
+
+
+def lifted_off(behaviour: RobotBehaviour, costmap: LayeredCostmap, held: GraspedObject) -> LayeredCostmap:
+    """A copy of ``costmap`` for planning the carry. Where the held object was lifted off
+    map furniture (its centre over a map box), the obstacle cells seen where it lay are the
+    object's own (the furniture is in the static layer): they are cleared, so the base may
+    pass under where its overhang was. Lifted off a perceived support, they stay (they
+    hold the support too)."""
+    out = costmap.copy()
+    c = held.candidate
+    on_furniture = any(
+        points_in_convex_polygon(np.array([c.center_xy]), rectangle_corners(b.center, b.size[:2], b.yaw)).any()
+        for b in behaviour.services.map_boxes
+    )
+    if on_furniture:
+        out.obstacles &= ~object_cells(costmap.grid, box_estimate(c), 0.1)
+    return out
+
+
+def slid_crossing(
+    behaviour: RobotBehaviour,
+    costmap: LayeredCostmap,
+    footprint: Footprint,
+    drop: Pose2D,
+    crossing: Pose2D,
+    exempt: np.ndarray,
+) -> tuple[Pose2D, float]:
+    """Where the loaded robot does not fit at the ``drop`` pose, the crossing slid sideways
+    along the obstruction (/manipulation/violation's, among /perception/obstructions) to
+    the nearest place where it does (``slide_drop_pose``), and the slide [m] (left +)."""
+    violation = behaviour.read(keys.VIOLATION)
+    track = next(
+        (t for t in behaviour.read(keys.OBSTRUCTIONS, []) if violation and t.report_id == violation.obstruction_id),
+        None,
+    )
+    if track is None:
+        return crossing, 0.0
+    slide = slide_drop_pose(costmap, footprint, drop, track.polygon, load_exempt=exempt)
+    if not slide:
+        return crossing, 0.0
+    nx, ny = -math.sin(drop.yaw), math.cos(drop.yaw)
+    _log.info(
+        "%s: the loaded robot does not fit at the drop pose; the crossing slides %.2f m sideways", behaviour.name, slide
+    )
+    return Pose2D(crossing.x + slide * nx, crossing.y + slide * ny, crossing.yaw), slide
 
 
 def _plan_carry_job(
@@ -89,9 +195,7 @@ class PlanCarry(RobotBehaviour):
     def __init__(self, name: str = "PlanCarry", planner: PlannerConfig | None = None, drop_offset: float = 0.0) -> None:
         super().__init__(name)
         self.drop_offset = drop_offset
-        # Unscanned floor is planned through optimistically, as for the global plan;
-        # CarryToCrossing stops short of it and looks (over the board) until it is seen.
-        self.planner = planner or PlannerConfig(unscanned_is_lethal=False, time_budget_s=20.0)
+        self.planner = planner or CARRY_PLANNER
         self.reads(keys.HELD, keys.CROSSING_POSE, keys.COSTMAP, keys.BASE_POSE, keys.VIOLATION, keys.OBSTRUCTIONS)
         self.writes(keys.CARRY_ROUTE, keys.DROP_POSE, keys.CROSSING_POSE, keys.DROP_SLIDE)
         self._job: Job[CarryRoute] = Job()
@@ -104,28 +208,17 @@ class PlanCarry(RobotBehaviour):
         crossing: Pose2D | None = self.read(keys.CROSSING_POSE)
         if held is None or crossing is None:
             return
-        b = held.box_base
-        torso = float(self.robot.joint_positions(JointGroup.TORSO)[0])
-        arms = arms_floor_points(self.robot.kinematics, {g: self.robot.joint_positions(g) for g in ARMS}, torso)
-        load = loaded_outline(load_polygon(b.size[0], b.size[1], b.center[0]), arms)
-        footprint = loaded_base(load, CARRY_MARGIN)
-        _log.info(
-            "%s: the load with the arms holding it spans x [%.2f, %.2f], y [%.2f, %.2f] m (base frame)",
-            self.name,
-            load[:, 0].min(),
-            load[:, 0].max(),
-            load[:, 1].min(),
-            load[:, 1].max(),
-        )
-        costmap: LayeredCostmap = self.read(keys.COSTMAP)
+        footprint = held_footprint(self, held)
+        costmap = lifted_off(self, self.read(keys.COSTMAP), held)
         exempt = object_cells(costmap.grid, box_estimate(held.candidate), 0.1)  # its old place and support
+        exempt |= low_furniture_cells(self, costmap, held)
         self._goal = drop_pose_for(crossing, held.object_ahead - self.drop_offset)
         self._crossing, self._slide = crossing, 0.0
         self._slide_if_it_does_not_fit(costmap, footprint, exempt)
         self._job.start(
             self.services,
             _plan_carry_job,
-            costmap.copy(),
+            costmap,
             self.read(keys.BASE_POSE),
             self._goal,
             footprint,
@@ -134,27 +227,10 @@ class PlanCarry(RobotBehaviour):
         )
 
     def _slide_if_it_does_not_fit(self, costmap: LayeredCostmap, footprint: Footprint, exempt: np.ndarray) -> None:
-        """Where the loaded robot does not fit at the drop pose, slide the crossing sideways
-        along the obstruction to the nearest place where it does (``slide_drop_pose``)."""
         assert self._goal is not None and self._crossing is not None
-        violation = self.read(keys.VIOLATION)
-        track = next(
-            (t for t in self.read(keys.OBSTRUCTIONS, []) if violation and t.report_id == violation.obstruction_id),
-            None,
-        )
-        if track is None:
-            return
-        slide = slide_drop_pose(costmap, footprint, self._goal, track.polygon, load_exempt=exempt)
-        if not slide:
-            return
+        self._crossing, self._slide = slid_crossing(self, costmap, footprint, self._goal, self._crossing, exempt)
         nx, ny = -math.sin(self._goal.yaw), math.cos(self._goal.yaw)
-        self._goal = Pose2D(self._goal.x + slide * nx, self._goal.y + slide * ny, self._goal.yaw)
-        c = self._crossing
-        self._crossing = Pose2D(c.x + slide * nx, c.y + slide * ny, c.yaw)
-        self._slide = slide
-        _log.info(
-            "%s: the loaded robot does not fit at the drop pose; the crossing slides %.2f m sideways", self.name, slide
-        )
+        self._goal = Pose2D(self._goal.x + self._slide * nx, self._goal.y + self._slide * ny, self._goal.yaw)
 
     def update(self) -> Status:
         if self._goal is None:
