@@ -34,7 +34,7 @@ from bt_envtool.errors import GoalOccupied, StartOccupied, UnreachableDropPose
 from bt_envtool.geometry import BoolGrid, FloatArray, Pose2D
 from bt_envtool.robot import ArmKinematics, JointGroup
 from bt_envtool.skills.map.costmap import LayeredCostmap
-from bt_envtool.skills.map.footprint import Footprint, pose_is_free
+from bt_envtool.skills.map.footprint import Footprint, footprint_cells, pose_is_free
 from bt_envtool.skills.navigation.footprint_planner import plan_footprint
 from bt_envtool.skills.navigation.planner_types import PlannerConfig
 from bt_envtool.skills.perception.polygons import convex_hull_xy
@@ -73,6 +73,30 @@ class CarryRoute:
 def carry_config(planner: PlannerConfig, footprint: Footprint) -> PlannerConfig:
     """``planner`` set for carrying ``footprint``: obstructions hard, the goal exact."""
     return replace(planner, footprint=footprint, obstructions_hard=True, goal_tolerance=0.0)
+
+
+def _settle_start(
+    costmap: LayeredCostmap, footprint: Footprint, start: Pose2D, config: PlannerConfig
+) -> LayeredCostmap:
+    """A copy of ``costmap`` without the seen obstacles the loaded footprint covers at
+    ``start`` and at the lattice states the planner starts from (the start's cell centre at
+    the two headings bracketing its yaw: a long load swings 0.3 m at its far end over half a
+    heading step). The robot with its load stands there now (what it covers is its own arms
+    leaking past the self-filter, or floor); the follower checks the real motion against the
+    real cells. The static map is kept."""
+    out = costmap.copy()
+    grid = out.grid
+    row, col = grid.world_to_cell(start.x, start.y)
+    cx, cy = grid.origin_x + (col + 0.5) * grid.resolution, grid.origin_y + (row + 0.5) * grid.resolution
+    step = 2.0 * math.pi / max(config.headings, 1)
+    k = math.floor(start.yaw / step)
+    poses = [start, *(Pose2D(cx, cy, kk * step) for kk in (k, k + 1))]
+    for pose in poses:
+        for part in footprint.parts():
+            rows, cols = footprint_cells(grid, part, pose)
+            ok = (rows >= 0) & (rows < grid.height) & (cols >= 0) & (cols < grid.width)
+            out.obstacles[rows[ok], cols[ok]] = False
+    return out
 
 
 def back_out_pose(
@@ -127,7 +151,11 @@ def plan_carry_route(
             y=start.y,
         )
     try:
-        plan = plan_footprint(costmap, free_start, (goal.x, goal.y), config, goal.yaw, load_exempt)
+        try:
+            plan = plan_footprint(costmap, free_start, (goal.x, goal.y), config, goal.yaw, load_exempt)
+        except StartOccupied:
+            settled = _settle_start(costmap, footprint, free_start, config)
+            plan = plan_footprint(settled, free_start, (goal.x, goal.y), config, goal.yaw, load_exempt)
     except GoalOccupied as exc:
         raise UnreachableDropPose(
             f"the drop pose ({goal.x:.2f}, {goal.y:.2f}): no lattice configuration of the loaded robot fits there",

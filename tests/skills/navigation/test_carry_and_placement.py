@@ -11,7 +11,7 @@ from bt_envtool.errors import NoPathFound, UnreachableDropPose
 from bt_envtool.geometry import Pose2D, rectangle_corners
 from bt_envtool.robot import CameraFrame, CameraIntrinsics
 from bt_envtool.skills.map.costmap import LayeredCostmap
-from bt_envtool.skills.map.footprint import loaded_base
+from bt_envtool.skills.map.footprint import footprint_cells, loaded_base, pose_is_free
 from bt_envtool.skills.map.grid import GridSpec
 from bt_envtool.skills.map.static_map import rasterise_convex
 from bt_envtool.skills.navigation.carry_planning import (
@@ -237,3 +237,23 @@ def test_a_drop_pose_beside_a_wall_slides_along_the_hole_to_where_the_loaded_rob
     assert slide_drop_pose(costmap, footprint, Pose2D(drop.x, 2.0, 0.0), hole) == 0.0, "fits: stays"
     narrow = rectangle_corners((5.0, 3.1), (0.5, 0.6), 0.0)  # a hole only by the wall: sliding leaves it
     assert slide_drop_pose(costmap, footprint, drop, narrow) is None
+
+
+def test_a_long_load_between_two_lattice_headings_starts_even_where_the_headings_swing_it_into_obstacles() -> None:
+    grid = GridSpec.covering(8.0, 4.0, 0.05)
+    costmap = LayeredCostmap(grid, np.zeros(grid.shape, dtype=bool))
+    costmap.scanned[:] = True
+    footprint = loaded_base(load_polygon(1.2, 0.8, 0.98), 0.05)
+    planner = PlannerConfig(unscanned_is_lethal=False)
+    step = 2.0 * math.pi / planner.headings
+    start = Pose2D(2.0, 2.0, 0.5 * step)  # half-way between two headings
+    exact = np.zeros(grid.shape, dtype=bool)
+    for part in footprint.parts():
+        exact[footprint_cells(grid, part, start)] = True
+    for yaw in (0.0, step):  # cells the far end covers at the two lattice headings only
+        for part in footprint.parts():
+            rows, cols = footprint_cells(grid, part, Pose2D(2.025, 2.025, yaw))
+            costmap.obstacles[rows, cols] |= ~exact[rows, cols]
+    assert pose_is_free(costmap, footprint, start, False)
+    route = plan_carry_route(costmap, start, Pose2D(5.5, 2.0, 0.0), footprint, planner)
+    assert route.poses[0].x == pytest.approx(start.x, abs=0.05) and route.poses[-1].x == pytest.approx(5.5, abs=0.05)
