@@ -64,14 +64,21 @@ __all__ = ["ScanConfig", "ScanUpdate", "static_explained", "update_scanned_space
 @dataclass(frozen=True)
 class ScanConfig:
     """Thresholds of the scanned-space update. Heights [m]; ``max_range`` [m] along the optical
-    axis (the depth image); counts of points per cell; ``stride``: every n-th pixel."""
+    axis (the depth image); counts of points per cell; ``stride``: every n-th pixel.
+
+    ``max_range`` is no more than the object clustering's
+    (:class:`~bt_envtool.skills.perception.clusters.ClusterConfig`): floor counts as seen
+    only where an object standing on it would have been seen too. With 5 m against the
+    clusters' 4.5 m, exploration called a storeroom seen (93 %) whose board had never been
+    within clustering range, and the run ended ``infeasible_no_object`` (narrow_door).
+    """
 
     floor_tol: float = 0.02
     opening_tol: float = 0.005
     opening_growth: float = 0.00025  # [m per m^2 of depth]
     obstacle_min_height: float = 0.05
     obstacle_max_height: float = 2.0
-    max_range: float = 5.0
+    max_range: float = 4.5
     static_margin_cells: int = 2
     min_floor_points: int = 2
     min_obstacle_points: int = 2

@@ -15,6 +15,7 @@ from bt_envtool.robot import CameraFrame
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.grid import GridSpec
 from bt_envtool.skills.perception.boxes import OrientedBox
+from bt_envtool.skills.perception.clusters import ClusterConfig
 from bt_envtool.skills.perception.scanned_space import ScanConfig, update_scanned_space
 from tests.skills.synthetic_frames import (
     KINECT,
@@ -193,3 +194,7 @@ def test_a_board_seen_falling_stops_being_an_obstacle_once_it_lies_flat() -> Non
     assert update.obstacles_cleared > 0
     assert not costmap.obstacles[middle].any()
     assert not costmap.scanned[middle].any()  # drivable only through the traversable override
+
+
+def test_floor_counts_as_seen_only_within_the_range_where_objects_on_it_are_clustered() -> None:
+    assert ScanConfig().max_range <= ClusterConfig().max_range
