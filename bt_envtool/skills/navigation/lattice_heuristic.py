@@ -36,21 +36,13 @@ from scipy import ndimage
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-SQRT2 = math.sqrt(2.0)
+from bt_envtool.skills.navigation.configuration_space import MOVES
+
 _EIGHT = np.ones((3, 3), dtype=bool)
 _TINY = 1e-9  # [cells] added to virtual-source edges (csgraph drops explicit zeros)
 
 
-_NEIGHBOURS = (
-    (0, 1, 1.0),
-    (0, -1, 1.0),
-    (1, 0, 1.0),
-    (-1, 0, 1.0),
-    (1, 1, SQRT2),
-    (1, -1, SQRT2),
-    (-1, 1, SQRT2),
-    (-1, -1, SQRT2),
-)
+_NEIGHBOURS = MOVES  # the eight grid moves (d_row, d_col, length [cells])
 
 
 def _reverse_graph(

@@ -36,22 +36,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bt_envtool.errors import PlanningTimeout
+from bt_envtool.skills.navigation.configuration_space import MOVES
 
 logger = logging.getLogger(__name__)
 
-SQRT2 = math.sqrt(2.0)
-# (d_row, d_col, length [cells]); bit m of a move mask allows translation m, bit 8 the
-# turn to k + 1, bit 9 the turn to k - 1.
-TRANSLATIONS: tuple[tuple[int, int, float], ...] = (
-    (0, 1, 1.0),
-    (0, -1, 1.0),
-    (1, 0, 1.0),
-    (-1, 0, 1.0),
-    (1, 1, SQRT2),
-    (1, -1, SQRT2),
-    (-1, 1, SQRT2),
-    (-1, -1, SQRT2),
-)
+# The disc planner's eight moves (d_row, d_col, length [cells]); bit m of a move mask
+# allows translation m, bit 8 the turn to k + 1, bit 9 the turn to k - 1.
+TRANSLATIONS = MOVES
 _QUANTUM = 1e7
 _IMPROVE_EPS = 1e-9
 _CHECK_EVERY = 256
