@@ -34,7 +34,7 @@ import numpy as np
 
 from bt_envtool.geometry import BoolGrid, FloatArray, Pose2D
 from bt_envtool.skills.map.costmap import LayeredCostmap
-from bt_envtool.skills.map.footprint import Footprint, bare_base
+from bt_envtool.skills.map.footprint import Footprint, bare_base, grow_convex
 
 BARE_BASE = bare_base()
 _TURN_STEP = math.radians(5.0)  # samples through a turn in place
@@ -236,8 +236,7 @@ def distance_to_traversable(
     res = costmap.grid.resolution
     robot_xy = None if robot_pose is None else (robot_pose.x, robot_pose.y)
     samples, stations = path_samples(path, progress_index, distance_ahead, 0.5 * res, robot_xy)
-    support = footprint.with_margin(0.0).support_polygon()
-    support = support * ((np.abs(support) + lead) / np.maximum(np.abs(support), 1e-12))  # a rectangle, grown
+    support = grow_convex(footprint.support_polygon(), lead)
     if robot_pose is not None:
         samples = np.vstack([[robot_pose.x, robot_pose.y, robot_pose.yaw], samples])
         stations = np.concatenate([[0.0], stations])
