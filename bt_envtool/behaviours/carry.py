@@ -16,12 +16,13 @@ from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, look_at, result_or_error, stop_base
 from bt_envtool.behaviours.motion import GraspedObject, box_estimate, to_world_box
 from bt_envtool.errors import ErrorCode, NoPathFound, ObjectSlipped, SkillError, StartOccupied
-from bt_envtool.geometry import Pose2D, points_in_convex_polygon, rectangle_corners
+from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import ARMS, GRIPPERS, JointGroup
 from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate
-from bt_envtool.skills.manipulation.grasp_stance import GraspStance, cells_inside, object_cells
+from bt_envtool.skills.manipulation.grasp_stance import GraspStance, object_cells
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.footprint import Footprint, loaded_base
+from bt_envtool.skills.map.furniture import furniture_below, on_furniture
 from bt_envtool.skills.navigation.carry_planning import (
     CarryRoute,
     arms_floor_points,
@@ -98,17 +99,10 @@ def carry_leads_on(
 
 
 def low_furniture_cells(behaviour: RobotBehaviour, costmap: LayeredCostmap, held: GraspedObject) -> np.ndarray:
-    """The cells of the static map's boxes that the held object passes above: their tops at
-    least ``LOAD_CLEARANCE`` below its bottom (a table of pedestal height under a board
-    carried lifted). The base itself still keeps off them."""
+    """The cells of the static map's boxes that the held object passes above
+    (:func:`furniture_below`, ``LOAD_CLEARANCE`` under its bottom)."""
     bottom = held.box_base.center[2] - held.box_base.size[2] / 2
-    out = np.zeros(costmap.grid.shape, dtype=bool)
-    res = costmap.grid.resolution
-    for box in behaviour.services.map_boxes:
-        if box.size[2] <= bottom - LOAD_CLEARANCE:
-            grown = (box.size[0] + 2 * res, box.size[1] + 2 * res)  # the map rasterises its edge cells too
-            out |= cells_inside(costmap.grid, rectangle_corners(box.center, grown, box.yaw))
-    return out
+    return furniture_below(costmap.grid, behaviour.services.map_boxes, bottom, LOAD_CLEARANCE)
 
 
 def lifted_off(behaviour: RobotBehaviour, costmap: LayeredCostmap, held: GraspedObject) -> LayeredCostmap:
@@ -119,11 +113,7 @@ def lifted_off(behaviour: RobotBehaviour, costmap: LayeredCostmap, held: Grasped
     hold the support too)."""
     out = costmap.copy()
     c = held.candidate
-    on_furniture = any(
-        points_in_convex_polygon(np.array([c.center_xy]), rectangle_corners(b.center, b.size[:2], b.yaw)).any()
-        for b in behaviour.services.map_boxes
-    )
-    if on_furniture:
+    if on_furniture(c.center_xy, behaviour.services.map_boxes):
         out.obstacles &= ~object_cells(costmap.grid, box_estimate(c), 0.1)
     return out
 
