@@ -12,8 +12,10 @@ run: setup
 scene: setup
 	.venv/bin/bt-envtool scene $(SCENARIO) --out $(OUT)
 
+# One pytest worker per core (pytest-xdist); tests that share an episode (a module-scoped
+# fixture) stay on one worker, so it runs once (tests/conftest.py).
 test: setup
-	.venv/bin/python -m pytest -q tests
+	.venv/bin/python -m pytest -q -n auto --dist loadgroup tests
 
 lint: setup
 	.venv/bin/ruff check .
