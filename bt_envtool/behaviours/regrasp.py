@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections import Counter
 from collections.abc import Callable, Sequence
 
 from py_trees.common import Status
@@ -35,6 +36,7 @@ from bt_envtool.skills.navigation.regrasp_search import (
     RegraspSearch,
     RegraspStance,
     Support,
+    describe_rejections,
     find_regrasp,
 )
 from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig
@@ -77,8 +79,9 @@ def _regrasp_job(
     supports: list[Support],
     stances: Callable[[LayeredCostmap, Pose2D], list[RegraspStance]],
     search: RegraspSearch,
-) -> RegraspPlan | None:
-    return find_regrasp(costmap, start, supports, stances, search)
+) -> tuple[RegraspPlan | None, Counter[str]]:
+    tally: Counter[str] = Counter()
+    return find_regrasp(costmap, start, supports, stances, search, tally), tally
 
 
 class PlanRegrasp(RobotBehaviour):
@@ -108,7 +111,7 @@ class PlanRegrasp(RobotBehaviour):
         self.drop_offset = drop_offset
         self.reads(keys.HELD, keys.CROSSING_POSE, keys.COSTMAP, keys.BASE_POSE, keys.VIOLATION, keys.OBSTRUCTIONS)
         self.writes(keys.REGRASP, keys.CARRY_ROUTE)
-        self._job: Job[RegraspPlan | None] = Job()
+        self._job: Job[tuple[RegraspPlan | None, Counter[str]]] = Job()
         self._supports = 0
 
     def initialise(self) -> None:
@@ -153,14 +156,16 @@ class PlanRegrasp(RobotBehaviour):
         if done is None:
             self.feedback_message = f"searching {self._supports} support(s) for a regrasp"
             return Status.RUNNING
-        plan, error = result_or_error(done)
+        found, error = result_or_error(done)
         if error is not None:
             return self.fail_from(error)
+        plan, tally = found if found is not None else (None, Counter[str]())
         if plan is None:
             return self.fail(
                 ErrorCode.NO_CARRY_ROUTE,
                 f"no route for the robot with its load, and none of {self._supports} support(s) is a place "
-                "to put it down and grasp it again from a stance that leads to the crossing",
+                f"to put it down and grasp it again from a stance that leads to the crossing "
+                f"({describe_rejections(tally)})",
             )
         self.write(keys.REGRASP, plan)
         self.write(keys.CARRY_ROUTE, plan.put_down)

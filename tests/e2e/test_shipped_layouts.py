@@ -41,14 +41,6 @@ def test_the_robot_bridges_the_hole_and_reaches_the_goal(name: str, tmp_path: ob
     assert truth["obstructions_crossed"] == ["hole 0"]
 
 
-@pytest.mark.xfail(
-    reason=(
-        "the regrasp is not yet reliable end to end: at b1cfc80 PlanRegrasp found no put-down place in "
-        "attempts 1 and 2 and the board slipped 5 cm on the way to the table in attempt 3 (infeasible_no_object); "
-        "on its branch it reached the goal at attempt 2"
-    ),
-    strict=False,
-)
 def test_where_it_cannot_turn_with_the_load_the_robot_regrasps_and_reaches_the_goal(tmp_path: object) -> None:
     report = _run(str(Path(__file__).parent / "data" / "regrasp_corridor.yaml"), tmp_path).report
     assert report["outcome"] == "reached_goal", report["reason"]

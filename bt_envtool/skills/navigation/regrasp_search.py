@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
@@ -141,6 +142,9 @@ class RegraspSearch:
         yaws: headings tried per support (evenly spaced from the support's own).
         com_inset: the object's centre stays this far inside the support's edges [m].
         place_step: the grid over the support's top the object's centre is tried on [m].
+        tries_per_heading: at each heading, this many object poses with a clear dock are
+            tried (nearest the support's middle first, each at least two place steps from
+            those tried before) before the heading is given up.
     """
 
     footprint: Footprint
@@ -154,6 +158,22 @@ class RegraspSearch:
     yaws: int = 36
     com_inset: float = 0.05
     place_step: float = 0.05
+    tries_per_heading: int = 3
+
+
+# Why put-down places were given up (find_regrasp's tally), in words for a failure message.
+REJECTIONS = {
+    "no_fit": "headings where the loaded robot fits nowhere over the support",
+    "no_stance": "headings with no clear dock at either end",
+    "no_carry_on": "places with no carry on from the other end",
+    "no_carry_there": "places the loaded robot cannot carry it to",
+    "no_walk": "places the bare robot cannot walk round",
+}
+
+
+def describe_rejections(tally: Counter[str]) -> str:
+    """The tally of :func:`find_regrasp` as one clause, e.g. "3 places with no carry on"."""
+    return "; ".join(f"{n} {REJECTIONS[k]}" for k, n in sorted(tally.items()) if n) or "no support to try"
 
 
 def find_regrasp(
@@ -162,22 +182,38 @@ def find_regrasp(
     supports: Sequence[Support],
     stances_for: StancesFor,
     search: RegraspSearch,
+    tally: Counter[str] | None = None,
 ) -> RegraspPlan | None:
     """The shortest regrasp (see the module docstring) from the loaded robot at ``start``,
     or None when no put-down place leads to the drop pose. Each support is tried at
-    ``search.yaws`` headings, each with the object's centre at the point of the support's
-    top (inset by ``search.com_inset``) nearest its middle where the loaded robot fits
-    (:func:`put_down_places`) and a stance has a clear dock; the checks run cheapest first
-    (a stance with a carry on, the carry there, the walk)."""
+    ``search.yaws`` headings; at each, the object's centre goes to the points of the
+    support's top (inset by ``search.com_inset``) where the loaded robot fits
+    (:func:`put_down_places`) and a stance has a clear dock, nearest the middle first, up
+    to ``search.tries_per_heading`` of them until one leads on; the checks run cheapest
+    first (a stance with a carry on, the carry there, the walk). ``tally`` (if given)
+    counts why places were given up (keys of :data:`REJECTIONS`)."""
     best: RegraspPlan | None = None
+    tally = Counter() if tally is None else tally
     for support in supports:
-        for poses, exempt in put_down_places(costmap, support, search):
-            object_pose = next((p for p in poses if stances_for(costmap, p)), None)
-            if object_pose is None:
-                continue
-            plan = _try_place(costmap, start, support, object_pose, exempt, stances_for, search)
-            if plan is not None and (best is None or plan.length_m < best.length_m):
-                best = plan
+        places = put_down_places(costmap, support, search)
+        tally["no_fit"] += search.yaws - len(places)
+        for poses, exempt in places:
+            tried: list[Pose2D] = []
+            for object_pose in poses:
+                if any(object_pose.distance_to(t) < 2 * search.place_step for t in tried):
+                    continue  # a neighbour of a place that failed fails the same way
+                if not stances_for(costmap, object_pose):
+                    continue
+                plan = _try_place(costmap, start, support, object_pose, exempt, stances_for, search, tally)
+                tried.append(object_pose)
+                if plan is not None:
+                    if best is None or plan.length_m < best.length_m:
+                        best = plan
+                    break
+                if len(tried) >= search.tries_per_heading:
+                    break
+            if not tried:
+                tally["no_stance"] += 1
     if best is not None:
         o = best.object_pose
         _log.info(
@@ -189,7 +225,11 @@ def find_regrasp(
             best.length_m,
         )
     else:
-        _log.info("regrasp: none of %d support(s) is a put-down place that leads on", len(supports))
+        _log.info(
+            "regrasp: none of %d support(s) is a put-down place that leads on (%s)",
+            len(supports),
+            describe_rejections(tally),
+        )
     return best
 
 
@@ -231,23 +271,28 @@ def _try_place(
     there_exempt: BoolGrid,
     stances_for: StancesFor,
     s: RegraspSearch,
+    tally: Counter[str],
 ) -> RegraspPlan | None:
-    """The regrasp that puts the object down at ``object_pose`` on ``support``, or None."""
+    """The regrasp that puts the object down at ``object_pose`` on ``support``, or None
+    (counted in ``tally`` by the check that failed)."""
     length, width = s.object_size
     size = (length + 2 * s.exempt_margin, width + 2 * s.exempt_margin)
     where = polygon_cells(costmap, rectangle_corners((object_pose.x, object_pose.y), size, object_pose.yaw))
     down = put_down_pose(object_pose, s.object_ahead)
     carry_on = _best_carry_on(costmap, object_pose, where, stances_for, s)
     if carry_on is None:
+        tally["no_carry_on"] += 1
         return None
     stance, carry = carry_on
     try:
         put_down = plan_carry_route(costmap, start, down, s.footprint, s.planner, load_exempt=there_exempt)
     except SkillError as exc:
         _log.debug("regrasp at (%.2f, %.2f): no carry there: %s", object_pose.x, object_pose.y, exc)
+        tally["no_carry_there"] += 1
         return None
     walk = _walk_length(costmap, down, stance.approach_pose, where, s.planner)
     if walk is None:
+        tally["no_walk"] += 1
         return None
     return RegraspPlan(support, object_pose, put_down, stance, walk, carry, s.object_size)
 

@@ -4,6 +4,7 @@ too narrow to turn the load in, with and without a table beside it."""
 from __future__ import annotations
 
 import math
+from collections import Counter
 from dataclasses import replace
 
 import numpy as np
@@ -22,6 +23,7 @@ from bt_envtool.skills.navigation.regrasp_search import (
     RegraspSearch,
     RegraspStance,
     Support,
+    describe_rejections,
     find_regrasp,
     put_down_places,
     put_down_pose,
@@ -118,3 +120,21 @@ def test_against_a_wall_the_object_goes_down_off_the_supports_middle_where_the_e
     turned = places[170]  # turned 10 degrees, the wall-side elbow swings off the wall
     assert turned and all(p.y < 2.32 for p in turned)  # off the middle, away from the wall
     assert all(abs(p.y - 2.32) <= 0.15 + 1e-9 and abs(p.x - 6.6) <= 0.15 + 1e-9 for p in turned)  # centre on it
+
+
+def test_a_failed_put_down_place_is_followed_by_others_apart_from_it_and_the_tally_says_why() -> None:
+    # A support in the middle of the corridor: the board on it leaves no way round to its other end.
+    cm = _corridor(table=False)
+    middle = Support((6.6, 2.0), (0.4, 0.4), 0.0, 0.45)
+    rasterise_convex(cm.static, cm.grid, middle.corners())
+    tally: Counter[str] = Counter()
+    assert find_regrasp(cm, START, [middle], _stances, SEARCH, tally) is None
+    docked_headings = SEARCH.yaws - tally["no_fit"] - tally["no_stance"]
+    assert docked_headings > 0
+    tried = tally["no_carry_on"] + tally["no_carry_there"] + tally["no_walk"]
+    assert tried == SEARCH.tries_per_heading * docked_headings  # more than the first place per heading
+    assert "places with no carry on from the other end" in describe_rejections(tally)
+    # One try per heading is the old search's budget: a third of the places.
+    one: Counter[str] = Counter()
+    assert find_regrasp(cm, START, [middle], _stances, replace(SEARCH, tries_per_heading=1), one) is None
+    assert sum(one[k] for k in ("no_carry_on", "no_carry_there", "no_walk")) == docked_headings
