@@ -76,27 +76,34 @@ def carry_config(planner: PlannerConfig, footprint: Footprint) -> PlannerConfig:
 
 
 def _settle_start(
-    costmap: LayeredCostmap, footprint: Footprint, start: Pose2D, config: PlannerConfig
-) -> LayeredCostmap:
-    """A copy of ``costmap`` without the seen obstacles the loaded footprint covers at
-    ``start`` and at the lattice states the planner starts from (the start's cell centre at
-    the two headings bracketing its yaw: a long load swings 0.3 m at its far end over half a
-    heading step). The robot with its load stands there now (what it covers is its own arms
-    leaking past the self-filter, or floor); the follower checks the real motion against the
-    real cells. The static map is kept."""
+    costmap: LayeredCostmap, footprint: Footprint, start: Pose2D, config: PlannerConfig, load_exempt: BoolGrid | None
+) -> tuple[LayeredCostmap, BoolGrid]:
+    """Where the loaded robot stands now: a copy of ``costmap`` without the seen obstacles
+    its body covers at ``start`` and at the lattice states the planner starts from (the
+    start's cell centre at the two headings bracketing its yaw: a long load swings 0.3 m
+    at its far end over half a heading step), and ``load_exempt`` grown by the cells its
+    load covers there. The robot stands where its body is (what the body covers is floor);
+    what the load covers there is the object's own old place or the arms leaking past the
+    self-filter, which the load may pass above but the body may not enter (the board's old
+    place on a pedestal is where the pedestal stands). The follower checks the real motion
+    against the real cells. The static map is kept."""
     out = costmap.copy()
     grid = out.grid
+    exempt = np.zeros(grid.shape, dtype=bool) if load_exempt is None else load_exempt.copy()
     row, col = grid.world_to_cell(start.x, start.y)
     cx, cy = grid.origin_x + (col + 0.5) * grid.resolution, grid.origin_y + (row + 0.5) * grid.resolution
     step = 2.0 * math.pi / max(config.headings, 1)
     k = math.floor(start.yaw / step)
     poses = [start, *(Pose2D(cx, cy, kk * step) for kk in (k, k + 1))]
     for pose in poses:
-        for part in footprint.parts():
+        for i, part in enumerate(footprint.parts()):
             rows, cols = footprint_cells(grid, part, pose)
             ok = (rows >= 0) & (rows < grid.height) & (cols >= 0) & (cols < grid.width)
-            out.obstacles[rows[ok], cols[ok]] = False
-    return out
+            if i == 0:
+                out.obstacles[rows[ok], cols[ok]] = False
+            else:
+                exempt[rows[ok], cols[ok]] = True
+    return out, exempt
 
 
 def back_out_pose(
@@ -150,12 +157,13 @@ def plan_carry_route(
             x=start.x,
             y=start.y,
         )
+    exempt = load_exempt
     try:
         try:
-            plan = plan_footprint(costmap, free_start, (goal.x, goal.y), config, goal.yaw, load_exempt)
+            plan = plan_footprint(costmap, free_start, (goal.x, goal.y), config, goal.yaw, exempt)
         except StartOccupied:
-            settled = _settle_start(costmap, footprint, free_start, config)
-            plan = plan_footprint(settled, free_start, (goal.x, goal.y), config, goal.yaw, load_exempt)
+            settled, exempt = _settle_start(costmap, footprint, free_start, config, load_exempt)
+            plan = plan_footprint(settled, free_start, (goal.x, goal.y), config, goal.yaw, exempt)
     except GoalOccupied as exc:
         raise UnreachableDropPose(
             f"the drop pose ({goal.x:.2f}, {goal.y:.2f}): no lattice configuration of the loaded robot fits there",
@@ -165,7 +173,7 @@ def plan_carry_route(
     prefix = (start,) if free_start != start else ()
     poses = (*prefix, *plan.poses)
     _log.debug("carry route: %d poses, %.2f m, %d expansions", len(poses), plan.length_m, plan.expansions)
-    return CarryRoute(poses=poses, footprint=footprint, load_exempt=load_exempt)
+    return CarryRoute(poses=poses, footprint=footprint, load_exempt=exempt)
 
 
 def arms_floor_points(kinematics: ArmKinematics, arm_q: dict[JointGroup, FloatArray], torso: float) -> FloatArray:

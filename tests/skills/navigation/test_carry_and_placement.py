@@ -257,3 +257,34 @@ def test_a_long_load_between_two_lattice_headings_starts_even_where_the_headings
     assert pose_is_free(costmap, footprint, start, False)
     route = plan_carry_route(costmap, start, Pose2D(5.5, 2.0, 0.0), footprint, planner)
     assert route.poses[0].x == pytest.approx(start.x, abs=0.05) and route.poses[-1].x == pytest.approx(5.5, abs=0.05)
+
+
+def test_where_the_load_starts_over_its_old_place_the_body_still_keeps_off_that_place() -> None:
+    # Docked at a board's end: its old place (seen obstacles: the board's top, over a
+    # pedestal) lies under the lifted load, the body's front one cell into it. The route
+    # to a drop pose on the far side must take the body round the old place, not across it.
+    grid = GridSpec.covering(10.0, 8.0, 0.05)
+    costmap = LayeredCostmap(grid, np.zeros(grid.shape, dtype=bool))
+    costmap.scanned[:] = True
+    footprint = loaded_base(load_polygon(1.2, 0.8, 0.98), 0.04)
+    start = Pose2D(4.0, 4.0, math.pi + 0.3)  # facing the board, between two lattice headings
+    board = rectangle_corners(start.to_world((0.98, 0.0)), (1.3, 0.9), start.yaw)
+    old_place = np.zeros(grid.shape, dtype=bool)
+    rasterise_convex(old_place, grid, board)
+    costmap.obstacles |= old_place
+    body_at_start = np.zeros(grid.shape, dtype=bool)
+    body_at_start[footprint_cells(grid, footprint.parts()[0], start)] = True
+    assert (body_at_start & old_place).any()  # the docked body overlaps it
+    route = plan_carry_route(
+        costmap,
+        start,
+        Pose2D(2.2, 6.0, math.pi),
+        footprint,
+        PlannerConfig(unscanned_is_lethal=False),
+        load_exempt=old_place,
+    )
+    assert (route.poses[-1].x, route.poses[-1].y) == pytest.approx((2.2, 6.0), abs=0.05)
+    for pose in route.poses:
+        body = np.zeros(grid.shape, dtype=bool)
+        body[footprint_cells(grid, footprint.parts()[0], pose)] = True
+        assert not (body & old_place & ~body_at_start).any(), pose
