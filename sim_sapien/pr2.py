@@ -98,6 +98,21 @@ class PR2Config:
     torso: DriveGains = DriveGains(1e6, 1e4, 1e5)
     head: DriveGains = DriveGains(200.0, 20.0, 50.0)
     arm: DriveGains = DriveGains(2e3, 2e2, 500.0)
+    # The arm motors' rated efforts [N m] (the PR2 URDF's `effort` limits: 30 at the
+    # shoulder, upper arm, elbow and forearm, 10 at the wrist) cap ``arm``'s force limit, as
+    # the real motors' current limits do. Gravity on the arms is compensated (the real arms'
+    # counterbalance), so the efforts carry only the load and contact. At 500 N m an arm
+    # pressing on a board or pedestal levered the 140 kg base up past 10 degrees (generated
+    # buildings gen_s1_0010, gen_s1_0000: `fell` after a failed grasp).
+    arm_effort: tuple[tuple[str, float], ...] = (
+        ("shoulder_pan_joint", 30.0),
+        ("shoulder_lift_joint", 30.0),
+        ("upper_arm_roll_joint", 30.0),
+        ("elbow_flex_joint", 30.0),
+        ("forearm_roll_joint", 30.0),
+        ("wrist_flex_joint", 10.0),
+        ("wrist_roll_joint", 10.0),
+    )
     finger: DriveGains = DriveGains(100.0, 2.0, 20.0)
     # The right finger follows the left one stiffly: the real linkage forbids the two
     # fingers turning the same way, so a held object cannot pivot in the grip.
@@ -201,6 +216,9 @@ class PR2:
             return c.parallel_link
         if "finger" in name:
             return c.finger
+        for joint, effort in c.arm_effort:
+            if name in (f"l_{joint}", f"r_{joint}"):
+                return DriveGains(c.arm.stiffness, c.arm.damping, min(c.arm.force_limit, effort))
         return c.arm
 
     def _set_drives(self) -> None:

@@ -6,9 +6,11 @@ import math
 
 import numpy as np
 import pytest
+from lxml import etree
 
 from bt_envtool.geometry import Pose2D, wrap_angle
 from bt_envtool.robot import ARMS, JointGroup
+from sim_sapien.pr2_description import upstream_urdf
 from sim_sapien.robot import SapienRobot
 
 CONTROL_DT = 0.05
@@ -124,3 +126,27 @@ def test_the_base_turns_through_full_turns_smoothly(world_factory):
         rates.append(robot.base_velocity()[2])
     robot.set_base_velocity(0.0, 0.0, 0.0)
     assert max(abs(r - 1.0) for r in rates[20:]) < 0.1
+
+
+def test_the_arm_motors_are_no_stronger_than_the_real_pr2s(world_factory):
+    # The PR2 URDF's rated efforts (30 N m at the shoulder, upper arm, elbow and forearm,
+    # 10 at the wrist): what the real motors' current limits allow. Stronger simulated arms
+    # pressing on a board levered the 140 kg base past 10 degrees.
+    urdf = etree.parse(str(upstream_urdf()))
+    rated = {
+        j.get("name"): float(j.find("limit").get("effort")) for j in urdf.iter("joint") if j.find("limit") is not None
+    }
+    world = world_factory("damaged_building")
+    names = (
+        "shoulder_pan",
+        "shoulder_lift",
+        "upper_arm_roll",
+        "elbow_flex",
+        "forearm_roll",
+        "wrist_flex",
+        "wrist_roll",
+    )
+    joints = [f"{side}_{name}_joint" for side in ("l", "r") for name in names]
+    for joint in joints:
+        assert 0.0 < world.pr2.joints[joint].get_force_limit() <= rated[joint] + 1e-6, joint
+    assert rated["l_shoulder_lift_joint"] == 30.0 and rated["l_wrist_flex_joint"] == 10.0
