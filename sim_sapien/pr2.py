@@ -101,9 +101,8 @@ class PR2Config:
     # The arm motors' rated efforts [N m] (the PR2 URDF's `effort` limits: 30 at the
     # shoulder, upper arm, elbow and forearm, 10 at the wrist) cap ``arm``'s force limit, as
     # the real motors' current limits do. Gravity on the arms is compensated (the real arms'
-    # counterbalance), so the efforts carry only the load and contact. At 500 N m an arm
-    # pressing on a board or pedestal levered the 140 kg base up past 10 degrees (generated
-    # buildings gen_s1_0010, gen_s1_0000: `fell` after a failed grasp).
+    # counterbalance), so the efforts carry only the load and contact. 500 N m (17 times the
+    # real shoulder) is enough to lever the 140 kg base off its wheels.
     arm_effort: tuple[tuple[str, float], ...] = (
         ("shoulder_pan_joint", 30.0),
         ("shoulder_lift_joint", 30.0),
