@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bt_envtool.geometry import FloatArray, convex_polygons_overlap
+from bt_envtool.geometry import FloatArray, convex_polygons_overlap, polygon_area
 from bt_envtool.robot import CameraFrame
 from bt_envtool.skills.perception.boxes import OrientedBox, inside_any_box
 from bt_envtool.skills.perception.observations import Candidate, CandidateStatus, ObjectCluster, RestsOn, frame_problem
@@ -39,6 +39,10 @@ class FusionConfig:
             expected one by more than this [m], seen as present within it.
         absence_fraction: share of decided samples seen through to call a candidate missing.
         min_absence_samples: fewest seen-through samples to call a candidate missing.
+        thickness_view_share: only views whose top hull covers at least this share of the
+            fused top hull measure the thickness (a sliver of the top has an outline that
+            is not the object's edge, and the side chain found there can run down its
+            support: one such view put a 3 cm board at 0.224 m).
     """
 
     association_distance: float = 0.3
@@ -48,6 +52,7 @@ class FusionConfig:
     absence_depth_tol: float = 0.05
     absence_fraction: float = 0.6
     min_absence_samples: int = 8
+    thickness_view_share: float = 0.25
 
     def __post_init__(self) -> None:
         for name in ("association_distance", "max_height_difference", "refind_tolerance", "absence_depth_tol"):
@@ -55,6 +60,8 @@ class FusionConfig:
                 raise ValueError(f"FusionConfig.{name} must be > 0, got {getattr(self, name)}")
         if self.absence_grid < 2 or self.min_absence_samples < 1 or not 0.0 < self.absence_fraction <= 1.0:
             raise ValueError("absence_grid >= 2, min_absence_samples >= 1 and absence_fraction in (0, 1] required")
+        if not 0.0 <= self.thickness_view_share <= 1.0:
+            raise ValueError(f"FusionConfig.thickness_view_share must be in [0, 1], got {self.thickness_view_share}")
 
 
 @dataclass
@@ -66,11 +73,20 @@ class _Fused:
     moves: int
     first_seen: float
     cached: Candidate | None = None
+    thickness_view_share: float = 0.25
+
+    def thickness(self) -> float:
+        """The largest thickness seen by a view whose top hull covers at least
+        ``thickness_view_share`` of the fused hull (side faces are only ever under-seen;
+        a sliver's outline is not the edge); the largest of all when no view does."""
+        fused = polygon_area(self.hull)
+        whole = [v.thickness for v in self.views if polygon_area(v.top_hull) >= self.thickness_view_share * fused]
+        return max(whole) if whole else max(v.thickness for v in self.views)
 
     def estimate(self) -> Candidate:
         """Dimensions from the union of the top hulls (each view's hull lies inside the true
-        top face, so their union converges on it); thickness is the largest seen (side faces
-        are only ever under-seen); heights and flatness are medians."""
+        top face, so their union converges on it); thickness from :meth:`thickness`;
+        heights and flatness are medians."""
         if self.cached is None:
             center, yaw, length, width = min_area_rect(self.hull)
             views = self.views
@@ -82,7 +98,7 @@ class _Fused:
                 yaw=yaw,
                 length=length,
                 width=width,
-                thickness=max(v.thickness for v in views),
+                thickness=self.thickness(),
                 top_height=float(np.median([v.top_height for v in views])),
                 flatness_rms=float(np.median([v.flatness_rms for v in views])),
                 rests_on=rests_on,
@@ -154,7 +170,17 @@ class CandidateTracker:
             if refound is not None:
                 refound.reset(cluster)
                 continue
-            self._fused.append(_Fused(self._next_id, cluster.top_hull.copy(), [cluster], "present", 0, cluster.stamp))
+            self._fused.append(
+                _Fused(
+                    self._next_id,
+                    cluster.top_hull.copy(),
+                    [cluster],
+                    "present",
+                    0,
+                    cluster.stamp,
+                    thickness_view_share=self.config.thickness_view_share,
+                )
+            )
             self._next_id += 1
         return self.candidates()
 

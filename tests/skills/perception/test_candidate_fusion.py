@@ -3,6 +3,7 @@ missing and be found again elsewhere."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -65,3 +66,22 @@ def test_bad_frames_mark_nothing_missing(depth: np.ndarray, points: np.ndarray) 
 def test_invalid_config_is_refused() -> None:
     with pytest.raises(ValueError):
         FusionConfig(association_distance=0.0)
+
+
+def test_a_sliver_of_the_top_does_not_make_a_board_thick() -> None:
+    # Measured in a generated building: one view saw 1 % of a board's top; its outline ran
+    # above the pedestal's side, whose points made a 0.224 m "side". The other views: 3 cm.
+    (whole,) = near(find_object_clusters(board_view(2.5, 2.0), GRID, STATIC), BOARD_CENTER, 1.0)
+    corner = whole.top_hull[0]
+    sliver_hull = corner + np.array([[0.0, 0.0], [0.08, 0.0], [0.08, 0.08], [0.0, 0.08]])
+    sliver = dataclasses.replace(whole, top_hull=sliver_hull, thickness=0.224, stamp=1.0)
+    tracker = CandidateTracker()
+    tracker.update([whole])
+    tracker.update([sliver])
+    (candidate,) = tracker.candidates()
+    assert candidate.views == 2
+    assert candidate.thickness == pytest.approx(whole.thickness) and candidate.thickness < 0.06
+    # A view that saw most of the top does measure a thick object.
+    tracker.update([dataclasses.replace(whole, thickness=0.4, stamp=2.0)])
+    (candidate,) = tracker.candidates()
+    assert candidate.thickness == pytest.approx(0.4)
