@@ -34,7 +34,7 @@ from bt_envtool.errors import (
     SkillError,
 )
 from bt_envtool.geometry import Pose2D
-from bt_envtool.robot import ARMS, JointGroup
+from bt_envtool.robot import ARMS, ArmKinematics, JointGroup
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.skills.manipulation.grasp_geometry import GraspConfig, HandPoses, hand_poses
 from bt_envtool.skills.manipulation.grasp_planning import (
@@ -42,6 +42,7 @@ from bt_envtool.skills.manipulation.grasp_planning import (
     plan_grasp,
     plan_release,
 )
+from bt_envtool.skills.manipulation.grasp_reach import choose_standoff
 from bt_envtool.skills.manipulation.grasp_stance import (
     GraspStance,
     choose_stance,
@@ -69,8 +70,11 @@ def _stance_and_path(
     crossing: Pose2D | None,
     config: GraspConfig,
     planner: PlannerConfig,
+    arms: tuple[ArmKinematics, dict[JointGroup, np.ndarray], float],
 ) -> tuple[GraspStance, tuple[Pose2D, ...]]:
     box = box_estimate(candidate)
+    kinematics, current, torso = arms
+    config = choose_standoff(kinematics, box, current, torso, config)  # as far back as the arms need
     leads_on = None if crossing is None else carry_leads_on(costmap, box, crossing)  # rank by the carry
     try:
         stance = choose_stance(costmap, box, None if crossing is None else crossing.yaw, config, leads_on)
@@ -93,8 +97,10 @@ def _stance_and_path(
 
 class PlanGraspApproach(RobotBehaviour):
     """Choose where to stand to pinch the target (the end of its length axis facing the
-    crossing, unless only the other end leads to a carry route) and plan the base path to
-    the approach pose behind it.
+    crossing, unless only the other end leads to a carry route; as far behind it as the
+    arms need to pinch, lift and lower it:
+    :func:`~bt_envtool.skills.manipulation.grasp_reach.choose_standoff`) and plan the base
+    path to the approach pose behind it.
 
     Inputs: /manipulation/target_candidate_id (int), /perception/candidates, /map/costmap,
         /perception/base_pose, /manipulation/crossing_pose (Pose2D).
@@ -124,6 +130,8 @@ class PlanGraspApproach(RobotBehaviour):
         if target is None:
             return
         crossing: Pose2D | None = self.read(keys.CROSSING_POSE)
+        current = {a: self.robot.joint_positions(a) for a in ARMS}
+        arms = (self.robot.kinematics, current, float(self.robot.joint_positions(JointGroup.TORSO)[0]))
         self._job.start(
             self.services,
             _stance_and_path,
@@ -133,6 +141,7 @@ class PlanGraspApproach(RobotBehaviour):
             crossing,
             self.grasp,
             self.planner,
+            arms,
         )
 
     def update(self) -> Status:

@@ -14,6 +14,8 @@ Modules:
 * ``kinematics_cache``: results computed once per kinematics object.
 * ``arm_planning``: RRT-Connect joint-space planning with smoothing, time parameterisation.
 * ``grasp_planning``: the arm motions of a grasp and of a drop.
+* ``grasp_reach``: how far behind the object the base stands for the arms to pinch, lift
+  and lower it (checked with the arms' kinematics before docking).
 * ``motion_scripts``: grasp, lift and drop executed tick by tick over observations.
 
 May import: ``skills.map``, ``skills.perception`` and ``bt_envtool`` top-level modules;

@@ -15,6 +15,8 @@ support at its two side edges, one gripper per edge. Measured in SAPIEN
 * The shoulders' hulls reach 0.18 m ahead of the base centre at board height and the base
   front is at 0.334 m, so the board's near edge stands ``near_edge_ahead`` (0.38 m) ahead
   of the base centre: the base front 4.6 cm short of the board, its support further away.
+  For a board resting high that is too close for the elbow, and the stance stands further
+  back (:mod:`bt_envtool.skills.manipulation.grasp_reach`).
 * The robot approaches along the board's length axis, so the board's width lies between
   the hands (W/2 <= ~0.5 m is within reach) and its length points along the base's x,
   which is the direction it must lie across the obstruction.
@@ -52,7 +54,8 @@ class GraspConfig:
     """Parameters of the edge pinch.
 
     Attributes:
-        near_edge_ahead: base centre to the object's near edge, along the approach [m].
+        near_edge_ahead: base centre to the object's near edge, along the approach [m]
+            (the stance's standoff: ``grasp_reach.choose_standoff`` sets it per object).
         grip_along: tool frame beyond the near edge, along the approach [m].
         grip_inset: tool frame inside each side edge [m].
         pregrasp_clearance: pre-grasp tool frame outside each side edge [m] (paper: 5 cm

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bt_envtool.errors import SkillError
-from bt_envtool.geometry import FloatArray
+from bt_envtool.geometry import FloatArray, Validity
 from bt_envtool.robot import ARMS, ArmKinematics, JointGroup
 from bt_envtool.skills.manipulation.arm_collision import ArmCollisionChecker
 from bt_envtool.skills.manipulation.arm_planning import ArmPlannerConfig, plan_arm_motion
@@ -112,47 +112,82 @@ def plan_grasp(
     """
     c = config or GraspPlanningConfig()
     t0 = time.perf_counter()
-    rng = np.random.default_rng(c.seed)
-    obj, support = object_obstacles(object_box_base, c.obstacle_margin)
-    reach_obstacles = (obj, support, *extra_obstacles)
+    pinches = plan_pinches(kinematics, hands, current, torso, object_box_base, c, extra_obstacles)
     reach, move_in, lift = {}, {}, {}
-    placed = dict(current)
-    for arm in ARMS:
-        other = JointGroup.RIGHT_ARM if arm is JointGroup.LEFT_ARM else JointGroup.LEFT_ARM
-        check = ArmCollisionChecker(kinematics, arm, torso, reach_obstacles, other_arm_q=placed[other])
-        touch = ArmCollisionChecker(kinematics, arm, torso, (support, *extra_obstacles), other_arm_q=placed[other])
-        pre_q, move_in[arm], lift[arm] = _pinch_branch(
-            kinematics, arm, hands, torso, current[arm], check, touch, rng, c
-        )
+    for arm, (branch, check) in pinches.items():
+        move_in[arm], lift[arm] = branch.move_in, branch.lift
         lower, upper = kinematics.joint_limits(arm)
-        reach[arm] = timed(plan_arm_motion(current[arm], pre_q, lower, upper, check, c.planner), c.reach_speed)
-        placed[arm] = pre_q
+        path = plan_arm_motion(current[arm], branch.pregrasp, lower, upper, check, c.planner)
+        reach[arm] = timed(path, c.reach_speed)
     elapsed = time.perf_counter() - t0
     _log.info("grasp planned in %.0f ms (IK, RRT-Connect, straight lines; both arms)", 1e3 * elapsed)
     return PlannedGrasp(GraspMotion(reach, ARMS, move_in, lift), elapsed)
 
 
-def _pinch_branch(
+def plan_pinches(
+    kinematics: ArmKinematics,
+    hands: HandPoses,
+    current: Mapping[JointGroup, FloatArray],
+    torso: float,
+    object_box_base: OrientedBox,
+    config: GraspPlanningConfig | None = None,
+    extra_obstacles: Sequence[OrientedBox] = (),
+) -> dict[JointGroup, tuple[PinchBranch, ArmCollisionChecker]]:
+    """Each arm's pinch (:func:`pinch_branch`), the left arm first, then the right arm with
+    the left one at its pre-grasp; with the collision checker its reach to the pre-grasp
+    must satisfy (the object and its support as obstacles, the other arm where it will be).
+    Raises IKFailed when an arm has no branch that moves in and lifts."""
+    c = config or GraspPlanningConfig()
+    rng = np.random.default_rng(c.seed)
+    obj, support = object_obstacles(object_box_base, c.obstacle_margin)
+    out = {}
+    placed = dict(current)
+    for arm in ARMS:
+        other = JointGroup.RIGHT_ARM if arm is JointGroup.LEFT_ARM else JointGroup.LEFT_ARM
+        check = ArmCollisionChecker(kinematics, arm, torso, (obj, support, *extra_obstacles), other_arm_q=placed[other])
+        touch = ArmCollisionChecker(kinematics, arm, torso, (support, *extra_obstacles), other_arm_q=placed[other])
+        branch = pinch_branch(kinematics, arm, hands, torso, current[arm], check, touch, rng, c)
+        out[arm] = (branch, check)
+        placed[arm] = branch.pregrasp
+    return out
+
+
+@dataclass(frozen=True)
+class PinchBranch:
+    """One arm's pinch on one IK branch: the pre-grasp configuration [rad], the straight
+    move-in and lift (joint waypoints, N x n_joints [rad]), and whether from the lift's end
+    the drop's lowering to ``drop_height`` and retract exist too."""
+
+    pregrasp: FloatArray
+    move_in: FloatArray
+    lift: FloatArray
+    lowers: bool
+
+
+def pinch_branch(
     kinematics: ArmKinematics,
     arm: JointGroup,
     hands: HandPoses,
     torso: float,
     current: FloatArray,
-    check: ArmCollisionChecker,
-    touch: ArmCollisionChecker,
+    check: Validity,
+    touch: Validity,
     rng: np.random.Generator,
     c: GraspPlanningConfig,
-) -> tuple[FloatArray, FloatArray, FloatArray]:
+) -> PinchBranch:
     """A pre-grasp configuration from which the straight move in, the lift and, from the
     lift's end, the drop's lowering to ``drop_height`` and retract all exist. An IK branch
     near a joint limit can reach the pre-grasp and then not move in; and the arm carries
     and drops with its posture at the lift's end, so a branch that lifts with a joint near
     a limit may not lower the object later. The solution nearest the arm's current posture
     first, then ones near random postures; when no branch can also drop that low, the
-    first that can move in and lift (:func:`plan_drop` then releases as low as it can)."""
+    first that can move in and lift (``lowers`` False: :func:`plan_drop` then releases as
+    low as it can). ``check`` validates the pre-grasp (collision-free against the object),
+    ``touch`` the move-in (the object's own edge exempt). Raises the last branch's
+    IKFailed when none moves in and lifts."""
     lower, upper = kinematics.joint_limits(arm)
     last: SkillError | None = None
-    fallback: tuple[FloatArray, FloatArray, FloatArray] | None = None
+    fallback: PinchBranch | None = None
     for attempt in range(c.branch_tries):
         seed = np.asarray(current, dtype=float)
         if attempt:
@@ -189,10 +224,10 @@ def _pinch_branch(
             continue
         try:
             _lower_and_retract(kinematics, arm, lift[-1], hands.lift[arm], c.drop_height, torso, c)
-            return pre, move_in, lift
+            return PinchBranch(pre, move_in, lift, True)
         except SkillError as exc:
             _log.debug("%s: pinch branch %d cannot lower the object to the drop height: %s", arm.value, attempt, exc)
-            fallback = fallback or (pre, move_in, lift)
+            fallback = fallback or PinchBranch(pre, move_in, lift, False)
     if fallback is not None:
         _log.info("%s: no pinch branch lowers the object to %.2f m; keeping one that lifts", arm.value, c.drop_height)
         return fallback

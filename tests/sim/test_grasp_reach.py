@@ -1,0 +1,92 @@
+"""The grasp stance's standoff with the real PR2 kinematics (SAPIEN's Pinocchio model, no
+stepping): a board resting high is out of the elbow's reach from 0.38 m behind its near
+edge, and the standoff :func:`choose_standoff` picks lets both arms pinch, lift and lower
+every board the building generator draws, with the dock off its stance."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from bt_envtool.errors import IKFailed
+from bt_envtool.geometry import Pose2D
+from bt_envtool.robot import ARMS, ArmKinematics, JointGroup
+from bt_envtool.scenario_loader import load_scenario, resolve_scenario
+from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate, GraspConfig, hand_poses, ready_poses
+from bt_envtool.skills.manipulation.grasp_planning import PlannedGrasp, plan_drop, plan_grasp, plan_posture
+from bt_envtool.skills.manipulation.grasp_reach import choose_standoff
+from bt_envtool.skills.manipulation.grasp_stance import grasp_stance
+from bt_envtool.skills.perception.boxes import OrientedBox
+from sim_sapien.robot import SapienRobot
+from sim_sapien.world import SapienWorld
+
+# gen_s1_0001's board (seed 1 of the generated suite): 1.308 x 0.763 m on a 0.547 m pedestal.
+HIGH_NARROW = BoxEstimate((4.782, 9.859), 0.6117, 1.308, 0.763, 0.03, 0.577)
+
+
+@pytest.fixture(scope="module")
+def kin() -> ArmKinematics:
+    world = SapienWorld(load_scenario(resolve_scenario("damaged_building")))
+    return SapienRobot(world).kinematics
+
+
+@pytest.fixture(scope="module")
+def ready(kin: ArmKinematics) -> dict[JointGroup, np.ndarray]:
+    """The arms in the "ready" posture, as the tree holds them when it grasps."""
+    tucked = {
+        JointGroup.LEFT_ARM: np.array([0.06, 1.25, 1.79, -1.68, -1.73, -0.10, -0.09]),
+        JointGroup.RIGHT_ARM: np.array([-0.023593, 1.1072800, -1.5566882, -2.124408, -1.4175, -1.8417, 0.21436]),
+    }
+    return plan_posture(kin, ready_poses(), tucked, 0.0)
+
+
+def _grasp_from(
+    kin: ArmKinematics, ready: dict[JointGroup, np.ndarray], box: BoxEstimate, base: Pose2D
+) -> PlannedGrasp:
+    """The grasp as GraspObject plans it for the base standing at ``base``."""
+    hands = hand_poses(box, base)
+    centre = base.to_local(box.center_xy)
+    z = box.top_height - box.thickness / 2
+    obj = OrientedBox((float(centre[0]), float(centre[1]), z), (box.length, box.width, 0.03), hands.held_box.yaw)
+    return plan_grasp(kin, hands, ready, 0.0, obj)
+
+
+def _board(width: float, pedestal: float, yaw: float = 2.0) -> BoxEstimate:
+    return BoxEstimate((3.0, 4.0), yaw, 1.1, width, 0.03, pedestal + 0.03)
+
+
+def test_from_0_38_m_behind_a_board_resting_high_the_lift_needs_more_elbow_than_the_pr2_has(
+    kin: ArmKinematics, ready: dict[JointGroup, np.ndarray]
+) -> None:
+    stance = grasp_stance(HIGH_NARROW, HIGH_NARROW.yaw, GraspConfig(near_edge_ahead=0.38))
+    with pytest.raises(IKFailed, match=r"straight (left|right)_arm move .* outside joint limits"):
+        _grasp_from(kin, ready, HIGH_NARROW, stance.base_pose)
+
+
+@pytest.mark.parametrize(
+    ("box", "what"),
+    [
+        (HIGH_NARROW, "gen_s1_0001's board"),
+        (_board(0.75, 0.55), "the narrowest board on the highest pedestal"),
+        (_board(0.90, 0.40, yaw=-0.7), "the widest board on the lowest pedestal"),
+    ],
+)
+def test_from_the_chosen_stance_both_arms_pinch_lift_and_lower_the_board_within_their_joint_limits(
+    kin: ArmKinematics, ready: dict[JointGroup, np.ndarray], box: BoxEstimate, what: str
+) -> None:
+    config = choose_standoff(kin, box, ready, 0.0)
+    stance = grasp_stance(box, box.yaw, config)
+    b = stance.base_pose
+    back = Pose2D(b.x - 0.02 * math.cos(b.yaw), b.y - 0.02 * math.sin(b.yaw), b.yaw + 0.03)
+    forward = Pose2D(b.x + 0.02 * math.cos(b.yaw), b.y + 0.02 * math.sin(b.yaw), b.yaw - 0.03)
+    for base in (b, back, forward):  # on the stance, and docked 2 cm and 2 degrees off it
+        planned = _grasp_from(kin, ready, box, base)
+        for arm in ARMS:
+            lower, upper = kin.joint_limits(arm)
+            for path in (planned.motion.move_in[arm], planned.motion.lift[arm]):
+                assert np.all(path >= lower - 1e-6) and np.all(path <= upper + 1e-6), what
+        drop = plan_drop(kin, {a: planned.motion.lift[a][-1] for a in ARMS}, 0.0)
+        released = [float(kin.tool_pose(a, drop.lower[a][-1], 0.0)[2, 3]) for a in ARMS]
+        assert released == pytest.approx([0.18, 0.18], abs=0.005), f"{what}: released at {released} m"
