@@ -37,11 +37,7 @@ from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import ARMS, ArmKinematics, JointGroup
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.skills.manipulation.grasp_geometry import GraspConfig, HandPoses, hand_poses
-from bt_envtool.skills.manipulation.grasp_planning import (
-    PlannedGrasp,
-    plan_grasp,
-    plan_release,
-)
+from bt_envtool.skills.manipulation.grasp_planning import PlannedGrasp, plan_grasp, plan_release
 from bt_envtool.skills.manipulation.grasp_reach import choose_standoff
 from bt_envtool.skills.manipulation.grasp_stance import (
     GraspStance,
@@ -254,10 +250,10 @@ class GraspObject(ScriptBehaviour):
     Inputs: /manipulation/target_candidate_id, /perception/candidates, /perception/base_pose.
     Outputs: /manipulation/held (GraspedObject), /manipulation/held_object_box (OrientedBox,
         world), /task/grasp_attempts (+1), /task/slips (+1 when it slipped). Records
-        ``grasp_planning`` timings.
+        ``grasp_planning`` timings. A failure once the hands moved has the target measured
+        again from the next view (it may have been pushed).
     Failure codes: ``invalid_candidate``, ``ik_failed``, ``arm_planning_failed``,
-        ``grasp_failed``, ``object_slipped``, ``manipulation_timeout``, ``no_target``.
-    """
+        ``grasp_failed``, ``object_slipped``, ``manipulation_timeout``, ``no_target``."""
 
     def __init__(
         self, name: str = "GraspObject", grasp: GraspConfig | None = None, execution: ExecutionConfig | None = None
@@ -304,6 +300,8 @@ class GraspObject(ScriptBehaviour):
     def failed(self, error: SkillError) -> Status:
         if isinstance(error, ObjectSlipped):
             self.increment(keys.SLIPS)
+        if isinstance(error, GraspFailed | ObjectSlipped | ManipulationTimeout) and self._target is not None:
+            self.services.candidate_tracker.measure_again(self._target.candidate_id)
         return self.fail_from(error)
 
     def script(self, planned: object) -> Script:

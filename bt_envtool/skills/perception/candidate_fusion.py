@@ -66,6 +66,7 @@ class _Fused:
     moves: int
     first_seen: float
     cached: Candidate | None = None
+    stale: bool = False  # the next view starts the hull again (the object may have moved)
 
     def estimate(self) -> Candidate:
         """Dimensions from the union of the top hulls (each view's hull lies inside the true
@@ -97,8 +98,11 @@ class _Fused:
         return self.cached
 
     def add(self, cluster: ObjectCluster) -> None:
-        self.hull = convex_hull_xy(np.vstack([self.hull, cluster.top_hull]))
-        self.views.append(cluster)
+        if self.stale:  # moved a little where it lay: measure it again from here on
+            self.hull, self.views, self.stale = cluster.top_hull.copy(), [cluster], False
+        else:
+            self.hull = convex_hull_xy(np.vstack([self.hull, cluster.top_hull]))
+            self.views.append(cluster)
         self.cached = None
 
     def reset(self, cluster: ObjectCluster) -> None:
@@ -107,7 +111,7 @@ class _Fused:
         self.views = [cluster]
         self.status = "present"
         self.moves += 1
-        self.cached = None
+        self.cached, self.stale = None, False
 
 
 class CandidateTracker:
@@ -134,6 +138,20 @@ class CandidateTracker:
         for f in self._fused:
             if f.candidate_id == candidate_id:
                 f.status, f.cached = "missing", None
+                return
+        raise KeyError(f"no candidate {candidate_id}")
+
+    def measure_again(self, candidate_id: int) -> None:
+        """The candidate may have moved a little where it lies (a grasp touched it and let
+        go): it keeps its id and its estimate until the next view that joins it, from which
+        its top face is fused again. Without this the union of the hulls seen before and
+        after the move is the estimate, longer and wider than the object by the move (the
+        wide manipulation benchmark: a board pushed 5 cm and turned 11 degrees by a grasp
+        was then estimated 12 cm too long and 14 cm too wide, and the next grasp closed
+        beside it)."""
+        for f in self._fused:
+            if f.candidate_id == candidate_id:
+                f.stale = True
                 return
         raise KeyError(f"no candidate {candidate_id}")
 

@@ -22,7 +22,7 @@ from tests.skills.perception.board_scene import (
     near,
     yaw_error,
 )
-from tests.skills.synthetic_frames import Box, Scene, head_view
+from tests.skills.synthetic_frames import Box, Scene, board_on_pedestal, head_view
 
 
 def test_views_fuse_into_one_refined_candidate() -> None:
@@ -65,3 +65,23 @@ def test_bad_frames_mark_nothing_missing(depth: np.ndarray, points: np.ndarray) 
 def test_invalid_config_is_refused() -> None:
     with pytest.raises(ValueError):
         FusionConfig(association_distance=0.0)
+
+
+def test_a_board_a_grasp_pushed_is_measured_again_from_where_it_lies_now() -> None:
+    tracker = CandidateTracker()
+    for angle, distance in [(2.5, 2.0), (4.0, 2.2), (5.5, 1.8)]:
+        tracker.update(near(find_object_clusters(board_view(angle, distance), GRID, STATIC), BOARD_CENTER, 1.0))
+    (before,) = tracker.candidates()
+    # A failed grasp pushed the board 6 cm along its length and turned it by 5 degrees.
+    yaw = BOARD_YAW + math.radians(5.0)
+    centre = (BOARD_CENTER[0] + 0.06 * math.cos(BOARD_YAW), BOARD_CENTER[1] + 0.06 * math.sin(BOARD_YAW))
+    pushed = Scene(boxes=[*board_on_pedestal(centre, yaw), *WALLS])
+    tracker.measure_again(before.candidate_id)
+    for angle, distance in [(2.5, 2.0), (4.0, 2.2), (5.5, 1.8)]:
+        frame = board_view(angle, distance, scene=pushed)
+        tracker.update(near(find_object_clusters(frame, GRID, STATIC), BOARD_CENTER, 1.0))
+    (after,) = tracker.candidates()
+    assert after.candidate_id == before.candidate_id and after.moves == 0
+    assert after.length == pytest.approx(1.0, abs=0.03) and after.width == pytest.approx(0.8, abs=0.03)
+    assert math.dist(after.center_xy, centre) < 0.03
+    assert math.degrees(yaw_error(after.yaw, yaw)) < 3.0
