@@ -28,6 +28,7 @@ from bt_envtool.errors import (
     GoalOccupied,
     GraspFailed,
     InvalidCandidate,
+    ManipulationError,
     ManipulationTimeout,
     NoPathFound,
     ObjectSlipped,
@@ -284,10 +285,10 @@ class GraspObject(ScriptBehaviour):
         return _plan_grasp_job, (self.robot.kinematics, self._hands, current, torso, object_box)
 
     def initialise(self) -> None:
-        self._failure: InvalidCandidate | None = None
+        self._failure: ManipulationError | None = None
         try:
             super().initialise()
-        except InvalidCandidate as exc:
+        except ManipulationError as exc:  # cannot be pinched; or the base is not at its end
             self._failure = exc
 
     def update(self) -> Status:

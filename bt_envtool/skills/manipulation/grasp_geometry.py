@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bt_envtool.errors import InvalidCandidate
+from bt_envtool.errors import InvalidCandidate, ManipulationError
 from bt_envtool.geometry import FloatArray, Pose2D, wrap_angle
 from bt_envtool.robot import ARMS, JointGroup
 from bt_envtool.robot_model import PR2_BASE
@@ -71,6 +71,8 @@ class GraspConfig:
         max_length: longest object the arms can hold forward [m].
         max_thickness: thickest edge the jaws open around [m] (jaw gap ~8 cm open).
         min_size: smallest extent accepted as a real object [m].
+        max_axis_turn: the object's length axis may point at most this far off the base
+            heading for the pinch [rad]; further, the base does not stand at its end.
     """
 
     near_edge_ahead: float = 0.38
@@ -86,6 +88,7 @@ class GraspConfig:
     max_length: float = 1.6
     max_thickness: float = 0.06
     min_size: float = 0.01
+    max_axis_turn: float = math.radians(20.0)
 
     def __post_init__(self) -> None:
         for name in (
@@ -99,6 +102,7 @@ class GraspConfig:
             "max_length",
             "max_thickness",
             "min_size",
+            "max_axis_turn",
         ):
             value = getattr(self, name)
             if not math.isfinite(value) or value <= 0.0:
@@ -199,11 +203,22 @@ def check_graspable(box: BoxEstimate, config: GraspConfig) -> None:
 def hand_poses(box: BoxEstimate, base: Pose2D, config: GraspConfig | None = None) -> HandPoses:
     """The pinch's tool poses for the base at ``base`` (where it really stands after
     docking, not where it was meant to): computed in the object's frame, facing along the
-    object's length axis nearest the base heading, and expressed in the base frame."""
+    object's length axis nearest the base heading, and expressed in the base frame.
+
+    Raises :class:`ManipulationError` when that axis is turned more than
+    ``max_axis_turn`` off the base heading: the base stands beside the object, not at its
+    end (a stance chosen from a first view that saw only part of it, with its length
+    across), and the hands would be sent across its length."""
     c = config or GraspConfig()
     check_graspable(box, c)
     axis = box.yaw if math.cos(box.yaw - base.yaw) >= 0 else box.yaw + math.pi
     rel = wrap_angle(axis - base.yaw)  # the object's axis in the base frame
+    if abs(rel) > c.max_axis_turn:
+        raise ManipulationError(
+            f"the base does not face along the object: its length axis, as seen now, is "
+            f"{math.degrees(abs(rel)):.0f} deg off the base heading (at most {math.degrees(c.max_axis_turn):.0f})",
+            axis_turn_deg=math.degrees(rel),
+        )
     centre = base.to_local(box.center_xy)
     cr, sr = math.cos(rel), math.sin(rel)
     u, v = np.array([cr, sr]), np.array([-sr, cr])  # along and across the object, base frame

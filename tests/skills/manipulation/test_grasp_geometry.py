@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from bt_envtool.errors import InvalidCandidate
+from bt_envtool.errors import InvalidCandidate, ManipulationError
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import JointGroup
 from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate, GraspConfig, hand_poses
@@ -44,6 +44,21 @@ def test_hands_follow_the_object_when_the_base_docked_off_its_mark():
         # and the pads point along the board, whatever the base heading.
         direction = np.arctan2(hands.grasp[arm][1, 0], hands.grasp[arm][0, 0]) + off.yaw
         assert math.remainder(direction - math.pi / 2, 2 * math.pi) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_no_pinch_is_planned_across_the_length_of_a_board_the_base_stands_beside():
+    # The stance faced along what a first, partial view took for the length (here the
+    # board's width); seen whole from the stance, the length axis lies across the base.
+    beside = Pose2D(BOARD.center_xy[0] - 0.8, BOARD.center_xy[1], 0.0)
+    with pytest.raises(ManipulationError, match="90 deg off the base heading"):
+        hand_poses(BOARD, beside)
+    # Docked 10 degrees off the length axis, the hands still go to the side edges.
+    stance = grasp_stance(BOARD, math.pi / 2).base_pose
+    turned = Pose2D(stance.x, stance.y, stance.yaw + math.radians(10.0))
+    hands = hand_poses(BOARD, turned)
+    for arm, side in ((JointGroup.LEFT_ARM, -1.0), (JointGroup.RIGHT_ARM, 1.0)):  # left is west here
+        world = turned.to_world(hands.grasp[arm][:2, 3])
+        assert side * (world[0] - 3.5) == pytest.approx(0.4 - 0.025)
 
 
 @pytest.mark.parametrize(
