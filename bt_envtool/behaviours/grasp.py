@@ -237,12 +237,6 @@ class Dock(RobotBehaviour):
 
 
 # --- grasp -------------------------------------------------------------------------------------
-def _plan_grasp_job(
-    kinematics: object, hands: HandPoses, current: dict[JointGroup, np.ndarray], torso: float, object_box: OrientedBox
-) -> PlannedGrasp:
-    return plan_grasp(kinematics, hands, current, torso, object_box)  # type: ignore[arg-type]
-
-
 class GraspObject(ScriptBehaviour):
     """Plan (IK within limits, RRT-Connect per arm, straight lines) and execute the dual-arm
     edge pinch of the target as perceived now, for the base where it really stands: reach,
@@ -265,6 +259,7 @@ class GraspObject(ScriptBehaviour):
         self.writes(keys.HELD, keys.HELD_OBJECT_BOX, keys.GRASP_ATTEMPTS, keys.SLIPS)
         self._hands: HandPoses | None = None
         self._target: Candidate | None = None
+        self._started = 0.0  # [s] simulated time the grasp script started
 
     def plan(self) -> tuple[Callable[..., object], tuple[object, ...]] | None:
         self._target = current_target(self)
@@ -282,7 +277,7 @@ class GraspObject(ScriptBehaviour):
         current = {a: self.robot.joint_positions(a) for a in ARMS}
         torso = float(self.robot.joint_positions(JointGroup.TORSO)[0])
         self.increment(keys.GRASP_ATTEMPTS)
-        return _plan_grasp_job, (self.robot.kinematics, self._hands, current, torso, object_box)
+        return plan_grasp, (self.robot.kinematics, self._hands, current, torso, object_box)
 
     def initialise(self) -> None:
         self._failure: ManipulationError | None = None
@@ -308,6 +303,7 @@ class GraspObject(ScriptBehaviour):
     def script(self, planned: object) -> Script:
         assert isinstance(planned, PlannedGrasp)
         self.services.timings.record("grasp_planning", planned.planning_s)
+        self._started = self.robot.time
         return grasp_script(planned.motion, self.execution)
 
     def finished(self, outcome: object) -> None:
@@ -317,8 +313,10 @@ class GraspObject(ScriptBehaviour):
         held = GraspedObject(self._target, self._hands.held_box, angles, float(self._hands.held_box.center[0]))
         self.write(keys.HELD, held)
         self.write(keys.HELD_OBJECT_BOX, to_world_box(base, held.box_base))
-        # It is no longer where it was seen: perception will find it again if it falls.
+        # It is no longer where it was seen (perception will find it again if it falls), and
+        # what the camera saw of it rising in the hands is not another object.
         self.services.candidate_tracker.mark_missing(self._target.candidate_id)
+        self.services.candidate_tracker.mark_missing_over(self._target.top_hull, self._started)
 
 
 class VerifyGrasp(RobotBehaviour):

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bt_envtool.geometry import FloatArray, convex_polygons_overlap
+from bt_envtool.geometry import FloatArray, convex_polygons_overlap, points_in_convex_polygon
 from bt_envtool.robot import CameraFrame
 from bt_envtool.skills.perception.boxes import OrientedBox, inside_any_box
 from bt_envtool.skills.perception.observations import Candidate, CandidateStatus, ObjectCluster, RestsOn, frame_problem
@@ -140,6 +140,21 @@ class CandidateTracker:
                 f.status, f.cached = "missing", None
                 return
         raise KeyError(f"no candidate {candidate_id}")
+
+    def mark_missing_over(self, polygon: FloatArray, since: float) -> list[int]:
+        """Mark missing the present candidates first seen at or after ``since`` [s] whose
+        centre lies inside the world ``polygon`` (K, 2) [m]: the object the hands grasped,
+        seen rising in them before the self filter knew it was carried (a new candidate
+        some 10-15 cm above where it lay, which a later attempt chose and closed on
+        nothing). Returns their ids."""
+        out = []
+        for f in self._fused:
+            if f.status == "present" and f.first_seen >= since:
+                centre = np.asarray(f.estimate().center_xy, dtype=float)[None, :]
+                if len(polygon) >= 3 and points_in_convex_polygon(centre, polygon)[0]:
+                    f.status, f.cached = "missing", None
+                    out.append(f.candidate_id)
+        return out
 
     def measure_again(self, candidate_id: int) -> None:
         """The candidate may have moved a little where it lies (a grasp touched it and let

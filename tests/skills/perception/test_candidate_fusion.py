@@ -14,6 +14,7 @@ from tests.skills.perception.board_scene import (
     BAD_FRAMES,
     BOARD_CENTER,
     BOARD_YAW,
+    CRATE,
     GRID,
     STATIC,
     WALLS,
@@ -85,3 +86,22 @@ def test_a_board_a_grasp_pushed_is_measured_again_from_where_it_lies_now() -> No
     assert after.length == pytest.approx(1.0, abs=0.03) and after.width == pytest.approx(0.8, abs=0.03)
     assert math.dist(after.center_xy, centre) < 0.03
     assert math.degrees(yaw_error(after.yaw, yaw)) < 3.0
+
+
+def test_what_was_seen_of_a_board_rising_in_the_hands_leaves_no_candidate_where_it_lay() -> None:
+    tracker = CandidateTracker()
+    tracker.update(near(find_object_clusters(board_view(4.0, 2.2), GRID, STATIC), BOARD_CENTER, 1.0))
+    (board,) = tracker.candidates()
+    # The hands lift it 15 cm at t = 10 s; the camera sees it there before the robot knows it holds it.
+    pedestal, resting = board_on_pedestal(BOARD_CENTER, BOARD_YAW)
+    lifted = Box((*resting.center[:2], resting.center[2] + 0.15), resting.size, resting.yaw, resting.rgb)
+    rising = Scene(boxes=[pedestal, lifted, CRATE, *WALLS])
+    tracker.update(
+        near(find_object_clusters(board_view(4.0, 2.2, scene=rising, stamp=10.0), GRID, STATIC), BOARD_CENTER, 1.0)
+    )
+    (ghost,) = [c for c in tracker.candidates() if c.candidate_id != board.candidate_id]
+    assert ghost.top_height == pytest.approx(0.63, abs=0.03)
+    # The grasp succeeded: the board is gone from where it lay, and so is what was seen of it rising.
+    tracker.mark_missing(board.candidate_id)
+    assert tracker.mark_missing_over(board.top_hull, since=10.0) == [ghost.candidate_id]
+    assert tracker.candidates() == []
