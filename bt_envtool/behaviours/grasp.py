@@ -28,20 +28,18 @@ from bt_envtool.errors import (
     GoalOccupied,
     GraspFailed,
     InvalidCandidate,
+    ManipulationError,
     ManipulationTimeout,
     NoPathFound,
     ObjectSlipped,
     SkillError,
 )
 from bt_envtool.geometry import Pose2D
-from bt_envtool.robot import ARMS, JointGroup
+from bt_envtool.robot import ARMS, ArmKinematics, JointGroup
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.skills.manipulation.grasp_geometry import GraspConfig, HandPoses, hand_poses
-from bt_envtool.skills.manipulation.grasp_planning import (
-    PlannedGrasp,
-    plan_grasp,
-    plan_release,
-)
+from bt_envtool.skills.manipulation.grasp_planning import PlannedGrasp, plan_grasp, plan_release
+from bt_envtool.skills.manipulation.grasp_reach import choose_standoff
 from bt_envtool.skills.manipulation.grasp_stance import (
     GraspStance,
     choose_stance,
@@ -69,8 +67,11 @@ def _stance_and_path(
     crossing: Pose2D | None,
     config: GraspConfig,
     planner: PlannerConfig,
+    arms: tuple[ArmKinematics, dict[JointGroup, np.ndarray], float],
 ) -> tuple[GraspStance, tuple[Pose2D, ...]]:
     box = box_estimate(candidate)
+    kinematics, current, torso = arms
+    config = choose_standoff(kinematics, box, current, torso, config)  # as far back as the arms need
     leads_on = None if crossing is None else carry_leads_on(costmap, box, crossing)  # rank by the carry
     try:
         stance = choose_stance(costmap, box, None if crossing is None else crossing.yaw, config, leads_on)
@@ -93,8 +94,10 @@ def _stance_and_path(
 
 class PlanGraspApproach(RobotBehaviour):
     """Choose where to stand to pinch the target (the end of its length axis facing the
-    crossing, unless only the other end leads to a carry route) and plan the base path to
-    the approach pose behind it.
+    crossing, unless only the other end leads to a carry route; as far behind it as the
+    arms need to pinch, lift and lower it:
+    :func:`~bt_envtool.skills.manipulation.grasp_reach.choose_standoff`) and plan the base
+    path to the approach pose behind it.
 
     Inputs: /manipulation/target_candidate_id (int), /perception/candidates, /map/costmap,
         /perception/base_pose, /manipulation/crossing_pose (Pose2D).
@@ -124,6 +127,8 @@ class PlanGraspApproach(RobotBehaviour):
         if target is None:
             return
         crossing: Pose2D | None = self.read(keys.CROSSING_POSE)
+        current = {a: self.robot.joint_positions(a) for a in ARMS}
+        arms = (self.robot.kinematics, current, float(self.robot.joint_positions(JointGroup.TORSO)[0]))
         self._job.start(
             self.services,
             _stance_and_path,
@@ -133,6 +138,7 @@ class PlanGraspApproach(RobotBehaviour):
             crossing,
             self.grasp,
             self.planner,
+            arms,
         )
 
     def update(self) -> Status:
@@ -231,12 +237,6 @@ class Dock(RobotBehaviour):
 
 
 # --- grasp -------------------------------------------------------------------------------------
-def _plan_grasp_job(
-    kinematics: object, hands: HandPoses, current: dict[JointGroup, np.ndarray], torso: float, object_box: OrientedBox
-) -> PlannedGrasp:
-    return plan_grasp(kinematics, hands, current, torso, object_box)  # type: ignore[arg-type]
-
-
 class GraspObject(ScriptBehaviour):
     """Plan (IK within limits, RRT-Connect per arm, straight lines) and execute the dual-arm
     edge pinch of the target as perceived now, for the base where it really stands: reach,
@@ -245,10 +245,10 @@ class GraspObject(ScriptBehaviour):
     Inputs: /manipulation/target_candidate_id, /perception/candidates, /perception/base_pose.
     Outputs: /manipulation/held (GraspedObject), /manipulation/held_object_box (OrientedBox,
         world), /task/grasp_attempts (+1), /task/slips (+1 when it slipped). Records
-        ``grasp_planning`` timings.
+        ``grasp_planning`` timings. A failure once the hands moved has the target measured
+        again from the next view (it may have been pushed).
     Failure codes: ``invalid_candidate``, ``ik_failed``, ``arm_planning_failed``,
-        ``grasp_failed``, ``object_slipped``, ``manipulation_timeout``, ``no_target``.
-    """
+        ``grasp_failed``, ``object_slipped``, ``manipulation_timeout``, ``no_target``."""
 
     def __init__(
         self, name: str = "GraspObject", grasp: GraspConfig | None = None, execution: ExecutionConfig | None = None
@@ -259,6 +259,7 @@ class GraspObject(ScriptBehaviour):
         self.writes(keys.HELD, keys.HELD_OBJECT_BOX, keys.GRASP_ATTEMPTS, keys.SLIPS)
         self._hands: HandPoses | None = None
         self._target: Candidate | None = None
+        self._started = 0.0  # [s] simulated time the grasp script started
 
     def plan(self) -> tuple[Callable[..., object], tuple[object, ...]] | None:
         self._target = current_target(self)
@@ -276,13 +277,13 @@ class GraspObject(ScriptBehaviour):
         current = {a: self.robot.joint_positions(a) for a in ARMS}
         torso = float(self.robot.joint_positions(JointGroup.TORSO)[0])
         self.increment(keys.GRASP_ATTEMPTS)
-        return _plan_grasp_job, (self.robot.kinematics, self._hands, current, torso, object_box)
+        return plan_grasp, (self.robot.kinematics, self._hands, current, torso, object_box)
 
     def initialise(self) -> None:
-        self._failure: InvalidCandidate | None = None
+        self._failure: ManipulationError | None = None
         try:
             super().initialise()
-        except InvalidCandidate as exc:
+        except ManipulationError as exc:  # cannot be pinched; or the base is not at its end
             self._failure = exc
 
     def update(self) -> Status:
@@ -295,11 +296,14 @@ class GraspObject(ScriptBehaviour):
     def failed(self, error: SkillError) -> Status:
         if isinstance(error, ObjectSlipped):
             self.increment(keys.SLIPS)
+        if isinstance(error, GraspFailed | ObjectSlipped | ManipulationTimeout) and self._target is not None:
+            self.services.candidate_tracker.measure_again(self._target.candidate_id)
         return self.fail_from(error)
 
     def script(self, planned: object) -> Script:
         assert isinstance(planned, PlannedGrasp)
         self.services.timings.record("grasp_planning", planned.planning_s)
+        self._started = self.robot.time
         return grasp_script(planned.motion, self.execution)
 
     def finished(self, outcome: object) -> None:
@@ -309,8 +313,10 @@ class GraspObject(ScriptBehaviour):
         held = GraspedObject(self._target, self._hands.held_box, angles, float(self._hands.held_box.center[0]))
         self.write(keys.HELD, held)
         self.write(keys.HELD_OBJECT_BOX, to_world_box(base, held.box_base))
-        # It is no longer where it was seen: perception will find it again if it falls.
+        # It is no longer where it was seen (perception will find it again if it falls), and
+        # what the camera saw of it rising in the hands is not another object.
         self.services.candidate_tracker.mark_missing(self._target.candidate_id)
+        self.services.candidate_tracker.mark_missing_over(self._target.top_hull, self._started)
 
 
 class VerifyGrasp(RobotBehaviour):

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bt_envtool.geometry import FloatArray, convex_polygons_overlap, polygon_area
+from bt_envtool.geometry import FloatArray, convex_polygons_overlap, points_in_convex_polygon, polygon_area
 from bt_envtool.robot import CameraFrame
 from bt_envtool.skills.perception.boxes import OrientedBox, inside_any_box
 from bt_envtool.skills.perception.observations import Candidate, CandidateStatus, ObjectCluster, RestsOn, frame_problem
@@ -73,6 +73,7 @@ class _Fused:
     moves: int
     first_seen: float
     cached: Candidate | None = None
+    stale: bool = False  # the next view starts the hull again (the object may have moved)
     thickness_view_share: float = 0.25
 
     def thickness(self) -> float:
@@ -113,8 +114,11 @@ class _Fused:
         return self.cached
 
     def add(self, cluster: ObjectCluster) -> None:
-        self.hull = convex_hull_xy(np.vstack([self.hull, cluster.top_hull]))
-        self.views.append(cluster)
+        if self.stale:  # moved a little where it lay: measure it again from here on
+            self.hull, self.views, self.stale = cluster.top_hull.copy(), [cluster], False
+        else:
+            self.hull = convex_hull_xy(np.vstack([self.hull, cluster.top_hull]))
+            self.views.append(cluster)
         self.cached = None
 
     def reset(self, cluster: ObjectCluster) -> None:
@@ -123,7 +127,7 @@ class _Fused:
         self.views = [cluster]
         self.status = "present"
         self.moves += 1
-        self.cached = None
+        self.cached, self.stale = None, False
 
 
 class CandidateTracker:
@@ -150,6 +154,35 @@ class CandidateTracker:
         for f in self._fused:
             if f.candidate_id == candidate_id:
                 f.status, f.cached = "missing", None
+                return
+        raise KeyError(f"no candidate {candidate_id}")
+
+    def mark_missing_over(self, polygon: FloatArray, since: float) -> list[int]:
+        """Mark missing the present candidates first seen at or after ``since`` [s] whose
+        centre lies inside the world ``polygon`` (K, 2) [m]: the object the hands grasped,
+        seen rising in them before the self filter knew it was carried (a new candidate
+        some 10-15 cm above where it lay, which a later attempt chose and closed on
+        nothing). Returns their ids."""
+        out = []
+        for f in self._fused:
+            if f.status == "present" and f.first_seen >= since:
+                centre = np.asarray(f.estimate().center_xy, dtype=float)[None, :]
+                if len(polygon) >= 3 and points_in_convex_polygon(centre, polygon)[0]:
+                    f.status, f.cached = "missing", None
+                    out.append(f.candidate_id)
+        return out
+
+    def measure_again(self, candidate_id: int) -> None:
+        """The candidate may have moved a little where it lies (a grasp touched it and let
+        go): it keeps its id and its estimate until the next view that joins it, from which
+        its top face is fused again. Without this the union of the hulls seen before and
+        after the move is the estimate, longer and wider than the object by the move (the
+        wide manipulation benchmark: a board pushed 5 cm and turned 11 degrees by a grasp
+        was then estimated 12 cm too long and 14 cm too wide, and the next grasp closed
+        beside it)."""
+        for f in self._fused:
+            if f.candidate_id == candidate_id:
+                f.stale = True
                 return
         raise KeyError(f"no candidate {candidate_id}")
 

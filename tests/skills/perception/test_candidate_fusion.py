@@ -15,6 +15,7 @@ from tests.skills.perception.board_scene import (
     BAD_FRAMES,
     BOARD_CENTER,
     BOARD_YAW,
+    CRATE,
     GRID,
     STATIC,
     WALLS,
@@ -23,7 +24,7 @@ from tests.skills.perception.board_scene import (
     near,
     yaw_error,
 )
-from tests.skills.synthetic_frames import Box, Scene, head_view
+from tests.skills.synthetic_frames import Box, Scene, board_on_pedestal, head_view
 
 
 def test_views_fuse_into_one_refined_candidate() -> None:
@@ -85,3 +86,42 @@ def test_a_sliver_of_the_top_does_not_make_a_board_thick() -> None:
     tracker.update([dataclasses.replace(whole, thickness=0.4, stamp=2.0)])
     (candidate,) = tracker.candidates()
     assert candidate.thickness == pytest.approx(0.4)
+
+
+def test_a_board_a_grasp_pushed_is_measured_again_from_where_it_lies_now() -> None:
+    tracker = CandidateTracker()
+    for angle, distance in [(2.5, 2.0), (4.0, 2.2), (5.5, 1.8)]:
+        tracker.update(near(find_object_clusters(board_view(angle, distance), GRID, STATIC), BOARD_CENTER, 1.0))
+    (before,) = tracker.candidates()
+    # A failed grasp pushed the board 6 cm along its length and turned it by 5 degrees.
+    yaw = BOARD_YAW + math.radians(5.0)
+    centre = (BOARD_CENTER[0] + 0.06 * math.cos(BOARD_YAW), BOARD_CENTER[1] + 0.06 * math.sin(BOARD_YAW))
+    pushed = Scene(boxes=[*board_on_pedestal(centre, yaw), *WALLS])
+    tracker.measure_again(before.candidate_id)
+    for angle, distance in [(2.5, 2.0), (4.0, 2.2), (5.5, 1.8)]:
+        frame = board_view(angle, distance, scene=pushed)
+        tracker.update(near(find_object_clusters(frame, GRID, STATIC), BOARD_CENTER, 1.0))
+    (after,) = tracker.candidates()
+    assert after.candidate_id == before.candidate_id and after.moves == 0
+    assert after.length == pytest.approx(1.0, abs=0.03) and after.width == pytest.approx(0.8, abs=0.03)
+    assert math.dist(after.center_xy, centre) < 0.03
+    assert math.degrees(yaw_error(after.yaw, yaw)) < 3.0
+
+
+def test_what_was_seen_of_a_board_rising_in_the_hands_leaves_no_candidate_where_it_lay() -> None:
+    tracker = CandidateTracker()
+    tracker.update(near(find_object_clusters(board_view(4.0, 2.2), GRID, STATIC), BOARD_CENTER, 1.0))
+    (board,) = tracker.candidates()
+    # The hands lift it 15 cm at t = 10 s; the camera sees it there before the robot knows it holds it.
+    pedestal, resting = board_on_pedestal(BOARD_CENTER, BOARD_YAW)
+    lifted = Box((*resting.center[:2], resting.center[2] + 0.15), resting.size, resting.yaw, resting.rgb)
+    rising = Scene(boxes=[pedestal, lifted, CRATE, *WALLS])
+    tracker.update(
+        near(find_object_clusters(board_view(4.0, 2.2, scene=rising, stamp=10.0), GRID, STATIC), BOARD_CENTER, 1.0)
+    )
+    (ghost,) = [c for c in tracker.candidates() if c.candidate_id != board.candidate_id]
+    assert ghost.top_height == pytest.approx(0.63, abs=0.03)
+    # The grasp succeeded: the board is gone from where it lay, and so is what was seen of it rising.
+    tracker.mark_missing(board.candidate_id)
+    assert tracker.mark_missing_over(board.top_hull, since=10.0) == [ghost.candidate_id]
+    assert tracker.candidates() == []
