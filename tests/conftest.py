@@ -30,39 +30,5 @@ def clear_blackboard() -> Iterator[None]:
     py_trees.blackboard.Blackboard.clear()
 
 
-def _shared_fixtures(item: pytest.Item) -> set[str]:
-    """The module-scoped fixtures of the item's own module that it uses, as module::name."""
-    info = getattr(item, "_fixtureinfo", None)
-    if info is None:
-        return set()
-    return {
-        f"{d.baseid}::{d.argname}"
-        for defs in info.name2fixturedefs.values()
-        for d in defs
-        if d.scope == "module" and d.baseid and item.nodeid.startswith(d.baseid)
-    }
-
-
-def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Under pytest-xdist's ``--dist loadgroup`` (``make test``), the tests that share a
-    module-scoped fixture (an episode several tests check) go to one worker, so that the
-    fixture runs once: fixtures used by one test are joined into one group (union-find).
-    Every other test is scheduled on its own."""
-    parent: dict[str, str] = {}
-
-    def root(name: str) -> str:
-        while parent.setdefault(name, name) != name:
-            name = parent[name]
-        return name
-
-    uses = [(item, sorted(_shared_fixtures(item))) for item in items]
-    for _, names in uses:
-        for other in names[1:]:
-            parent[root(other)] = root(names[0])
-    for item, names in uses:
-        if names:
-            item.add_marker(pytest.mark.xdist_group(root(names[0])))
-
-
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line("markers", "slow: takes minutes (whole SAPIEN episodes); deselect with -m 'not slow'")
