@@ -35,7 +35,7 @@ from bt_envtool.geometry import BoolGrid, FloatArray, Pose2D
 from bt_envtool.robot import ArmKinematics, JointGroup
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.footprint import Footprint, footprint_cells, pose_is_free
-from bt_envtool.skills.navigation.footprint_planner import plan_footprint
+from bt_envtool.skills.navigation.footprint_planner import plan_footprint, start_lattice_poses
 from bt_envtool.skills.navigation.planner_types import PlannerConfig
 from bt_envtool.skills.perception.polygons import convex_hull_xy
 
@@ -90,11 +90,7 @@ def _settle_start(
     out = costmap.copy()
     grid = out.grid
     exempt = np.zeros(grid.shape, dtype=bool) if load_exempt is None else load_exempt.copy()
-    row, col = grid.world_to_cell(start.x, start.y)
-    cx, cy = grid.origin_x + (col + 0.5) * grid.resolution, grid.origin_y + (row + 0.5) * grid.resolution
-    step = 2.0 * math.pi / max(config.headings, 1)
-    k = math.floor(start.yaw / step)
-    poses = [start, *(Pose2D(cx, cy, kk * step) for kk in (k, k + 1))]
+    poses = start_lattice_poses(grid, start, config.headings)
     for pose in poses:
         for i, part in enumerate(footprint.parts()):
             rows, cols = footprint_cells(grid, part, pose)

@@ -40,6 +40,7 @@ from bt_envtool.errors import GoalOccupied, NoPathFound, StartOccupied
 from bt_envtool.geometry import BoolGrid, Pose2D, wrap_angle
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.footprint import Footprint
+from bt_envtool.skills.map.grid import GridSpec
 from bt_envtool.skills.navigation.footprint_space import FootprintSpace, build_footprint_space
 from bt_envtool.skills.navigation.heading_smoothing import path_from_states
 from bt_envtool.skills.navigation.lattice_heuristic import entry_bounds, geodesic_to_goal
@@ -144,6 +145,18 @@ def _check_in_map(costmap: LayeredCostmap, start: Pose2D, goal_xy: tuple[float, 
             y=goal_xy[1],
             reason="outside_map",
         )
+
+
+def start_lattice_poses(grid: GridSpec, start: Pose2D, headings: int) -> tuple[Pose2D, ...]:
+    """``start`` and the lattice states the planner starts from: the start's cell centre at
+    the headings bracketing its yaw (:func:`_start_states`). Clearing the cells a footprint
+    covers at all of them frees the start the robot stands on (a copy of the map the caller
+    owns: the cells under the robot are floor)."""
+    row, col = grid.world_to_cell(start.x, start.y)
+    cx, cy = grid.origin_x + (col + 0.5) * grid.resolution, grid.origin_y + (row + 0.5) * grid.resolution
+    step = 2.0 * math.pi / max(headings, 1)
+    k = math.floor(start.yaw / step)
+    return (start, *(Pose2D(cx, cy, kk * step) for kk in (k, k + 1)))
 
 
 def _start_states(space: FootprintSpace, start: Pose2D, costs: MoveCosts) -> dict[int, float]:

@@ -39,7 +39,7 @@ from bt_envtool.geometry import Pose2D
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.footprint import Footprint, footprint_cells
 from bt_envtool.skills.navigation.configuration_space import build_config_space
-from bt_envtool.skills.navigation.footprint_planner import space_for
+from bt_envtool.skills.navigation.footprint_planner import space_for, start_lattice_poses
 from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, RelaxedPath, plan_relaxed
 
 
@@ -132,17 +132,20 @@ def _footprint_path_problem(
     return None
 
 
-def _clear_under(costmap: LayeredCostmap, footprint: Footprint, pose: Pose2D) -> LayeredCostmap:
-    """A copy of ``costmap`` where the cells ``footprint`` covers at ``pose`` are seen free
-    floor (no map, no obstacle): the robot stands there."""
+def _clear_under(costmap: LayeredCostmap, footprint: Footprint, pose: Pose2D, headings: int) -> LayeredCostmap:
+    """A copy of ``costmap`` where the cells ``footprint`` covers at ``pose`` and at the
+    lattice states the planner starts from (its cell centre at the bracketing headings,
+    :func:`~bt_envtool.skills.navigation.footprint_planner.start_lattice_poses`) are seen
+    free floor (no map, no obstacle): the robot stands there."""
     out = costmap.copy()
-    for part in footprint.parts():
-        rows, cols = footprint_cells(out.grid, part, pose)
-        ok = (rows >= 0) & (rows < out.grid.height) & (cols >= 0) & (cols < out.grid.width)
-        rows, cols = rows[ok], cols[ok]
-        out.static[rows, cols] = False
-        out.obstacles[rows, cols] = False
-        out.scanned[rows, cols] = True
+    for p in start_lattice_poses(out.grid, pose, headings):
+        for part in footprint.parts():
+            rows, cols = footprint_cells(out.grid, part, p)
+            ok = (rows >= 0) & (rows < out.grid.height) & (cols >= 0) & (cols < out.grid.width)
+            rows, cols = rows[ok], cols[ok]
+            out.static[rows, cols] = False
+            out.obstacles[rows, cols] = False
+            out.scanned[rows, cols] = True
     return out
 
 
@@ -232,7 +235,7 @@ def _plan_with_fallbacks(
             try:
                 plan = plan_relaxed(costmap, start, goal_xy, used, goal_yaw)
             except StartOccupied:
-                cleared = _clear_under(costmap, used.footprint or config.footprint, start)
+                cleared = _clear_under(costmap, used.footprint or config.footprint, start, used.headings)
                 plan = plan_relaxed(cleared, start, goal_xy, used, goal_yaw)
         else:
             if fallback_body_radius is None or fallback_body_radius >= config.body_radius:

@@ -256,3 +256,25 @@ def test_the_path_faces_its_travel_direction_except_where_only_another_heading_f
         b = np.array([np.interp(s[i] + 0.3, s, xy[:, 0]), np.interp(s[i] + 0.3, s, xy[:, 1])])
         travel = math.atan2(b[1] - a[1], b[0] - a[0])
         assert abs(wrap_angle(plan.poses[i].yaw - travel)) < math.radians(10.0), (plan.poses[i], travel)
+
+
+def test_a_robot_hemmed_in_by_seen_obstacles_plans_out_from_any_pose_it_stands_at() -> None:
+    """After a failed grasp the robot stands docked, seen obstacles (the pedestal, the arms'
+    leak past the self-filter) touching its outline. plan_path frees the cells under it: at
+    the exact pose and at the lattice states the planner starts from (the cell centre at the
+    bracketing headings). Freed only at the exact pose, 66 of these 69 poses ended
+    start_occupied (generated gen_s1_0010: PlanGraspApproach after a failed grasp)."""
+    from bt_envtool.skills.navigation.replanning import plan_path
+
+    for yaw in np.linspace(0.0, math.pi / 2, 23):
+        for dx in (0.0, 0.012, 0.024):
+            costmap = empty_costmap(6.0, 4.0)
+            start = Pose2D(2.0 + dx, 2.0 + dx / 2, float(yaw))
+            under = np.zeros_like(costmap.obstacles)
+            for part in bare_base(0.0).parts():
+                rows, cols = footprint_cells(costmap.grid, part, start)
+                under[rows, cols] = True
+            # Obstacles all round the body but for a way out towards +x.
+            costmap.obstacles |= box(costmap, 1.0, 3.0, 1.0, 3.0) & ~under & ~box(costmap, 2.0, 3.0, 1.4, 2.6)
+            plan, _ = plan_path(costmap, start, (5.0, 2.0), CONFIG, None)
+            assert plan.is_sound and math.hypot(plan.poses[-1].x - 5.0, plan.poses[-1].y - 2.0) < 1e-6
