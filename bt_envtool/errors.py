@@ -68,6 +68,9 @@ class ErrorCode(enum.StrEnum):
     ``affordance_failed``             InverseAffordance: the crossing cannot be measured (final)
     ``query_unsatisfiable``           InverseAffordance: no carriable object could do (infeasible)
     ``no_placement``                  MarkTraversableAndReplan: no verified placement
+    ``no_suitable_candidate``         SuitableCandidateKnown?: no known candidate fits the
+                                      query and can be pinched as seen (exploration may
+                                      find one)
     ``no_target``                     PlanGraspApproach, GraspObject: no target candidate
     ``no_held_object``                PlanCarry, VerifyGrasp: nothing held
     ``unreachable_goal``              RelaxedPlan: no configuration within the goal's
@@ -110,6 +113,7 @@ class ErrorCode(enum.StrEnum):
     AFFORDANCE_FAILED = "affordance_failed"
     QUERY_UNSATISFIABLE = "query_unsatisfiable"
     NO_PLACEMENT = "no_placement"
+    NO_SUITABLE_CANDIDATE = "no_suitable_candidate"
     NO_TARGET = "no_target"
     NO_HELD_OBJECT = "no_held_object"
     UNREACHABLE_GOAL = "unreachable_goal"

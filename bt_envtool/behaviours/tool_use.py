@@ -13,7 +13,8 @@ from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import RobotBehaviour
-from bt_envtool.errors import ErrorCode
+from bt_envtool.behaviours.motion import box_estimate
+from bt_envtool.errors import ErrorCode, InvalidCandidate
 from bt_envtool.geometry import Pose2D, counter_clockwise, points_in_convex_polygon
 from bt_envtool.skills.affordance.inverse_affordance import (
     AffordanceConfig,
@@ -21,6 +22,7 @@ from bt_envtool.skills.affordance.inverse_affordance import (
     ObstructionInfo,
     inverse_affordance_query,
 )
+from bt_envtool.skills.manipulation.grasp_geometry import GraspConfig, check_graspable
 from bt_envtool.skills.navigation.relaxed_planner import RelaxedPath, Violation
 from bt_envtool.skills.perception.candidate_evaluation import (
     CandidateEvaluation,
@@ -178,6 +180,9 @@ def is_placed(candidate: Candidate, placements: Sequence[keys.Placement]) -> boo
 class SuitableCandidateKnown(RobotBehaviour):
     """SUCCESS when a known candidate object satisfies the query; the best (paper IV-C
     cost: smooth, not wider than needed, near, not lying on the floor) becomes the target.
+    Candidates the arms cannot pinch as seen (:func:`check_graspable`: lying on the floor,
+    too thick for the jaws, ...) get that verdict and are not chosen: an attempt on them
+    would fail at once and use up one of the obstruction's tool-use attempts.
     Candidates manipulation gave up on and objects already placed (they stay where they
     lie: :func:`is_placed`) are never considered. Every candidate judged gets its verdict
     published: the rejection with its numbers (``too_short: needs 0.80 m along the
@@ -191,9 +196,15 @@ class SuitableCandidateKnown(RobotBehaviour):
         /manipulation/candidate_verdicts (dict[int, Verdict]).
     """
 
-    def __init__(self, name: str = "SuitableCandidateKnown?", config: EvaluationConfig | None = None) -> None:
+    def __init__(
+        self,
+        name: str = "SuitableCandidateKnown?",
+        config: EvaluationConfig | None = None,
+        grasp: GraspConfig | None = None,
+    ) -> None:
         super().__init__(name)
         self.config = config or EvaluationConfig()
+        self.grasp = grasp or GraspConfig()
         self.reads(
             keys.QUERY, keys.CANDIDATES, keys.BASE_POSE, keys.EXCLUDED_CANDIDATES, keys.PLACEMENTS, keys.OBSTRUCTION_ID
         )
@@ -209,27 +220,57 @@ class SuitableCandidateKnown(RobotBehaviour):
         candidates: list[Candidate] = [
             c for c in self.read(keys.CANDIDATES, []) if c.candidate_id not in excluded and not is_placed(c, placements)
         ]
+        candidates, out_of_reach = self._graspable(candidates)
         pose: Pose2D | None = self.read(keys.BASE_POSE)
         robot_xy = None if pose is None else (pose.x, pose.y)
         evaluation = evaluate_candidates(candidates, query, robot_xy, self.config)
-        self._publish_verdicts(evaluation)
+        self._publish_verdicts(evaluation, out_of_reach)
         best = evaluation.best
         self.write(keys.TARGET, best)
         self.write(keys.TARGET_CANDIDATE_ID, None if best is None else best.candidate_id)
         if best is None:
-            why = "; ".join(f"#{r.item.candidate_id} {','.join(r.codes)}" for r in evaluation.rejected)
-            self.feedback_message = f"{len(candidates)} candidate(s), none fits" + (f" ({why})" if why else "")
-            return Status.FAILURE
+            why = "; ".join(
+                [f"#{r.item.candidate_id} {','.join(r.codes)}" for r in evaluation.rejected]
+                + [f"#{i} {v.code}" for i, v in out_of_reach.items()]
+            )
+            # A code, so that a failure here inside a grasp retry (the target re-measured
+            # and now unusable) is a retryable attempt, not a failure nobody explained.
+            return self.fail(
+                ErrorCode.NO_SUITABLE_CANDIDATE,
+                f"{len(candidates) + len(out_of_reach)} candidate(s), none fits" + (f" ({why})" if why else ""),
+            )
         self.feedback_message = (
             f"candidate {best.candidate_id}: {best.length:.2f} x {best.width:.2f} x "
             f"{best.thickness:.3f} m at ({best.center_xy[0]:.2f}, {best.center_xy[1]:.2f})"
         )
         return Status.SUCCESS
 
-    def _publish_verdicts(self, evaluation: CandidateEvaluation[Candidate]) -> None:
+    def _graspable(self, candidates: list[Candidate]) -> tuple[list[Candidate], dict[int, keys.Verdict]]:
+        """The candidates the arms can pinch as seen (:func:`check_graspable`: not lying
+        on the floor, not too thick for the jaws, ...), and a verdict for each of the others:
+        an attempt on one would fail before the arms move and use up a tool-use attempt."""
+        obstruction = self.read(keys.OBSTRUCTION_ID)
+        tick = int(self.read(keys.TICK, 0))
+        ok: list[Candidate] = []
+        out: dict[int, keys.Verdict] = {}
+        for c in candidates:
+            try:
+                check_graspable(box_estimate(c), self.grasp)
+            except InvalidCandidate as exc:
+                out[c.candidate_id] = keys.Verdict(
+                    str(exc.details.get("verdict", exc.code)), str(exc), obstruction, tick
+                )
+                continue
+            ok.append(c)
+        return ok, out
+
+    def _publish_verdicts(
+        self, evaluation: CandidateEvaluation[Candidate], out_of_reach: dict[int, keys.Verdict]
+    ) -> None:
         obstruction = self.read(keys.OBSTRUCTION_ID)
         tick = int(self.read(keys.TICK, 0))
         verdicts = dict(self.read(keys.CANDIDATE_VERDICTS, {}))
+        verdicts.update(out_of_reach)
         for r in evaluation.rejected:
             first, *more = r.reasons
             detail = first.message + "".join(f"; also {m.code}: {m.message}" for m in more)

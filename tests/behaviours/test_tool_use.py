@@ -3,6 +3,8 @@ object drivable, and turning a failure into the run's outcome."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from py_trees.common import Status
@@ -292,3 +294,34 @@ def test_a_carry_without_a_route_is_retried_and_a_task_without_a_path_is_not(cod
     client.set(keys.ERROR, keys.TaskError(code, "because", "PlanCarry", 7))
     check.tick_once()
     assert check.status == (Status.SUCCESS if retried else Status.FAILURE)
+
+
+def test_a_board_lying_on_the_floor_is_never_chosen_and_says_why() -> None:
+    # The PR2 cannot pinch a thin board off the floor: choosing one would fail at once and
+    # use up one of the obstruction's tool-use attempts (a generated building lost two so).
+    robot, services = FakeRobot(START), services_for()
+    _blocked_plan(services)
+    affordance, known = InverseAffordance(), SuitableCandidateKnown()
+    setup(affordance, robot, services)
+    setup(known, robot, services)
+    affordance.tick_once()
+    client = writer(keys.CANDIDATES, keys.BASE_POSE)
+    client.set(keys.BASE_POSE, START)
+    flat = dataclasses.replace(
+        _candidate(5, 1.2, 0.85, at=(1.5, 3.0)), top_height=0.03, rests_on="floor", support_height=0.0
+    )
+    client.set(keys.CANDIDATES, [flat])
+    known.tick_once()
+    assert known.status == Status.FAILURE
+    assert _verdicts()[5].code == "on_the_floor" and "off the floor" in _verdicts()[5].detail
+    # With a code: inside a grasp retry (the target re-measured on the floor) this failure
+    # must be a retryable attempt, not one nobody explained (the run ended `error` so).
+    assert _error().code == ErrorCode.NO_SUITABLE_CANDIDATE and "none fits (#5 on_the_floor)" in _error().message
+    check = RecoverableFailure()
+    setup(check, robot, services)
+    check.tick_once()
+    assert check.status == Status.SUCCESS
+    client.set(keys.CANDIDATES, [flat, _candidate(6, 1.0, 0.8, at=(1.5, 1.0))])  # farther, on a pedestal
+    known.tick_once()
+    assert known.status == Status.SUCCESS
+    assert writer(keys.TARGET_CANDIDATE_ID).get(keys.TARGET_CANDIDATE_ID) == 6

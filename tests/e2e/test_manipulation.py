@@ -162,9 +162,14 @@ def _board_on_a_low_support() -> Scenario:
 
 
 def test_an_object_on_a_support_too_low_is_refused_with_a_typed_error() -> None:
-    result = _run(_board_on_a_low_support(), stop_when=_stop_on_error("invalid_candidate"))
-    assert result.outcome == "stopped", result.reason
-    assert "too low" in result.reason
+    # Refused when judged, before any arm moves: the board's verdict names why.
+    result = _run(_board_on_a_low_support())
+    report = result.report
+    assert report["outcome"] == "infeasible_no_object", report["reason"]
+    assert report["counts"]["grasp_attempts"] == 0
+    (board,) = [c for c in report["candidates"] if c["size"][0] > 0.9 and c["size"][1] > 0.7]
+    assert board["verdict"] == "too_low", board
+    assert "rests too low to pinch" in board["verdict_detail"]
 
 
 def test_oil_spill_is_covered_with_the_board(tmp_path: Path) -> None:
