@@ -101,13 +101,15 @@ class RobotBehaviour(py_trees.behaviour.Behaviour):
         self.write(name, value)
         return value
 
-    def fail(self, code: ErrorCode, message: str, verdict: str | None = None) -> Status:
+    def fail(self, code: ErrorCode, message: str, verdict: str | None = None, log: bool = True) -> Status:
         """Record a failure (code + message, and what it says about the target candidate)
-        on ``/task/error`` and return FAILURE."""
+        on ``/task/error`` and return FAILURE; ``log=False`` for a condition checked every
+        tick that logs only when what it says changes."""
         tick = int(self.read(keys.TICK, 0))
         self.write(keys.ERROR, keys.TaskError(code, message, self.name, tick, verdict))
         self.feedback_message = f"{code}: {message}"
-        _log.info("%s failed: %s: %s", self.name, code, message)
+        if log:
+            _log.info("%s failed: %s: %s", self.name, code, message)
         return Status.FAILURE
 
     def fail_from(self, error: SkillError) -> Status:

@@ -205,6 +205,7 @@ class SuitableCandidateKnown(RobotBehaviour):
         super().__init__(name)
         self.config = config or EvaluationConfig()
         self.grasp = grasp or GraspConfig()
+        self._said = ""
         self.reads(
             keys.QUERY, keys.CANDIDATES, keys.BASE_POSE, keys.EXCLUDED_CANDIDATES, keys.PLACEMENTS, keys.OBSTRUCTION_ID
         )
@@ -235,10 +236,9 @@ class SuitableCandidateKnown(RobotBehaviour):
             )
             # A code, so that a failure here inside a grasp retry (the target re-measured
             # and now unusable) is a retryable attempt, not a failure nobody explained.
-            return self.fail(
-                ErrorCode.NO_SUITABLE_CANDIDATE,
-                f"{len(candidates) + len(out_of_reach)} candidate(s), none fits" + (f" ({why})" if why else ""),
-            )
+            message = f"{len(candidates) + len(out_of_reach)} candidate(s), none fits" + (f" ({why})" if why else "")
+            said, self._said = self._said, message  # ticked every tick while exploring: log changes only
+            return self.fail(ErrorCode.NO_SUITABLE_CANDIDATE, message, log=message != said)
         self.feedback_message = (
             f"candidate {best.candidate_id}: {best.length:.2f} x {best.width:.2f} x "
             f"{best.thickness:.3f} m at ({best.center_xy[0]:.2f}, {best.center_xy[1]:.2f})"
