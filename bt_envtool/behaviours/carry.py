@@ -154,7 +154,7 @@ def _plan_carry_job(
     planner: PlannerConfig,
     exempt: np.ndarray,
 ) -> CarryRoute:
-    return plan_carry_route(costmap, start, goal, footprint, planner, load_exempt=exempt)
+    return plan_carry_route(costmap, start, goal, footprint, planner, load_exempt=exempt, seen_floor_first=True)
 
 
 class PlanCarry(RobotBehaviour):

@@ -216,13 +216,15 @@ def pose_is_free(
 ) -> bool:
     """Whether ``footprint`` at ``pose`` overlaps no lethal cell (map, seen obstacles,
     unscanned space when ``unscanned_is_lethal``, anything outside the map); the load part
-    is not checked against cells of ``load_exempt``. Obstructions do not count here."""
+    passes above the floor, so only the map and seen obstacles stop it, and not in the
+    cells of ``load_exempt``. Obstructions do not count here."""
     lethal = costmap.lethal(unscanned_is_lethal)
     parts = footprint.parts()
     if _any_true(lethal, *footprint_cells(costmap.grid, parts[0], pose)):
         return False
     if len(parts) > 1:
-        load_lethal = lethal if load_exempt is None else lethal & ~load_exempt
+        hard = costmap.lethal(False)
+        load_lethal = hard if load_exempt is None else hard & ~load_exempt
         if _any_true(load_lethal, *footprint_cells(costmap.grid, parts[1], pose)):
             return False
     return True

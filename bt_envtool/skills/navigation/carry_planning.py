@@ -30,7 +30,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from bt_envtool.errors import GoalOccupied, StartOccupied, UnreachableDropPose
+from bt_envtool.errors import GoalOccupied, NoPathFound, PlanningTimeout, StartOccupied, UnreachableDropPose
 from bt_envtool.geometry import BoolGrid, FloatArray, Pose2D
 from bt_envtool.robot import ArmKinematics, JointGroup
 from bt_envtool.skills.map.costmap import LayeredCostmap
@@ -127,9 +127,17 @@ def plan_carry_route(
     planner: PlannerConfig,
     load_exempt: BoolGrid | None = None,
     back_out: float = 0.3,
+    seen_floor_first: bool = False,
 ) -> CarryRoute:
     """A route for the loaded robot (``footprint``) from ``start`` to ``goal`` (the drop
     pose, reached at its exact heading); see the module docstring.
+
+    ``seen_floor_first``: first look for a route whose wheels stay on floor the robot has
+    seen (but for where it stands now), and only when there is none for one over unscanned
+    floor. Carrying, the load hides the floor just ahead of the body from the head camera,
+    so unscanned floor the body must cross there can never be seen: the path guard stops
+    before it and the carry ends path_blocked (generated gen_s1_0003, gen_s1_0021: the
+    floor beside the support the board came from, under where it lay).
 
     Raises:
         StartOccupied: the loaded footprint does not fit at the start, nor behind it.
@@ -138,6 +146,32 @@ def plan_carry_route(
         PlanningTimeout: the planner's budget ran out.
     """
     config = carry_config(planner, footprint)
+    if seen_floor_first and not config.unscanned_is_lethal:
+        seen = costmap.copy()
+        for pose in start_lattice_poses(seen.grid, start, config.headings):  # the floor it stands on
+            rows, cols = footprint_cells(seen.grid, footprint.parts()[0], pose)
+            ok = (rows >= 0) & (rows < seen.grid.height) & (cols >= 0) & (cols < seen.grid.width)
+            seen.scanned[rows[ok], cols[ok]] = True
+        try:
+            route = _carry_route(
+                seen, start, goal, footprint, replace(config, unscanned_is_lethal=True), load_exempt, back_out
+            )
+        except (StartOccupied, UnreachableDropPose, NoPathFound, PlanningTimeout) as exc:
+            _log.debug("no carry route over seen floor (%s): over unscanned floor then", exc)
+        else:
+            return route
+    return _carry_route(costmap, start, goal, footprint, config, load_exempt, back_out)
+
+
+def _carry_route(
+    costmap: LayeredCostmap,
+    start: Pose2D,
+    goal: Pose2D,
+    footprint: Footprint,
+    config: PlannerConfig,
+    load_exempt: BoolGrid | None,
+    back_out: float,
+) -> CarryRoute:
     unscanned = config.unscanned_is_lethal
     if not pose_is_free(costmap, footprint, goal, unscanned, load_exempt):
         raise UnreachableDropPose(

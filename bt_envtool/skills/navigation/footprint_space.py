@@ -6,7 +6,8 @@ A configuration is the base centre at a cell centre at one of ``K`` headings
 (:func:`build_footprint_space`):
 
 * ``blocked[k]`` (hard): the footprint at ``theta_k`` overlaps a lethal cell (the body any
-  lethal cell, a carried load those outside ``load_exempt``); outside the map is lethal.
+  lethal cell, a carried load the map's and seen obstacles' cells outside ``load_exempt``:
+  it passes above unscanned floor); outside the map is lethal.
   It is the dilation of the lethal mask by the footprint's exact cell-overlap kernel at
   that heading (:func:`~bt_envtool.skills.map.footprint.overlap_kernel`).
 * ``sweep[k]`` (hard, rotations): turning in place between ``theta_k`` and
@@ -197,7 +198,10 @@ def build_footprint_space(
     blocked = _layers(lethal, kernels[0], headings, True)
     sweep = _layers(lethal, kernels[1], headings, True)
     if footprint.load is not None:
-        load_lethal = lethal if load_exempt is None else lethal & ~load_exempt
+        # The load passes above the floor: the map and seen obstacles stop it, unscanned
+        # floor does not (the wheels need seen floor; the path guard checks the same).
+        hard = costmap.lethal(False)
+        load_lethal = hard if load_exempt is None else hard & ~load_exempt
         blocked |= _layers(load_lethal, kernels[2], headings, True)
         sweep |= _layers(load_lethal, kernels[3], headings, True)
     tight = _layers(lethal, kernels[-1], headings, True) if clearance > 0.0 else np.zeros_like(blocked)

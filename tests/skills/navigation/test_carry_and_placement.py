@@ -288,3 +288,46 @@ def test_where_the_load_starts_over_its_old_place_the_body_still_keeps_off_that_
         body = np.zeros(grid.shape, dtype=bool)
         body[footprint_cells(grid, footprint.parts()[0], pose)] = True
         assert not (body & old_place & ~body_at_start).any(), pose
+
+
+def _body_cells(grid: GridSpec, pose: Pose2D) -> np.ndarray:
+    body = np.zeros(grid.shape, dtype=bool)
+    body[footprint_cells(grid, FOOT.parts()[0], pose)] = True
+    return body
+
+
+@pytest.mark.parametrize("patch_y", [(1.0, 3.2), (0.0, 8.0)])
+def test_the_carry_keeps_the_wheels_on_seen_floor_where_it_can(patch_y: tuple[float, float]) -> None:
+    # Carrying, the load hides the floor ahead of the body from the camera: a route over
+    # unscanned floor there ends path_blocked (generated gen_s1_0003, gen_s1_0021). With
+    # seen floor round the patch, the body goes round it (the load may pass above it);
+    # with unscanned floor wall to wall, the route over it is the one there is.
+    cm = _building()
+    xs, ys = cm.grid.cell_centers()
+    patch = (xs > 2.8) & (xs < 3.6) & (ys > patch_y[0]) & (ys < patch_y[1])
+    cm.scanned[patch] = False
+    start, goal = Pose2D(1.5, 2.0, 0.0), Pose2D(4.3, 2.0, 0.0)
+    planner = PlannerConfig(unscanned_is_lethal=False, time_budget_s=30.0)
+    plain = plan_carry_route(cm, start, goal, FOOT, planner)
+    assert any((_body_cells(cm.grid, p) & patch).any() for p in plain.poses)  # straight across
+    route = plan_carry_route(cm, start, goal, FOOT, planner, seen_floor_first=True)
+    assert (route.poses[-1].x, route.poses[-1].y) == pytest.approx((goal.x, goal.y), abs=1e-6)
+    over = [p for p in route.poses if (_body_cells(cm.grid, p) & patch).any()]
+    if patch_y == (0.0, 8.0):
+        assert over  # no other way
+    else:
+        assert not over, over[0]
+
+
+def test_the_load_passes_above_unscanned_floor_and_the_wheels_do_not() -> None:
+    cm = _building()
+    pose = Pose2D(2.0, 2.0, 0.0)
+    under_load = np.zeros(cm.grid.shape, dtype=bool)
+    under_load[footprint_cells(cm.grid, FOOT.parts()[1], pose)] = True
+    cm.scanned[under_load & ~_body_cells(cm.grid, pose)] = False
+    assert pose_is_free(cm, FOOT, pose, unscanned_is_lethal=True)
+    space = build_footprint_space(cm, FOOT, 16, unscanned_is_lethal=True)
+    assert not space.pose_blocked(pose)
+    cm.scanned[_body_cells(cm.grid, pose)] = False
+    assert not pose_is_free(cm, FOOT, pose, unscanned_is_lethal=True)
+    assert build_footprint_space(cm, FOOT, 16, unscanned_is_lethal=True).pose_blocked(pose)
