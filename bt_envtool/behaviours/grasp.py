@@ -54,7 +54,7 @@ from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig
 from bt_envtool.skills.navigation.replanning import plan_path
 from bt_envtool.skills.perception.boxes import OrientedBox
 from bt_envtool.skills.perception.observations import Candidate
-from bt_envtool.skills.perception.slip_monitor import measure_held
+from bt_envtool.skills.perception.slip_monitor import measure_held, min_far_end_rise
 
 _log = logging.getLogger(__name__)
 
@@ -321,9 +321,10 @@ class GraspObject(ScriptBehaviour):
 
 class VerifyGrasp(RobotBehaviour):
     """Check with the head camera that the object rose with the hands (paper IV-D): its top
-    face's far end, seen where the held object should be, stands at least ``min_rise`` [m]
-    above where the object lay (half the lift: the board pitches a few degrees in the grip).
-    Waits for fresh frames with the head on it.
+    face's far end, seen where the held object should be, stands above where the object lay
+    by the lift less what a pitch of ``max_pitch_deg`` in the grip takes off
+    (:func:`~bt_envtool.skills.perception.slip_monitor.min_far_end_rise`; at least
+    ``min_rise`` [m]). Waits for fresh frames with the head on it.
 
     Inputs: /manipulation/held (GraspedObject), /perception/frame, /perception/frame_seq,
         /perception/base_pose.
@@ -332,9 +333,11 @@ class VerifyGrasp(RobotBehaviour):
         did not come up with them), ``no_held_object``.
     """
 
-    def __init__(self, name: str = "VerifyGrasp", frames: int = 2, min_rise: float = 0.07) -> None:
+    def __init__(
+        self, name: str = "VerifyGrasp", frames: int = 2, min_rise: float = 0.03, max_pitch_deg: float = 5.0
+    ) -> None:
         super().__init__(name)
-        self.frames, self.min_rise = frames, min_rise
+        self.frames, self.min_rise, self.max_pitch_deg = frames, min_rise, max_pitch_deg
         self.reads(keys.HELD, keys.FRAME, keys.FRAME_SEQ, keys.BASE_POSE)
         self.writes(keys.SLIPS)
         self._start_seq = 0
@@ -355,15 +358,13 @@ class VerifyGrasp(RobotBehaviour):
         view = measure_held(self.read(keys.FRAME), held.box_base)
         if view is None:
             return self.fail_from(GraspFailed("the camera does not see the object in the hands"))
-        rise = view.far_top_z - held.candidate.top_height
-        if rise < self.min_rise:  # the fingers hold it, but it slid or pitched in them
+        rise, box = view.far_top_z - held.candidate.top_height, held.box_base
+        lift = box.center[2] + box.size[2] / 2 - held.candidate.top_height
+        need = min_far_end_rise(box.size[0], lift, GraspConfig().grip_along, self.max_pitch_deg, self.min_rise)
+        if rise < need:  # the fingers hold it, but it slid or pitched in them
             self.increment(keys.SLIPS)
-            return self.fail_from(
-                ObjectSlipped(
-                    f"the object's far end rose {rise:.2f} m, less than {self.min_rise:.2f} m: "
-                    "it slid or pitched in the grip"
-                )
-            )
+            why = f"the object's far end rose {rise:.2f} m, less than {need:.2f} m: it slid or pitched in the grip"
+            return self.fail_from(ObjectSlipped(why))
         self.feedback_message = f"holding it ({view.n_points} points where it should be)"
         return Status.SUCCESS
 

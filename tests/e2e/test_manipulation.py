@@ -123,16 +123,29 @@ def test_grasp_planning_is_recorded_against_the_paper(damaged: tuple[RunResult, 
     assert timing["count"] >= 1 and timing["paper_s"] == pytest.approx(1.3)
 
 
-def test_the_same_seed_twice_gives_the_same_outcome_and_object(
+def test_the_same_seed_twice_runs_the_same_up_to_the_board_in_the_hands(
     damaged: tuple[RunResult, BoardWatch], tmp_path: Path
 ) -> None:
-    again = _run("damaged_building", tmp_path / "again")
+    """The rerun stops once the board is held: sensing, the relaxed plans, the stance,
+    the arms' seeded IK and RRT-Connect and the grasp all lie before it (the whole
+    episode again cost two minutes of the test suite). Every base pose of the rerun is
+    the first run's, to the float, and it holds the object the first run used."""
+    held: dict[str, int] = {}
+
+    def stop_when_held(episode: Any) -> str | None:
+        bb = py_trees.blackboard.Blackboard
+        if bb.exists(keys.HELD) and bb.get(keys.HELD) is not None:
+            held["id"] = int(bb.get(keys.TARGET_CANDIDATE_ID))
+            return "the board is held"
+        return None
+
+    again = _run("damaged_building", tmp_path / "again", stop_when=stop_when_held)
     first = damaged[0]
-    assert again.outcome == first.outcome
-    assert again.report["object_used"] == first.report["object_used"]
-    assert again.report["sim_time_s"] == pytest.approx(first.report["sim_time_s"])
-    assert again.final_pose.x == pytest.approx(first.final_pose.x, abs=1e-6)
-    assert again.final_pose.y == pytest.approx(first.final_pose.y, abs=1e-6)
+    assert again.outcome == "stopped" and again.reason == "the board is held", again.reason
+    prefix = again.recorder.trajectory
+    assert len(prefix) > 100
+    assert prefix == first.recorder.trajectory[: len(prefix)]
+    assert held["id"] == first.report["object_used"]["candidate_id"]
 
 
 def test_a_weak_grip_lets_the_board_slip() -> None:

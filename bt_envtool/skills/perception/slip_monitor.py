@@ -18,6 +18,7 @@ pose. Units: metres, radians.
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -54,6 +55,22 @@ class SlipConfig:
     band: float = 0.10
     min_points: int = 150
     view_edge_px: float = 2.0
+
+
+def min_far_end_rise(
+    length: float, lift: float, grip_along: float, max_pitch_deg: float = 5.0, floor: float = 0.03
+) -> float:
+    """How far [m] the top of a lifted object's far end must rise above where it lay for the
+    grasp to count as holding it: the ``lift`` [m] less what a pitch of ``max_pitch_deg`` in
+    the grip lowers the far end, ``length - grip_along`` [m] beyond the hands, and never
+    under ``floor`` (clear of the sensor's noise: an object left lying rises 0).
+
+    A board pinched at its near end pitches in the grip by its weight's moment: a 1.0 m
+    board needs 0.066 m (the old fixed 0.07), and a 1.39 m, 2.7 kg one, held and pitched by
+    4-5 deg, whose far end rose 0.05 m, was judged slipped and let go (generated
+    gen_s1_0007), then refused as having no stance where it fell back."""
+    lever = max(length - grip_along, 0.0)
+    return max(floor, lift - lever * math.tan(math.radians(max_pitch_deg)))
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ from bt_envtool.errors import ObjectSlipped
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import CameraFrame, JointGroup
 from bt_envtool.skills.perception.boxes import OrientedBox
-from bt_envtool.skills.perception.slip_monitor import HeldObjectMonitor, measure_held
+from bt_envtool.skills.perception.slip_monitor import HeldObjectMonitor, measure_held, min_far_end_rise
 from tests.skills.synthetic_frames import BOARD_RGB, Box, Scene, look_at, render
 
 HELD = OrientedBox((0.89, 0.0, 0.6), (1.0, 0.8, 0.03), 0.0)  # base frame, as after the lift
@@ -102,3 +102,19 @@ def test_a_base_tilted_on_a_board_edge_is_no_slip_when_the_frame_says_so(roll: f
     assert monitor.check_view(_tilted(_frame(), roll, pitch, report=True)) is not None
     with pytest.raises(ObjectSlipped):
         _monitor().check_view(_tilted(_frame(), roll, pitch, report=False))
+
+
+@pytest.mark.parametrize(
+    ("length", "rise", "held"),
+    [
+        (1.0, 0.07, True),  # damaged_building's board, as before
+        (1.0, 0.05, False),  # pitched 6 deg: slipping
+        (1.41, 0.05, True),  # gen_s1_0007's long heavy board, pitched 4-5 deg, held
+        (1.41, 0.02, False),
+        (3.0, 0.02, False),  # however long: an object left lying never counts as lifted
+    ],
+)
+def test_the_far_end_must_rise_by_the_lift_less_a_few_degrees_of_pitch(length: float, rise: float, held: bool) -> None:
+    need = min_far_end_rise(length, 0.15, 0.04)
+    assert (rise >= need) is held
+    assert need >= 0.03
