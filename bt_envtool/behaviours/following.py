@@ -22,6 +22,7 @@ from bt_envtool.behaviours.base import RobotBehaviour, look_at, stop_base
 from bt_envtool.behaviours.navigation import DEFAULT_PLANNER
 from bt_envtool.errors import ErrorCode
 from bt_envtool.geometry import Pose2D
+from bt_envtool.skills.map.costmap import give_up_unseen
 from bt_envtool.skills.map.footprint import Footprint, bare_base
 from bt_envtool.skills.navigation.guarded_following import GuardConfig, GuardedFollower
 from bt_envtool.skills.navigation.path_following import FollowerConfig
@@ -45,7 +46,9 @@ class FollowPath(RobotBehaviour):
         /perception/base_pose (Pose2D), /perception/base_velocity (ndarray (3,)).
     Commands: the base twist, the head's pan and tilt.
     Failure codes: ``no_path``; ``path_blocked`` when it stood still in front of unscanned
-        floor for ``blocked_timeout_s`` [s] of simulated time.
+        floor for ``blocked_timeout_s`` [s] of simulated time; the unscanned floor within
+        ``give_up_radius`` [m] of the cell it waited for then counts as a seen obstacle
+        (:func:`~bt_envtool.skills.map.costmap.give_up_unseen`; /map/version +1).
     """
 
     def __init__(
@@ -60,9 +63,11 @@ class FollowPath(RobotBehaviour):
         blocked_timeout_s: float = 20.0,
         turn_to_look: float = 0.6,
         turn_rate: float = 0.6,
+        give_up_radius: float = 0.2,
     ) -> None:
         super().__init__(name)
         self.path_key, self.version_key = path_key, version_key
+        self.give_up_radius = give_up_radius
         self.follower_config = follower or FollowerConfig(track_heading=True)
         self.guard = GuardConfig(
             footprint=footprint or bare_base(),
@@ -75,6 +80,7 @@ class FollowPath(RobotBehaviour):
         self._follower = GuardedFollower(self.follower_config, self.guard)
         self._following: object = None
         self.reads(path_key, version_key, keys.COSTMAP, keys.BASE_POSE, keys.BASE_VELOCITY)
+        self.writes(keys.MAP_VERSION)
 
     def initialise(self) -> None:
         self._following = None  # restart on (re-)entry: the robot may have moved meanwhile
@@ -108,9 +114,13 @@ class FollowPath(RobotBehaviour):
         x, y = cmd.blocking_xy
         if cmd.timed_out:
             stop_base(self.robot)
+            # What it could not see in all that time is blocked for the plans that follow.
+            if give_up_unseen(self.services.costmap, (x, y), self.give_up_radius):
+                self.increment(keys.MAP_VERSION)
             return self.fail(
                 ErrorCode.PATH_BLOCKED,
-                f"unscanned floor at ({x:.2f}, {y:.2f}) stayed unseen for {self.guard.blocked_timeout_s:.0f} s",
+                f"unscanned floor at ({x:.2f}, {y:.2f}) stayed unseen for {self.guard.blocked_timeout_s:.0f} s "
+                f"(unscanned floor within {self.give_up_radius:.2f} m of it taken as blocked)",
             )
         self.feedback_message = f"looking at unscanned floor at ({x:.2f}, {y:.2f})"
         return Status.RUNNING

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
@@ -62,6 +63,16 @@ def test_follow_path_stops_short_of_unscanned_floor_looks_there_then_gives_up() 
     pan, tilt = robot.joint_positions(JointGroup.HEAD)
     assert abs(pan) < 0.1 and tilt > 0.8  # looking down ahead, at the unseen floor
     assert robot.twists[-1] == (0.0, 0.0, 0.0)
+    # What it could not see is blocked for the next plans (they went on waiting before it:
+    # generated gen_s1_0006 spent 620 s so), the rest of the unseen floor is not.
+    costmap, error = services.costmap, writer(keys.ERROR).get(keys.ERROR)
+    assert "taken as blocked" in error.message
+    xs, ys = costmap.grid.cell_centers()
+    bx, by = (float(v) for v in error.message.split("(")[1].split(")")[0].split(", "))
+    near = np.hypot(xs - bx, ys - by) <= 0.2
+    assert costmap.obstacles[near & (xs >= 3.0)].all()
+    assert not costmap.obstacles[np.hypot(xs - bx, ys - by) > 0.3].any()
+    assert writer(keys.MAP_VERSION).get(keys.MAP_VERSION) >= 1
 
 
 def test_follow_path_interrupted_while_running_stops_the_base() -> None:

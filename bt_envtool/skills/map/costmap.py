@@ -100,3 +100,18 @@ def rasterise_obstructions(costmap: LayeredCostmap, reported: Sequence[ReportedO
         rasterise_convex(mask, costmap.grid, track.polygon)
         layer[mask] = int(track.report_id or 0)
     costmap.obstructions[:] = layer
+
+
+def give_up_unseen(costmap: LayeredCostmap, xy: tuple[float, float], radius: float) -> int:
+    """Mark the unscanned, unmapped cells within ``radius`` [m] of ``xy`` as seen obstacles
+    (in place) and return how many: floor the robot looked at for its whole patience and
+    still could not see (under an object's overhang, at a wall's foot) is treated as
+    blocked, so that the next plans go round it instead of waiting before it again
+    (generated gen_s1_0006: 31 exploration paths, each given up after 20 s before the same
+    two cells). Floor points seen there later clear the cells as any seen obstacle."""
+    grid = costmap.grid
+    xs, ys = grid.cell_centers()
+    near = np.hypot(xs - xy[0], ys - xy[1]) <= radius + 0.5 * grid.resolution
+    cells = near & ~costmap.known() & ~costmap.static & ~costmap.obstacles
+    costmap.obstacles |= cells
+    return int(cells.sum())
