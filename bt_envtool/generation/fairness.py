@@ -36,7 +36,17 @@ from shapely.geometry.base import BaseGeometry
 
 from bt_envtool.generation.carry import CarryScene, exit_plans, find_route
 from bt_envtool.generation.floor import Floor, Obstruction, chord, component_of
-from bt_envtool.generation.footprints import BASE_LOCAL, GRASP, BoardAxis, Carry, disc, placed, swept, unit
+from bt_envtool.generation.footprints import (
+    BASE_LOCAL,
+    GRASP,
+    STANDOFF,
+    BoardAxis,
+    Carry,
+    disc,
+    placed,
+    swept,
+    unit,
+)
 from bt_envtool.generation.intent import INFEASIBLE, Intent, Task
 from bt_envtool.generation.tools import LENGTH_MARGIN, Crossing, board_problems, crossing_of
 from bt_envtool.robot_model import PR2_BASE
@@ -121,12 +131,12 @@ def _reach_region(floor: Floor, obstacles: BaseGeometry) -> BaseGeometry | None:
     return component_of(floor.free(obstacles).buffer(-REACH_RADIUS), (r.x, r.y))
 
 
-def standable_headings(floor: Floor, board: str, reach: BaseGeometry | None) -> list[float]:
-    """The grasp headings at which the robot can stand at an end of ``board``: the base
-    square at the stance and its straight approach (``GraspConfig.approach_distance``) are
-    ``STANCE_CLEARANCE`` clear of everything but the board, and the approach pose lies in
-    ``reach``."""
-    axis = BoardAxis.of(floor.defs[board])
+def standable_headings(floor: Floor, board: str, reach: BaseGeometry | None, standoff: float = STANDOFF) -> list[float]:
+    """The grasp headings at which the robot can stand at an end of ``board``, ``standoff``
+    [m] behind its near edge: the base square at the stance and its straight approach
+    (``GraspConfig.approach_distance``) are ``STANCE_CLEARANCE`` clear of everything but the
+    board, and the approach pose lies in ``reach``."""
+    axis = BoardAxis.of(floor.defs[board], standoff)
     blocked = floor.obstacles(skip_objects={board}).buffer(STANCE_CLEARANCE, join_style="mitre")
     out = []
     for heading in axis.headings():

@@ -4,10 +4,15 @@ The shapes are the robot's real size, not any planner's inflated model:
 
 * the base body, a ``PR2_BASE.body_length`` x ``body_width`` (0.668 m) square;
 * a carried board, held by its near end ahead of the base as the project's grasp does it
-  (:mod:`bt_envtool.skills.manipulation.grasp_geometry`): its near edge
-  ``GraspConfig.near_edge_ahead`` (0.38 m) ahead of the base centre, its length along the
-  base's x; the hands outside its side edges, as
-  :func:`~bt_envtool.skills.navigation.carry_planning.load_polygon` draws it.
+  (:mod:`bt_envtool.skills.manipulation.grasp_geometry`): its near edge ``standoff`` ahead
+  of the base centre, its length along the base's x; the hands outside its side edges, as
+  :func:`~bt_envtool.skills.navigation.carry_planning.load_polygon` draws it. The standoff
+  is :data:`STANDOFF` unless said otherwise: the farthest the robot may choose
+  (``ReachConfig.standoffs``; 0.38 m for most boards, more for one resting high, by the
+  arms' reach: :func:`~bt_envtool.skills.manipulation.grasp_reach.choose_standoff`), so
+  that a building drawn fair is fair whichever the robot takes. With the nominal 0.38 m, a
+  side room was drawn fair whose 0.86 m board, resting at 0.57 m, the robot holds 0.46 m
+  ahead, 8 cm longer, and then cannot carry out of it (gen_s1_0012).
 
 Moves are checked by what they sweep: a straight move at a fixed heading sweeps the convex
 hull of the start and end outlines (exact for a convex outline); a turn sweeps a disc
@@ -27,9 +32,11 @@ from bt_envtool.geometry import FloatArray, Pose2D, rectangle_corners
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.scenario import SceneObject, Vec2
 from bt_envtool.skills.manipulation.grasp_geometry import GraspConfig
+from bt_envtool.skills.manipulation.grasp_reach import ReachConfig
 from bt_envtool.skills.navigation.carry_planning import load_polygon
 
 GRASP = GraspConfig()
+STANDOFF = max(ReachConfig().standoffs)  # [m] base centre to the held board's near edge
 BASE_HALF = (PR2_BASE.body_length / 2, PR2_BASE.body_width / 2)
 
 
@@ -67,17 +74,18 @@ class BoardAxis:
     yaw: float
     length: float
     width: float
+    standoff: float = STANDOFF
 
     @classmethod
-    def of(cls, obj: SceneObject) -> BoardAxis:
+    def of(cls, obj: SceneObject, standoff: float = STANDOFF) -> BoardAxis:
         sx, sy = obj.size[0], obj.size[1]
         yaw = obj.pose[3] if sx >= sy else obj.pose[3] + math.pi / 2
-        return cls((obj.pose[0], obj.pose[1]), yaw, max(sx, sy), min(sx, sy))
+        return cls((obj.pose[0], obj.pose[1]), yaw, max(sx, sy), min(sx, sy), standoff)
 
     def stance(self, heading: float) -> FloatArray:
         """Base centre [m] for grasping at heading ``heading`` (one of the two along the
-        length): ``near_edge_ahead`` behind the near edge, as ``grasp_stance`` puts it."""
-        return np.asarray(self.centre) - (GRASP.near_edge_ahead + self.length / 2) * unit(heading)
+        length): ``standoff`` behind the near edge, as ``grasp_stance`` puts it."""
+        return np.asarray(self.centre) - (self.standoff + self.length / 2) * unit(heading)
 
     def headings(self) -> tuple[float, float]:
         return (self.yaw, self.yaw + math.pi)
@@ -85,20 +93,22 @@ class BoardAxis:
 
 @dataclass(frozen=True)
 class Carry:
-    """The robot carrying a ``length`` x ``width`` board by its near end [m]."""
+    """The robot carrying a ``length`` x ``width`` board by its near end [m], ``standoff``
+    [m] ahead of the base centre."""
 
     length: float
     width: float
+    standoff: float = STANDOFF
 
     @cached_property
     def load(self) -> FloatArray:
         """The board and hands (base frame)."""
-        return load_polygon(self.length, self.width, GRASP.near_edge_ahead + self.length / 2)
+        return load_polygon(self.length, self.width, self.standoff + self.length / 2)
 
     @property
     def front(self) -> float:
         """x of the board's far edge ahead of the base centre [m]."""
-        return GRASP.near_edge_ahead + self.length
+        return self.standoff + self.length
 
     @property
     def half_width(self) -> float:
@@ -137,4 +147,4 @@ class Carry:
 
     def drop_base(self, centre: FloatArray, heading: float) -> FloatArray:
         """Base centre [m] that holds the board centred on ``centre`` at ``heading``."""
-        return np.asarray(centre, dtype=float) - (GRASP.near_edge_ahead + self.length / 2) * unit(heading)
+        return np.asarray(centre, dtype=float) - (self.standoff + self.length / 2) * unit(heading)

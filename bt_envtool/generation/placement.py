@@ -19,7 +19,7 @@ import numpy as np
 from shapely.geometry import Point, Polygon, box
 
 from bt_envtool.generation.drawing import Draw, mm
-from bt_envtool.generation.footprints import BASE_LOCAL, GRASP, placed, swept, unit
+from bt_envtool.generation.footprints import BASE_LOCAL, GRASP, STANDOFF, placed, swept, unit
 from bt_envtool.generation.layout import FloorPlan, Rect
 from bt_envtool.geometry import rectangle_corners
 from bt_envtool.robot_model import PR2_BASE
@@ -151,7 +151,7 @@ def stance_room(board: BoardSpec, space: Rect, occupancy: Occupancy) -> Polygon 
     inner = box(*space.inner(0.05 + 0.02).as_list())
     turn = PR2_BASE.body_radius + 0.05
     for heading in (board.yaw, board.yaw + math.pi):
-        stance = np.asarray(board.centre) - (GRASP.near_edge_ahead + board.length / 2) * unit(heading)
+        stance = np.asarray(board.centre) - (STANDOFF + board.length / 2) * unit(heading)
         approach = stance - GRASP.approach_distance * unit(heading)
         path = swept(BASE_LOCAL, approach, stance, heading)
         if not (inner.contains(path) and occupancy.fits(path, 0.05)):

@@ -240,8 +240,16 @@ def test_the_cli_refuses_a_bad_family_in_one_sentence(tmp_path: Path, capsys: py
     assert not any(tmp_path.iterdir())
 
 
+def _start_clear_of_the_stances(case: tuple[Any, Scenario]) -> bool:
+    intent, fair = case
+    axis = BoardAxis.of(Floor(fair).defs[intent.tasks[0].board])
+    start = np.array([fair.robot.x, fair.robot.y])
+    return all(np.linalg.norm(axis.stance(h) - start) > 1.5 for h in axis.headings())
+
+
 def test_the_fairness_checks_catch_unfair_changes(suite: list[tuple[dict[str, Any], Scenario]]) -> None:
-    intent, fair = _of(suite, "bridge")[0]
+    # A building whose start is clear of the stances: boxes put there block the stances only.
+    intent, fair = next(c for c in _of(suite, "bridge") if _start_clear_of_the_stances(c))
     floor = Floor(fair)
     tool = floor.defs[intent.tasks[0].board]
     hole = fair.unknown.holes[0]

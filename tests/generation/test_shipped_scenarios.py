@@ -78,6 +78,10 @@ def test_narrow_door_fails_only_the_turn_check_by_design() -> None:
 
 # --- narrow_door: the regrasp ---------------------------------------------------------
 TABLE = 0  # the map box that is the table
+# The standoff the robot takes for narrow_door's board (1.0 x 0.8 m, top at 0.48 m):
+# choose_standoff with the PR2's kinematics gives the nominal 0.38 m (measured 2026-12-15);
+# the fairness checks assume the farthest one (STANDOFF) for boards they know nothing of.
+NARROW_DOOR_STANDOFF = 0.38
 # The base centre's straight moves [m]: backwards (heading west) out of the storeroom, the
 # board clear of the door, sideways past the table's south side, back again, then sideways
 # until the board lies centred over the table (held above it).
@@ -95,8 +99,8 @@ def test_narrow_door_has_a_table_where_the_robot_can_regrasp_and_carry_the_board
     scenario = _scenario("narrow_door")
     floor = Floor(scenario)
     board = floor.defs["board_a"]
-    axis = BoardAxis.of(board)
-    carry = Carry(axis.length, axis.width)
+    axis = BoardAxis.of(board, NARROW_DOOR_STANDOFF)
+    carry = Carry(axis.length, axis.width, NARROW_DOOR_STANDOFF)
     table_def = scenario.map.boxes[TABLE]
     table = floor.boxes[TABLE]
     # A raised surface the robot knows, of pedestal height, that the board overhangs like a pedestal.
@@ -105,7 +109,7 @@ def test_narrow_door_has_a_table_where_the_robot_can_regrasp_and_carry_the_board
     assert object_polygon(on_table).buffer(-(MIN_OVERHANG - 1e-3), join_style="mitre").contains(table)
     # Where it lies, the board can be grasped from one end only, facing away from the crossing.
     reach = component_of(floor.free(floor.obstacles()).buffer(-REACH_RADIUS), (scenario.robot.x, scenario.robot.y))
-    (first,) = standable_headings(floor, "board_a", reach)
+    (first,) = standable_headings(floor, "board_a", reach, NARROW_DOOR_STANDOFF)
     crossing = crossing_of(floor, INTENTS["narrow_door"], ("hole", 0))
     assert abs(math.remainder(first - crossing.heading, 2 * math.pi)) == pytest.approx(math.pi)
     # What the base and the held board may touch: the board is held above the table and pedestals.
@@ -129,18 +133,18 @@ def test_narrow_door_has_a_table_where_the_robot_can_regrasp_and_carry_the_board
     assert not base_obstacles.intersects(swept(BASE_LOCAL, np.asarray(put_down), backed, first))
     free = after.free(after.obstacles())
     turns = free.buffer(-REACH_RADIUS)  # where the bare robot can turn on the spot
-    regrasp_approach = BoardAxis.of(on_table).stance(crossing.heading) - GRASP.approach_distance * unit(
+    regrasp_approach = BoardAxis.of(on_table, NARROW_DOOR_STANDOFF).stance(
         crossing.heading
-    )
+    ) - GRASP.approach_distance * unit(crossing.heading)
     assert turns.covers(Point(backed)) and turns.covers(Point(regrasp_approach))
     # Between them it translates at a fixed heading (the passage beside the board is 0.97 m).
     translate = free.buffer(-(BASE_HALF[1] + STANCE_CLEARANCE))
     walk = component_of(translate, tuple(backed))
     assert walk is not None and walk.covers(Point(regrasp_approach))
-    second = standable_headings(after, "board_a", component_of(turns, tuple(regrasp_approach)))
+    second = standable_headings(after, "board_a", component_of(turns, tuple(regrasp_approach)), NARROW_DOOR_STANDOFF)
     assert [abs(math.remainder(h - crossing.heading, 2 * math.pi)) for h in second] == [pytest.approx(0.0)]
     # Grasped again, it is carried to the drop pose at the crossing's heading.
-    regrasp = BoardAxis.of(on_table).stance(second[0])
+    regrasp = BoardAxis.of(on_table, NARROW_DOOR_STANDOFF).stance(second[0])
     assert TO_THE_HOLE[0] == pytest.approx(tuple(regrasp))
     to_hole = CarryScene(base=after.obstacles(skip_objects={"board_a"}), load=load, area=after.area)
     drop = carry.drop_base(crossing.centre, crossing.heading)
