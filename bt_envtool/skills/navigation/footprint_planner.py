@@ -63,7 +63,16 @@ def space_for(costmap: LayeredCostmap, config: PlannerConfig, load_exempt: BoolG
         load_exempt,
         config.clearance if config.clearance_weight > 0.0 else 0.0,
         config.obstructions_hard,
+        pivots=config.obstructions_hard and footprint_carries(config),
     )
+
+
+def footprint_carries(config: PlannerConfig) -> bool:
+    """Whether ``config`` plans a robot carrying a load (its footprint has one): such a
+    search also has pivot turns (:mod:`~bt_envtool.skills.navigation.pivot_turns`) when
+    obstructions are hard (the carry; the relaxed planner's obstruction bounds assume the
+    grid moves)."""
+    return config.footprint is not None and config.footprint.load is not None
 
 
 def move_costs(config: PlannerConfig, footprint: Footprint, resolution: float) -> MoveCosts:
@@ -271,7 +280,7 @@ def _search(
 ) -> SearchResult | None:
     """One lattice A* over the ``allowed`` states with heuristic ``h`` (K, H, W) [cells]."""
     allowed = allowed & np.isfinite(h)
-    masks = move_masks(allowed, ~space.blocked, ~space.sweep)
+    masks = move_masks(allowed, ~space.blocked, ~space.sweep, space.pivots)
     extra = np.where(space.tight, costs.tight, 0.0)
     flat = allowed.ravel()
     ok_starts = {s: g for s, g in starts.items() if flat[s]}
@@ -290,6 +299,7 @@ def _search(
         penalty,
         config.max_expansions,
         t0 + config.time_budget_s,
+        None if space.pivots is None else space.pivots.moves,
     )
 
 
@@ -304,18 +314,48 @@ def _sound_search(
     """The best obstruction-free path, or None when the relaxation (or the search) finds none."""
     clear = ~space.blocked & (space.obstruction == 0)
     cells_clear = clear.any(axis=0)
-    components, _ = ndimage.label(cells_clear, structure=_EIGHT)
-    n = space.grid.width * space.grid.height
-    start_labels = {int(components.ravel()[s % n]) for s in starts}
-    goal_labels = {int(components.ravel()[s % n]) for s in terminal}
-    if not (start_labels & goal_labels) - {0}:
-        return None
-    geo = geodesic_to_goal(cells_clear, _terminal_grid(space, terminal), _tight_everywhere(space, clear, costs))
+    jumps = _pivot_jumps(space, clear)
+    if not jumps:  # (pivots join components of the grid moves: no shortcut then)
+        components, _ = ndimage.label(cells_clear, structure=_EIGHT)
+        n = space.grid.width * space.grid.height
+        start_labels = {int(components.ravel()[s % n]) for s in starts}
+        goal_labels = {int(components.ravel()[s % n]) for s in terminal}
+        if not (start_labels & goal_labels) - {0}:
+            return None
+    geo = geodesic_to_goal(cells_clear, _terminal_grid(space, terminal), _tight_everywhere(space, clear, costs), jumps)
     h = geo[None] + _turn_bound(space, terminal, costs)[:, None, None]
     result = _search(space, clear, h, starts, terminal, costs, config, t0, penalised=False)
     if result is None:
         logger.debug("no sound footprint path although the relaxation has one; relaxing")
     return result
+
+
+def _pivot_jumps(space: FootprintSpace, clear: NDArray[np.bool_]) -> list[tuple[int, int, NDArray[np.bool_]]]:
+    """The pivot turns as the heuristic's relaxation sees them: per distinct cell offset,
+    the cells a pivot with that offset can arrive at (from a cell where it is free, into
+    a ``clear`` state)."""
+    if space.pivots is None:
+        return []
+    kk = space.headings
+    arrive: dict[tuple[int, int], NDArray[np.bool_]] = {}
+    for di, d in enumerate((1, -1)):
+        for k in range(kk):
+            dr, dc = space.pivots.moves[di][k]
+            from_ok = ~space.pivots.blocked[di, k] & clear[k]
+            landing = _shift_to(from_ok, dr, dc) & clear[(k + d) % kk]
+            arrive[(dr, dc)] = arrive[(dr, dc)] | landing if (dr, dc) in arrive else landing
+    return [(dr, dc, mask) for (dr, dc), mask in arrive.items()]
+
+
+def _shift_to(a: NDArray[np.bool_], dr: int, dc: int) -> NDArray[np.bool_]:
+    """``out[r + dr, c + dc] = a[r, c]``, False where nothing lands (2-D)."""
+    h, w = a.shape
+    out = np.zeros_like(a)
+    rs, re = max(0, dr), min(h, h + dr)
+    cs, ce = max(0, dc), min(w, w + dc)
+    if rs < re and cs < ce:
+        out[rs:re, cs:ce] = a[rs - dr : re - dr, cs - dc : ce - dc]
+    return out
 
 
 def _penalised_search(

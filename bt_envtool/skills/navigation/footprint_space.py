@@ -47,6 +47,7 @@ from bt_envtool.geometry import BoolGrid, Pose2D
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.footprint import Footprint, overlap_kernel, rotate
 from bt_envtool.skills.map.grid import GridSpec
+from bt_envtool.skills.navigation.pivot_turns import PivotLayers, pivot_layers
 
 _SWEEP_STEPS = 4  # sub-steps sampled per heading step for the swept kernels
 _FFT_ABOVE = 600  # kernels with more cells than this are applied by correlation (FFT), not dilation
@@ -64,6 +65,8 @@ class FootprintSpace:
         tight: (K, H, W) bool, within the clearance margin of a lethal cell.
         obstruction: (K, H, W) int32, the obstruction the wheel support overlaps (0: none).
         nearest_id: (H, W) int32, the one obstruction a configuration at that cell can be in.
+        pivots: the loaded robot's pivot turns (:mod:`~bt_envtool.skills.navigation.pivot_turns`),
+            or None (no such moves).
     """
 
     grid: GridSpec
@@ -73,6 +76,7 @@ class FootprintSpace:
     tight: NDArray[np.bool_]
     obstruction: NDArray[np.int32]
     nearest_id: NDArray[np.int32]
+    pivots: PivotLayers | None = None
 
     def heading(self, k: int) -> float:
         """Yaw [rad] of heading index ``k``, in [-pi, pi)."""
@@ -183,12 +187,15 @@ def build_footprint_space(
     load_exempt: BoolGrid | None = None,
     clearance: float = 0.0,
     obstructions_hard: bool = False,
+    pivots: bool = False,
 ) -> FootprintSpace:
     """The layers of the module docstring for ``footprint`` on ``costmap``.
 
     ``clearance`` [m] (0: no ``tight`` layer) grows the footprint for the cost layer.
     ``obstructions_hard`` makes every configuration whose support overlaps an active
-    obstruction blocked (carrying: the load must never be driven across one).
+    obstruction blocked (carrying: the load must never be driven across one). ``pivots``
+    adds the pivot turns of a footprint with a load
+    (:mod:`~bt_envtool.skills.navigation.pivot_turns`).
     """
     if headings < 4 or headings % 4:
         raise ValueError(f"headings must be a positive multiple of 4, got {headings}")
@@ -197,6 +204,7 @@ def build_footprint_space(
     kernels = footprint_kernels(footprint, headings, grid.resolution, clearance)
     blocked = _layers(lethal, kernels[0], headings, True)
     sweep = _layers(lethal, kernels[1], headings, True)
+    pivot = None
     if footprint.load is not None:
         # The load passes above the floor: the map and seen obstacles stop it, unscanned
         # floor does not (the wheels need seen floor; the path guard checks the same).
@@ -204,13 +212,15 @@ def build_footprint_space(
         load_lethal = hard if load_exempt is None else hard & ~load_exempt
         blocked |= _layers(load_lethal, kernels[2], headings, True)
         sweep |= _layers(load_lethal, kernels[3], headings, True)
+        if pivots:
+            pivot = pivot_layers(costmap, footprint, headings, lethal, load_lethal, obstructions_hard, dilate)
     tight = _layers(lethal, kernels[-1], headings, True) if clearance > 0.0 else np.zeros_like(blocked)
     obstruction, nearest = _obstruction_layers(costmap, footprint, headings)
     if obstructions_hard:
         blocked |= obstruction > 0
         sweep |= (obstruction > 0) | (np.roll(obstruction, -1, axis=0) > 0)
         obstruction = np.zeros_like(obstruction)
-    return FootprintSpace(grid, headings, blocked, sweep, tight & ~blocked, obstruction, nearest)
+    return FootprintSpace(grid, headings, blocked, sweep, tight & ~blocked, obstruction, nearest, pivot)
 
 
 @lru_cache(maxsize=64)

@@ -29,6 +29,8 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,26 +45,42 @@ _TINY = 1e-9  # [cells] added to virtual-source edges (csgraph drops explicit ze
 
 
 _NEIGHBOURS = MOVES  # the eight grid moves (d_row, d_col, length [cells])
+Jump = tuple[int, int, NDArray[np.bool_]]  # (d_row, d_col, cells arrived at where allowed)
+
+
+def octile(dr: int, dc: int) -> float:
+    """The 8-connected length [cells] of a cell offset."""
+    a, b = abs(dr), abs(dc)
+    return max(a, b) + (math.sqrt(2.0) - 1.0) * min(a, b)
 
 
 def _reverse_graph(
-    free: NDArray[np.bool_], extra: NDArray[np.float64] | None
+    free: NDArray[np.bool_], extra: NDArray[np.float64] | None, jumps: Sequence[Jump] = ()
 ) -> tuple[NDArray[np.int32], NDArray[np.float64]]:
-    """The reversed move graph as 8 entries per cell (N, 8): row ``b`` lists every ``a``
-    that can move to ``b`` (both free; a diagonal needs both orthogonal cells free),
-    weighted ``length + extra[a]``; a missing move is a self-loop of infinite weight (so
-    the rows need no compaction)."""
+    """The reversed move graph as 8 + J entries per cell (N, 8 + J): row ``b`` lists every
+    ``a`` that can move to ``b`` (both free; a diagonal needs both orthogonal cells free;
+    a jump where its mask allows it at ``b``), weighted ``length + extra[a]``; a missing
+    move is a self-loop of infinite weight (so the rows need no compaction)."""
     h, w = free.shape
-    pf = np.pad(free, 1)
-    index = np.pad(np.arange(h * w, dtype=np.int32).reshape(h, w), 1, constant_values=-1)
-    own = index[1:-1, 1:-1]
+    pad = max([1, *(max(abs(j[0]), abs(j[1])) for j in jumps)])
+    pf = np.pad(free, pad)
+    index = np.pad(np.arange(h * w, dtype=np.int32).reshape(h, w), pad, constant_values=-1)
+    own = index[pad:-pad, pad:-pad]
     nbs, weights = [], []
+
+    def at(a: NDArray[Any], dr: int, dc: int) -> NDArray[Any]:
+        return a[pad + dr : pad + dr + h, pad + dc : pad + dc + w]
+
     for dr, dc, length in _NEIGHBOURS:
-        ok = free & pf[1 + dr : 1 + dr + h, 1 + dc : 1 + dc + w]
+        ok = free & at(pf, dr, dc)
         if dr and dc:
-            ok = ok & pf[1 + dr : 1 + dr + h, 1 : 1 + w] & pf[1 : 1 + h, 1 + dc : 1 + dc + w]
-        nbs.append(np.where(ok, index[1 + dr : 1 + dr + h, 1 + dc : 1 + dc + w], own).ravel())
+            ok = ok & at(pf, dr, 0) & at(pf, 0, dc)
+        nbs.append(np.where(ok, at(index, dr, dc), own).ravel())
         weights.append(np.where(ok, length, np.inf).ravel())
+    for dr, dc, allowed_to in jumps:  # a -> b = a + (dr, dc) allowed: b's row lists a = b - (dr, dc)
+        ok = free & at(pf, -dr, -dc) & allowed_to
+        nbs.append(np.where(ok, at(index, -dr, -dc), own).ravel())
+        weights.append(np.where(ok, octile(dr, dc), np.inf).ravel())
     weight = np.stack(weights, axis=1)
     indices = np.stack(nbs, axis=1)
     if extra is not None:
@@ -71,21 +89,27 @@ def _reverse_graph(
 
 
 def geodesic_to_goal(
-    free: NDArray[np.bool_], terminal: NDArray[np.float64], leave_cost: NDArray[np.float64] | None = None
+    free: NDArray[np.bool_],
+    terminal: NDArray[np.float64],
+    leave_cost: NDArray[np.float64] | None = None,
+    jumps: Sequence[Jump] = (),
 ) -> NDArray[np.float64]:
     """Shortest 8-connected distance [cells] over ``free`` cells from every cell to the
     goal set, where goal cell ``g`` (``terminal[g]`` finite) starts at ``terminal[g]``:
     ``min_g (dist(c, g) + terminal[g])``; inf where no goal is reachable. ``leave_cost``
     (per cell [cells]) is added to every move out of a cell (a lower bound of the
-    lattice's extra cost of leaving it at any heading). Dijkstra from a virtual source joined to the goal
+    lattice's extra cost of leaving it at any heading). ``jumps``: further moves (d_row,
+    d_col, mask of the cells they arrive at from a cell where they are allowed), of their
+    octile length (the lattice's pivot turns). Dijkstra from a virtual source joined to the goal
     cells, over the reversed moves (a CSR graph built without sorting)."""
     h, w = free.shape
     n = h * w
     goals = np.flatnonzero(np.isfinite(terminal) & free)
     if goals.size == 0:
         return np.full((h, w), np.inf)
-    nbs, weights = _reverse_graph(free, leave_cost)
-    indptr = np.append(np.arange(0, 8 * n + 1, 8, dtype=np.int32), 8 * n + goals.size).astype(np.int32)
+    nbs, weights = _reverse_graph(free, leave_cost, jumps)
+    per = nbs.shape[1]
+    indptr = np.append(np.arange(0, per * n + 1, per, dtype=np.int32), per * n + goals.size).astype(np.int32)
     indices = np.concatenate([nbs.ravel(), goals.astype(np.int32)])
     data = np.concatenate([weights.ravel(), terminal.ravel()[goals] + _TINY])
     graph = csr_matrix((data, indices, indptr), shape=(n + 1, n + 1), copy=False)

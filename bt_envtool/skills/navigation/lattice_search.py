@@ -8,7 +8,10 @@ headings). Moves from ``(cell, k)``:
   neighbours free at that heading. Cost ``length x (1 + sideways x (1 - cos d) / 2)``
   [cells], ``d`` the angle between the motion and the heading;
 * turns to ``k +- 1`` in place, where the footprint's sweep between the two is free; cost
-  ``turn`` [cells] each.
+  ``turn`` [cells] each;
+* for a loaded footprint, pivot turns to ``(cell + offset, k +- 1)`` where their sweep is
+  free (:mod:`~bt_envtool.skills.navigation.pivot_turns`); cost the offset's octile length
+  and a turn.
 
 Leaving a *tight* configuration costs ``tight`` [cells] more (every move out of it);
 entering a configuration in obstruction ``j`` from one not in ``j`` costs ``penalty``
@@ -37,12 +40,15 @@ from numpy.typing import NDArray
 
 from bt_envtool.errors import PlanningTimeout
 from bt_envtool.skills.navigation.configuration_space import MOVES
+from bt_envtool.skills.navigation.lattice_heuristic import octile
+from bt_envtool.skills.navigation.pivot_turns import PivotLayers
 
 logger = logging.getLogger(__name__)
 
 # The disc planner's eight moves (d_row, d_col, length [cells]); bit m of a move mask
 # allows translation m, bit 8 the turn to k + 1, bit 9 the turn to k - 1.
 TRANSLATIONS = MOVES
+PivotMoves = tuple[tuple[tuple[int, int], ...], tuple[tuple[int, int], ...]]  # PivotLayers.moves
 _QUANTUM = 1e7
 _IMPROVE_EPS = 1e-9
 _CHECK_EVERY = 256
@@ -70,9 +76,11 @@ def translation_cost(m: int, k: int, headings: int, sideways: float) -> float:
 
 @lru_cache(maxsize=16)
 def _move_tables(
-    width: int, cells: int, headings: int, costs: MoveCosts
+    width: int, cells: int, headings: int, costs: MoveCosts, pivots: PivotMoves | None = None
 ) -> tuple[tuple[tuple[tuple[int, float], ...], ...], ...]:
-    """Per heading, per 10-bit move mask: the (state offset, cost) of each allowed move."""
+    """Per heading, per move mask (10 bits, 12 with ``pivots``): the (state offset, cost)
+    of each allowed move. A pivot costs its octile length and a turn."""
+    bits = 10 if pivots is None else 12
     tables = []
     for k in range(headings):
         moves = [
@@ -82,8 +90,22 @@ def _move_tables(
         up = cells if k + 1 < headings else -(headings - 1) * cells
         down = -cells if k > 0 else (headings - 1) * cells
         moves += [(up, costs.turn), (down, costs.turn)]
-        tables.append(tuple(tuple(moves[b] for b in range(10) if mask >> b & 1) for mask in range(1024)))
+        if pivots is not None:
+            for layer, (dr, dc) in ((up, pivots[0][k]), (down, pivots[1][k])):
+                moves.append((layer + dr * width + dc, octile(dr, dc) + costs.turn))
+        tables.append(tuple(tuple(moves[b] for b in range(bits) if mask >> b & 1) for mask in range(1 << bits)))
     return tuple(tables)
+
+
+def _shifted(a: NDArray[np.bool_], dr: int, dc: int) -> NDArray[np.bool_]:
+    """``out[r, c] = a[r + dr, c + dc]``, False outside ``a`` (2-D)."""
+    h, w = a.shape
+    out = np.zeros_like(a)
+    rs, re = max(0, -dr), min(h, h - dr)
+    cs, ce = max(0, -dc), min(w, w - dc)
+    if rs < re and cs < ce:
+        out[rs:re, cs:ce] = a[rs + dr : re + dr, cs + dc : ce + dc]
+    return out
 
 
 def _period(*layers: NDArray[np.bool_]) -> int:
@@ -96,13 +118,25 @@ def _period(*layers: NDArray[np.bool_]) -> int:
 
 
 def move_masks(
-    allowed: NDArray[np.bool_], free: NDArray[np.bool_], sweep_free: NDArray[np.bool_]
+    allowed: NDArray[np.bool_],
+    free: NDArray[np.bool_],
+    sweep_free: NDArray[np.bool_],
+    pivots: PivotLayers | None = None,
 ) -> NDArray[np.uint16]:
     """(K, H, W) masks: translations into ``allowed`` states (a diagonal also needs both
     orthogonal neighbours ``free`` at that heading), turns to ``allowed`` states where the
-    sweep is free (``sweep_free[k]``: between k and k+1). Layers that repeat (a symmetric
-    footprint) are computed once."""
+    sweep is free (``sweep_free[k]``: between k and k+1), and with ``pivots`` pivot turns
+    (bits 10 and 11: to k + 1 and k - 1) to ``allowed`` states where their sweep is free.
+    Layers that repeat (a symmetric footprint) are computed once."""
     kk, h, w = allowed.shape
+    if pivots is not None:
+        masks = move_masks(allowed, free, sweep_free)
+        for di, d in enumerate((1, -1)):
+            for k in range(kk):
+                dr, dc = pivots.moves[di][k]
+                ok = ~pivots.blocked[di, k] & _shifted(allowed[(k + d) % kk], dr, dc)
+                masks[k] |= ok.astype(np.uint16) << (10 + di)
+        return masks
     period = _period(allowed, free, sweep_free)
     masks = np.zeros((period, h, w), dtype=np.uint16)
     pa = np.pad(allowed[:period], ((0, 0), (1, 1), (1, 1)))
@@ -139,20 +173,21 @@ def lattice_astar(
     penalty: float,
     max_expansions: int,
     deadline: float,
+    pivots: PivotMoves | None = None,
 ) -> SearchResult | None:
     """A* from ``starts`` (state -> initial cost [cells]) to the ``terminal`` states (state
     -> terminal cost); None when no goal is reachable. ``extra`` (per state, [cells]) is
     added to every move out of a state; ``heuristic`` (per state) must be admissible and
     consistent, inf where no goal can be reached (such states must not be allowed by
     ``masks``). With ``obstruction``, a move into a state of another non-zero id costs
-    ``penalty`` [cells] more.
+    ``penalty`` [cells] more. ``pivots``: the pivot moves ``masks`` allow (bits 10, 11).
 
     The loop is one piece for speed: helper calls per expansion or per move would cost a
     good part of its few microseconds per expansion.
     """
     kk, h, w = masks.shape
     n = h * w
-    tables = _move_tables(w, n, kk, costs)
+    tables = _move_tables(w, n, kk, costs, pivots)
     mask_v = masks.ravel().data
     h_v = np.ascontiguousarray(heuristic, dtype=np.float64).ravel().data
     x_v = np.ascontiguousarray(extra, dtype=np.float64).ravel().data

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -125,12 +126,45 @@ def test_in_an_l_corridor_the_loaded_robot_turns_at_the_corner_where_its_swept_l
 
 
 def test_a_corridor_too_narrow_to_turn_the_load_in_has_no_route():
-    cm = _l_corridor(1.5)
+    # The loaded robot is 1.8 m long and 0.9 m wide: round a corner of 1.2 m legs no
+    # motion takes it (a 0.9 m wide rectangle longer than 2 (sqrt(2) 1.2 - 0.9) = 1.6 m).
+    cm = _l_corridor(1.2)
     with pytest.raises(NoPathFound, match="fits"):
-        plan_carry_route(cm, Pose2D(2.0, 1.25, 0.0), Pose2D(6.75, 6.5, math.pi / 2), FOOT, PLANNER)
+        plan_carry_route(cm, Pose2D(2.0, 1.1, 0.0), Pose2D(6.6, 6.5, math.pi / 2), FOOT, PLANNER)
     # Turning round in the straight part is impossible too: nothing to carry it back with.
+    cm = _l_corridor(1.5)
     with pytest.raises(NoPathFound):
         plan_carry_route(cm, Pose2D(2.0, 1.25, 0.0), Pose2D(4.0, 1.25, math.pi), FOOT, PLANNER)
+
+
+def _exactly_free_along(cm: LayeredCostmap, poses: tuple[Pose2D, ...], step: float = 0.01) -> bool:
+    """Every pose along the route, position and yaw interpolated as the follower and the
+    path guard take a segment, is free by the exact footprint (not the planner's layers)."""
+    for a, b in itertools.pairwise(poses):
+        n = max(math.ceil(max(a.distance_to(b), 0.6 * abs(b.yaw - a.yaw)) / step), 1)
+        for t in np.linspace(0.0, 1.0, n + 1):
+            p = Pose2D(a.x + t * (b.x - a.x), a.y + t * (b.y - a.y), a.yaw + t * (b.yaw - a.yaw))
+            if not pose_is_free(cm, FOOT, p, unscanned_is_lethal=True):
+                return False
+    return True
+
+
+def test_round_a_corner_of_1_5_m_legs_the_loaded_robot_pivots_about_its_middle():
+    # Turning in place sweeps its 1.45 m reach, and the 1.7 m corner of the test above is
+    # the narrowest it turns in so; pivoting about the middle of its length (the holonomic
+    # base turns about any point) takes it round 1.5 m legs, as the generator's side rooms
+    # assume (gen_s1_0012: no carry route out without it).
+    cm = _l_corridor(1.5)
+    start, goal = Pose2D(2.0, 1.25, 0.0), Pose2D(6.75, 6.5, math.pi / 2)
+    route = plan_carry_route(cm, start, goal, FOOT, PLANNER)
+    assert route.poses[-1] == goal
+    assert _exactly_free_along(cm, route.poses)
+    moving_turns = [
+        (a, b)
+        for a, b in zip(route.poses, route.poses[1:], strict=False)
+        if a.distance_to(b) > 0.1 and abs(b.yaw - a.yaw) > 0.2
+    ]
+    assert moving_turns  # it turns while it moves
 
 
 HOLE = [(9.0, 5.0), (9.5, 5.0), (9.5, 7.0), (9.0, 7.0)]
