@@ -39,13 +39,13 @@ from bt_envtool.behaviours.exploration import (
 )
 from bt_envtool.behaviours.following import FollowPath, PathStillValid
 from bt_envtool.behaviours.grasp import (
-    CountGraspFailure,
     Dock,
     GraspObject,
     PlanGraspApproach,
     ReleaseObject,
     VerifyGrasp,
 )
+from bt_envtool.behaviours.grasp_failures import CountGraspFailure
 from bt_envtool.behaviours.motion import MoveArmsTo
 from bt_envtool.behaviours.navigation import DEFAULT_PLANNER, AtGoal, PathIsSound, RelaxedPlan
 from bt_envtool.behaviours.regrasp import PlanRegrasp, PutDownToRegrasp, SeeObjectAgain

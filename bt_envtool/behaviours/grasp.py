@@ -119,10 +119,11 @@ class PlanGraspApproach(RobotBehaviour):
         self.reads(
             keys.TARGET_CANDIDATE_ID, keys.TARGET, keys.CANDIDATES, keys.COSTMAP, keys.BASE_POSE, keys.CROSSING_POSE
         )
-        self.writes(keys.STANCE, keys.APPROACH_PATH, keys.APPROACH_PATH_VERSION)
+        self.writes(keys.STANCE, keys.APPROACH_PATH, keys.APPROACH_PATH_VERSION, keys.GRASP_ATTEMPT_TICK)
         self._job: Job[tuple[GraspStance, tuple[Pose2D, ...]]] = Job()
 
     def initialise(self) -> None:
+        self.write(keys.GRASP_ATTEMPT_TICK, int(self.read(keys.TICK, 0)))  # CountGraspFailure books what fails after
         target = current_target(self)
         if target is None:
             return
@@ -395,54 +396,3 @@ class ReleaseObject(ScriptBehaviour):
         self.write(keys.HELD, None)
         self.write(keys.HELD_OBJECT_BOX, None)
         return Status.SUCCESS
-
-
-class CountGraspFailure(RobotBehaviour):
-    """Book a failed grasp attempt on the target; after ``max_per_candidate`` the target is
-    excluded so the next suitable candidate is tried, at once when the failure says it
-    cannot be used (``invalid_candidate``). Returns FAILURE (the attempt failed), keeping
-    the grasp's error code. An exclusion is published as the candidate's verdict: the
-    failure's own (``no_stance``, ``on_the_floor``, ...) or
-    ``gave_up_after_N_failed_grasps``, with the last failure's message.
-
-    Inputs: /manipulation/target_candidate_id, /manipulation/grasp_failures (dict[int, int]),
-        /task/error (TaskError), /manipulation/obstruction_id.
-    Outputs: /manipulation/grasp_failures, /manipulation/excluded_candidates,
-        /manipulation/candidate_verdicts (dict[int, Verdict]).
-    """
-
-    def __init__(self, name: str = "CountGraspFailure", max_per_candidate: int = 2) -> None:
-        super().__init__(name)
-        self.max_per_candidate = max_per_candidate
-        self.reads(keys.TARGET_CANDIDATE_ID, keys.ERROR, keys.OBSTRUCTION_ID)
-        self.writes(keys.GRASP_FAILURES, keys.EXCLUDED_CANDIDATES, keys.CANDIDATE_VERDICTS)
-
-    def update(self) -> Status:
-        target = self.read(keys.TARGET_CANDIDATE_ID)
-        failures = dict(self.read(keys.GRASP_FAILURES, {}))
-        failures[target] = failures.get(target, 0) + 1
-        self.write(keys.GRASP_FAILURES, failures)
-        error: keys.TaskError | None = self.read(keys.ERROR)
-        code = error.code if error is not None else ErrorCode.GRASP_FAILED
-        unusable = code == ErrorCode.INVALID_CANDIDATE
-        if failures[target] >= self.max_per_candidate or unusable:
-            excluded = frozenset(self.read(keys.EXCLUDED_CANDIDATES, frozenset())) | {target}
-            self.write(keys.EXCLUDED_CANDIDATES, excluded)
-            self._publish_verdict(target, failures[target], unusable, error)
-            self.feedback_message = f"candidate {target} excluded after {failures[target]} failed grasp(s)"
-        else:
-            self.feedback_message = f"grasp of candidate {target} failed ({failures[target]}x): retrying"
-        return Status.FAILURE
-
-    def _publish_verdict(self, target: int | None, failures: int, unusable: bool, error: keys.TaskError | None) -> None:
-        if target is None:  # the attempt failed before a target was chosen
-            return
-        if unusable and error is not None:
-            verdict, detail = error.verdict or str(ErrorCode.INVALID_CANDIDATE), error.message
-            detail = detail.removeprefix(f"candidate {target}: ")
-        else:
-            verdict = f"gave_up_after_{failures}_failed_grasps"
-            detail = "no failure was recorded" if error is None else f"the last: {error.code}: {error.message}"
-        verdicts = dict(self.read(keys.CANDIDATE_VERDICTS, {}))
-        verdicts[target] = keys.Verdict(verdict, detail, self.read(keys.OBSTRUCTION_ID), int(self.read(keys.TICK, 0)))
-        self.write(keys.CANDIDATE_VERDICTS, verdicts)

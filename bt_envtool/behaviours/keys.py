@@ -136,6 +136,7 @@ APPROACH_PATH = "/manipulation/approach_path"
 APPROACH_PATH_VERSION = "/manipulation/approach_path_version"
 HELD = "/manipulation/held"
 GRASP_FAILURES = "/manipulation/grasp_failures"
+GRASP_ATTEMPT_TICK = "/manipulation/grasp_attempt_tick"  # int: the tick the current grasp attempt began
 CARRY_ROUTE = "/manipulation/carry_route"
 DROP_POSE = "/manipulation/drop_pose"
 DROP_SLIDE = "/manipulation/drop_slide"  # [m] the crossing slid sideways (left +) so that the loaded robot fits

@@ -6,7 +6,8 @@ from __future__ import annotations
 from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
-from bt_envtool.behaviours.grasp import CountGraspFailure, Dock
+from bt_envtool.behaviours.grasp import Dock
+from bt_envtool.behaviours.grasp_failures import CountGraspFailure
 from bt_envtool.behaviours.motion import box_estimate
 from bt_envtool.errors import ErrorCode
 from bt_envtool.geometry import Pose2D
@@ -58,6 +59,24 @@ def test_a_candidate_that_cannot_be_used_is_given_up_at_once_with_the_failures_v
         verdicts[4].detail
         == "both ends blocked (an obstacle 0.21 m beyond the north end; an obstacle at the south end)"
     )
+
+
+def test_an_attempt_cut_short_on_the_way_is_not_booked_on_the_candidate() -> None:
+    # The approach path's guard found it blocked twice (no grasp made, no new failure):
+    # generated gen_s1_0017 excluded its board so and ended infeasible_no_object.
+    count = CountGraspFailure(max_per_candidate=2)
+    setup(count, FakeRobot(Pose2D(1.0, 1.0, 0.0)), services_for())
+    old = keys.TaskError(ErrorCode.NO_SUITABLE_CANDIDATE, "none fits", "SuitableCandidateKnown?", 7)
+    began = writer(keys.GRASP_ATTEMPT_TICK)
+    for attempt_began in (8, 12):
+        began.set(keys.GRASP_ATTEMPT_TICK, attempt_began)
+        _fail_once(count, old)
+        assert "cut short" in count.feedback_message
+    assert _state() == (frozenset(), {})
+    began.set(keys.GRASP_ATTEMPT_TICK, 15)  # a failure of this attempt is booked
+    _fail_once(count, keys.TaskError(ErrorCode.GRASP_FAILED, "closed on nothing", "GraspObject", 20))
+    _fail_once(count, keys.TaskError(ErrorCode.GRASP_FAILED, "closed on nothing", "GraspObject", 30))
+    assert _state()[0] == {4}
 
 
 def _docking(obstacle_xy: tuple[float, float] | None) -> tuple[Dock, FakeRobot, Services, GraspStance]:
