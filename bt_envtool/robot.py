@@ -193,3 +193,20 @@ class Robot(Protocol):
 
     @property
     def kinematics(self) -> ArmKinematics: ...
+
+
+def arms_floor_points(kinematics: ArmKinematics, arm_q: dict[JointGroup, FloatArray], torso: float) -> FloatArray:
+    """The xy [m] (N, 2), base frame, of every vertex of the arms' collision hulls at the
+    joint positions ``arm_q`` (per arm group) and ``torso`` [m]: the arms' shadow on the
+    floor. Holding a wide object, the elbows stand out beside the base and the object."""
+    out = []
+    for group, q in arm_q.items():
+        poses = kinematics.link_poses(group, np.asarray(q, dtype=float), torso)
+        for link, hulls in kinematics.link_hulls(group).items():
+            pose = poses.get(link)
+            if pose is None:
+                continue
+            for vertices in hulls:
+                v = np.asarray(vertices, dtype=float)
+                out.append(v @ pose[:3, :3].T[:, :2] + pose[:2, 3])
+    return np.vstack(out) if out else np.zeros((0, 2))

@@ -17,7 +17,7 @@ from bt_envtool.behaviours.base import Job, RobotBehaviour, look_at, result_or_e
 from bt_envtool.behaviours.motion import GraspedObject, box_estimate, to_world_box
 from bt_envtool.errors import ErrorCode, NoPathFound, ObjectSlipped, SkillError, StartOccupied
 from bt_envtool.geometry import Pose2D
-from bt_envtool.robot import ARMS, GRIPPERS, JointGroup
+from bt_envtool.robot import ARMS, GRIPPERS, JointGroup, arms_floor_points
 from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate
 from bt_envtool.skills.manipulation.grasp_stance import GraspStance, object_cells
 from bt_envtool.skills.map.costmap import LayeredCostmap
@@ -25,7 +25,6 @@ from bt_envtool.skills.map.footprint import Footprint, loaded_base
 from bt_envtool.skills.map.furniture import furniture_below, on_furniture
 from bt_envtool.skills.navigation.carry_planning import (
     CarryRoute,
-    arms_floor_points,
     load_polygon,
     loaded_outline,
     plan_carry_route,

@@ -90,3 +90,32 @@ def test_from_the_chosen_stance_both_arms_pinch_lift_and_lower_the_board_within_
         drop = plan_drop(kin, {a: planned.motion.lift[a][-1] for a in ARMS}, 0.0)
         released = [float(kin.tool_pose(a, drop.lower[a][-1], 0.0)[2, 3]) for a in ARMS]
         assert released == pytest.approx([0.18, 0.18], abs=0.005), f"{what}: released at {released} m"
+
+
+def test_of_the_pinch_branches_the_arms_carry_in_the_one_that_stands_out_least(
+    kin: ArmKinematics, ready: dict[JointGroup, np.ndarray]
+) -> None:
+    """The arms carry in their posture at the lift's end: it sets the loaded robot's width
+    (generated gen_s1_0012: 1.54 m with the elbows out, at a 1.54 m door)."""
+    from bt_envtool.robot import arms_floor_points
+    from bt_envtool.skills.manipulation.grasp_planning import GraspPlanningConfig, pinch_branch
+
+    box = BoxEstimate((3.0, 4.0), 0.0, 1.0, 0.8, 0.03, 0.48)
+    hands = hand_poses(box, grasp_stance(box, 0.0, GraspConfig()).base_pose)
+
+    def out(choices: int) -> list[float]:
+        config = GraspPlanningConfig(narrow_choices=choices)
+        widths = []
+        for arm in ARMS:
+            b = pinch_branch(kin, arm, hands, 0.0, ready[arm], _free, _free, np.random.default_rng(0), config)
+            assert b.lowers
+            widths.append(float(np.abs(arms_floor_points(kin, {arm: b.lift[-1]}, 0.0)[:, 1]).max()))
+        return widths
+
+    first, chosen = out(1), out(GraspPlanningConfig().narrow_choices)
+    assert all(c <= f + 1e-9 for c, f in zip(chosen, first, strict=True))
+    assert max(first) > 0.7 and max(chosen) < 0.62, (first, chosen)
+
+
+def _free(q: np.ndarray) -> bool:
+    return True

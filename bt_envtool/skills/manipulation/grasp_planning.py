@@ -28,7 +28,7 @@ import numpy as np
 
 from bt_envtool.errors import SkillError
 from bt_envtool.geometry import FloatArray, Validity
-from bt_envtool.robot import ARMS, ArmKinematics, JointGroup
+from bt_envtool.robot import ARMS, ArmKinematics, JointGroup, arms_floor_points
 from bt_envtool.skills.manipulation.arm_collision import ArmCollisionChecker
 from bt_envtool.skills.manipulation.arm_planning import ArmPlannerConfig, plan_arm_motion
 from bt_envtool.skills.manipulation.grasp_geometry import HandPoses, tool_pose
@@ -47,6 +47,9 @@ class GraspPlanningConfig:
         reach_speed: joint speed of the reach motions [rad/s] (fastest joint).
         ik_restarts: random IK restarts per pose.
         branch_tries: IK branches tried for a pre-grasp that can move in and lift.
+        narrow_choices: of the branches that also lower the object, this many are compared
+            and the one whose arm stands out least beside the base at the lift's end is
+            kept (the arms carry in that posture: the loaded robot's width).
         cartesian_step: resolution of straight-line hand paths [m].
         obstacle_margin: the object and support boxes grow by this for reaching [m].
         drop_height: tool height the hands lower the object to before releasing [m].
@@ -59,7 +62,8 @@ class GraspPlanningConfig:
 
     reach_speed: float = 0.8
     ik_restarts: int = 30
-    branch_tries: int = 8
+    branch_tries: int = 16
+    narrow_choices: int = 8
     cartesian_step: float = 0.01
     obstacle_margin: float = 0.02
     drop_height: float = 0.18
@@ -180,15 +184,23 @@ def pinch_branch(
     near a joint limit can reach the pre-grasp and then not move in; and the arm carries
     and drops with its posture at the lift's end, so a branch that lifts with a joint near
     a limit may not lower the object later. The solution nearest the arm's current posture
-    first, then ones near random postures; when no branch can also drop that low, the
-    first that can move in and lift (``lowers`` False: :func:`plan_drop` then releases as
-    low as it can). ``check`` validates the pre-grasp (collision-free against the object),
-    ``touch`` the move-in (the object's own edge exempt). Raises the last branch's
-    IKFailed when none moves in and lifts."""
+    first, then ones near random postures; of the first ``narrow_choices`` that also drop
+    that low, the one whose arm stands out least beside the base at the lift's end (the
+    arms carry in that posture, so it sets the loaded robot's width: for a 1.0 x 0.8 m
+    board the elbows stand 0.59 m from the base's axis in the narrowest of eight branches
+    and 0.71-0.74 m in the first; 1.54 m wide with them out, the loaded robot met a 1.54 m
+    door in generated gen_s1_0012); when no branch can also drop that low, the first that
+    can move in and lift (``lowers`` False: :func:`plan_drop` then releases as low as it
+    can). ``check`` validates the pre-grasp (collision-free against the object), ``touch``
+    the move-in (the object's own edge exempt). Raises the last branch's IKFailed when
+    none moves in and lifts."""
     lower, upper = kinematics.joint_limits(arm)
     last: SkillError | None = None
     fallback: PinchBranch | None = None
+    lowering: list[tuple[float, PinchBranch]] = []
     for attempt in range(c.branch_tries):
+        if len(lowering) >= c.narrow_choices:
+            break
         seed = np.asarray(current, dtype=float)
         if attempt:
             lo, hi = np.where(np.isfinite(lower), lower, -np.pi), np.where(np.isfinite(upper), upper, np.pi)
@@ -224,10 +236,16 @@ def pinch_branch(
             continue
         try:
             _lower_and_retract(kinematics, arm, lift[-1], hands.lift[arm], c.drop_height, torso, c)
-            return PinchBranch(pre, move_in, lift, True)
         except SkillError as exc:
             _log.debug("%s: pinch branch %d cannot lower the object to the drop height: %s", arm.value, attempt, exc)
             fallback = fallback or PinchBranch(pre, move_in, lift, False)
+            continue
+        out = float(np.abs(arms_floor_points(kinematics, {arm: lift[-1]}, torso)[:, 1]).max())
+        lowering.append((out, PinchBranch(pre, move_in, lift, True)))
+    if lowering:
+        out, best = min(lowering, key=lambda t: t[0])  # the first of equals: deterministic
+        _log.debug("%s: of %d pinch branches the arm stands out %.2f m at the narrowest", arm.value, len(lowering), out)
+        return best
     if fallback is not None:
         _log.info("%s: no pinch branch lowers the object to %.2f m; keeping one that lifts", arm.value, c.drop_height)
         return fallback

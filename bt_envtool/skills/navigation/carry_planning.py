@@ -32,7 +32,6 @@ import numpy as np
 
 from bt_envtool.errors import GoalOccupied, NoPathFound, PlanningTimeout, StartOccupied, UnreachableDropPose
 from bt_envtool.geometry import BoolGrid, FloatArray, Pose2D
-from bt_envtool.robot import ArmKinematics, JointGroup
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.footprint import Footprint, footprint_cells, pose_is_free
 from bt_envtool.skills.navigation.footprint_planner import plan_footprint, start_lattice_poses
@@ -206,26 +205,9 @@ def _carry_route(
     return CarryRoute(poses=poses, footprint=footprint, load_exempt=exempt)
 
 
-def arms_floor_points(kinematics: ArmKinematics, arm_q: dict[JointGroup, FloatArray], torso: float) -> FloatArray:
-    """The xy [m] (N, 2), base frame, of every vertex of the arms' collision hulls at the
-    joint positions ``arm_q`` (per arm group) and ``torso`` [m]: the arms' shadow on the
-    floor. Holding a wide object, the elbows stand out beside the base and the object."""
-    out = []
-    for group, q in arm_q.items():
-        poses = kinematics.link_poses(group, np.asarray(q, dtype=float), torso)
-        for link, hulls in kinematics.link_hulls(group).items():
-            pose = poses.get(link)
-            if pose is None:
-                continue
-            for vertices in hulls:
-                v = np.asarray(vertices, dtype=float)
-                out.append(v @ pose[:3, :3].T[:, :2] + pose[:2, 3])
-    return np.vstack(out) if out else np.zeros((0, 2))
-
-
 def loaded_outline(load: FloatArray, arm_points: FloatArray | None = None) -> FloatArray:
     """The convex outline (counter-clockwise, base frame [m]) of the load's polygon and the
-    arms holding it (``arm_points``: :func:`arms_floor_points`): the part of the loaded
+    arms holding it (``arm_points``: :func:`bt_envtool.robot.arms_floor_points`): the part of the loaded
     footprint above the floor, beside the base body."""
     points = load if arm_points is None or len(arm_points) == 0 else np.vstack([load, arm_points])
     return convex_hull_xy(points)

@@ -10,13 +10,12 @@ import pytest
 
 from bt_envtool.errors import NoPathFound, UnreachableDropPose
 from bt_envtool.geometry import Pose2D, rectangle_corners
-from bt_envtool.robot import CameraFrame, CameraIntrinsics
+from bt_envtool.robot import CameraFrame, CameraIntrinsics, arms_floor_points
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.footprint import footprint_cells, loaded_base, pose_is_free
 from bt_envtool.skills.map.grid import GridSpec
 from bt_envtool.skills.map.static_map import rasterise_convex
 from bt_envtool.skills.navigation.carry_planning import (
-    arms_floor_points,
     chord_length,
     load_polygon,
     loaded_outline,
