@@ -177,8 +177,10 @@ class Dock(RobotBehaviour):
     :func:`~bt_envtool.skills.manipulation.grasp_stance.choose_stance`).
 
     Failure codes: ``manipulation_timeout`` (not docked within ``budget_s`` of simulated
-        time); ``invalid_candidate`` (verdict ``no_stance``: something, or floor still not
-        seen, stands where the base would go).
+        time); ``invalid_candidate`` (verdict ``no_stance``: something stands where the base
+        would go); ``path_blocked`` when only floor not seen yet does (a failed grasp, not a
+        verdict on the object: the retry plans the stance again with what was seen since;
+        generated gen_s1_0017 excluded its only board for floor 0.12 m beyond its end).
     """
 
     def __init__(self, name: str = "Dock", speed: float = 0.15, budget_s: float = 30.0) -> None:
@@ -196,11 +198,12 @@ class Dock(RobotBehaviour):
             keys.COSTMAP,
         )
         self._blocked: str | None = None
+        self._unseen_only = False
 
     def initialise(self) -> None:
         stance: GraspStance = self.read(keys.STANCE)
         pose: Pose2D = self.read(keys.BASE_POSE)
-        self._blocked = None
+        self._blocked, self._unseen_only = None, False
         target = current_target(self)
         if target is not None:
             costmap: LayeredCostmap = self.read(keys.COSTMAP)
@@ -210,10 +213,13 @@ class Dock(RobotBehaviour):
                 self._blocked = dock_blocker(
                     costmap, box, GraspStance(stance.base_pose, pose, stance.object_ahead), exempt
                 )
+                self._unseen_only = straight_move_clear(costmap, pose, stance.base_pose, exempt, unscanned_blocks=False)
         self.follower.start([pose, stance.base_pose], final_yaw=stance.base_pose.yaw)
         self._started = self.robot.time
 
     def update(self) -> Status:
+        if self._blocked is not None and self._unseen_only:  # not the object's fault: plan again
+            return self.fail(ErrorCode.PATH_BLOCKED, f"the dock crosses floor not seen yet ({self._blocked})")
         if self._blocked is not None:
             return self.fail_from(InvalidCandidate(f"the dock is blocked ({self._blocked})", verdict="no_stance"))
         if self.robot.time - self._started > self.budget_s:

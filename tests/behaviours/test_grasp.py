@@ -122,3 +122,15 @@ def test_dock_refuses_a_dock_that_turned_out_blocked_and_says_by_what() -> None:
     assert error.code == ErrorCode.INVALID_CANDIDATE and error.verdict == "no_stance"
     assert "the dock is blocked (an obstacle" in error.message
     assert robot.base_pose().distance_to(stance.approach_pose) < 0.01  # it did not drive into it
+
+
+def test_a_dock_over_floor_not_seen_yet_is_a_failed_grasp_not_a_verdict_on_the_object() -> None:
+    # Generated gen_s1_0017 excluded its only board for floor 0.12 m beyond its end that
+    # the robot had not seen yet; the retry plans the stance again with what it saw since.
+    dock, robot, services, stance = _docking(None)
+    services.costmap.scanned[services.costmap.grid.world_to_cell(2.45, 2.0)] = False
+    assert tick(dock, robot, services) == Status.FAILURE
+    error = writer(keys.ERROR).get(keys.ERROR)
+    assert error.code == ErrorCode.PATH_BLOCKED and error.verdict is None
+    assert "floor not seen yet" in error.message
+    assert robot.base_pose().distance_to(stance.approach_pose) < 0.01
