@@ -104,7 +104,7 @@ def test_of_the_pinch_branches_the_arms_carry_in_the_one_that_stands_out_least(
     hands = hand_poses(box, grasp_stance(box, 0.0, GraspConfig()).base_pose)
 
     def out(choices: int) -> list[float]:
-        config = GraspPlanningConfig(narrow_choices=choices)
+        config = GraspPlanningConfig(narrow_choices=choices, branch_tries=16)
         widths = []
         for arm in ARMS:
             b = pinch_branch(kin, arm, hands, 0.0, ready[arm], _free, _free, np.random.default_rng(0), config)
@@ -112,7 +112,7 @@ def test_of_the_pinch_branches_the_arms_carry_in_the_one_that_stands_out_least(
             widths.append(float(np.abs(arms_floor_points(kin, {arm: b.lift[-1]}, 0.0)[:, 1]).max()))
         return widths
 
-    first, chosen = out(1), out(GraspPlanningConfig().narrow_choices)
+    first, chosen = out(1), out(8)  # (not the default yet: see GraspPlanningConfig.narrow_choices)
     assert all(c <= f + 1e-9 for c, f in zip(chosen, first, strict=True))
     assert max(first) > 0.7 and max(chosen) < 0.62, (first, chosen)
 

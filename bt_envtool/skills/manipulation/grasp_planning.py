@@ -49,7 +49,11 @@ class GraspPlanningConfig:
         branch_tries: IK branches tried for a pre-grasp that can move in and lift.
         narrow_choices: of the branches that also lower the object, this many are compared
             and the one whose arm stands out least beside the base at the lift's end is
-            kept (the arms carry in that posture: the loaded robot's width).
+            kept (the arms carry in that posture: the loaded robot's width). 1 (the first)
+            by default: with 8 (and ``branch_tries`` 16) the loaded robot is ~0.25 m
+            narrower, but the regrasp e2e run (tests/e2e/data/regrasp_corridor.yaml) then
+            chose a put-down place whose carry ends path_blocked before floor it never
+            sees, and did not reach the goal (measured 2026-12-15; cause not traced).
         cartesian_step: resolution of straight-line hand paths [m].
         obstacle_margin: the object and support boxes grow by this for reaching [m].
         drop_height: tool height the hands lower the object to before releasing [m].
@@ -62,8 +66,8 @@ class GraspPlanningConfig:
 
     reach_speed: float = 0.8
     ik_restarts: int = 30
-    branch_tries: int = 16
-    narrow_choices: int = 8
+    branch_tries: int = 8
+    narrow_choices: int = 1
     cartesian_step: float = 0.01
     obstacle_margin: float = 0.02
     drop_height: float = 0.18

@@ -50,11 +50,13 @@ class CarryRoute:
             a turn in place is a run of poses at one position); the last is the drop pose.
         footprint: the loaded footprint it was planned for (margin included).
         load_exempt: the cells the load may pass above (None: none).
+        over_seen_floor: planned with the wheels on seen floor only (``seen_floor_first``).
     """
 
     poses: tuple[Pose2D, ...]
     footprint: Footprint
     load_exempt: BoolGrid | None = field(default=None, compare=False)
+    over_seen_floor: bool = False
 
     @property
     def length_m(self) -> float:
@@ -158,7 +160,7 @@ def plan_carry_route(
         except (StartOccupied, UnreachableDropPose, NoPathFound, PlanningTimeout) as exc:
             _log.debug("no carry route over seen floor (%s): over unscanned floor then", exc)
         else:
-            return route
+            return replace(route, over_seen_floor=True)
     return _carry_route(costmap, start, goal, footprint, config, load_exempt, back_out)
 
 

@@ -17,7 +17,9 @@ over the support's centre. A place is taken when
    reaches the drop pose at the crossing's heading;
 3. the bare robot can walk from the put-down pose to that stance's approach pose.
 
-Places are ranked by the total path length (the carry there, the walk, the carry on).
+Places are ranked by whether the carry there keeps the wheels on seen floor (the robot
+drives it looking at the load, often backwards), then by the total path length (the carry
+there, the walk, the carry on).
 One plan, found by search; nothing about a particular building.
 
 Pure. Units: metres, radians; world frame.
@@ -207,7 +209,7 @@ def find_regrasp(
                 plan = _try_place(costmap, start, support, object_pose, exempt, stances_for, search, tally)
                 tried.append(object_pose)
                 if plan is not None:
-                    if best is None or plan.length_m < best.length_m:
+                    if best is None or _rank(plan) < _rank(best):
                         best = plan
                     break
                 if len(tried) >= search.tries_per_heading:
@@ -285,7 +287,9 @@ def _try_place(
         return None
     stance, carry = carry_on
     try:
-        put_down = plan_carry_route(costmap, start, down, s.footprint, s.planner, load_exempt=there_exempt)
+        put_down = plan_carry_route(  # the route driven: over seen floor where it can (as PlanCarry's)
+            costmap, start, down, s.footprint, s.planner, load_exempt=there_exempt, seen_floor_first=True
+        )
     except SkillError as exc:
         _log.debug("regrasp at (%.2f, %.2f): no carry there: %s", object_pose.x, object_pose.y, exc)
         tally["no_carry_there"] += 1
@@ -295,6 +299,12 @@ def _try_place(
         tally["no_walk"] += 1
         return None
     return RegraspPlan(support, object_pose, put_down, stance, walk, carry, s.object_size)
+
+
+def _rank(plan: RegraspPlan) -> tuple[bool, float]:
+    """Places whose carry there keeps the wheels on seen floor first (the robot drives it
+    looking at the load: floor not seen before may never be), then the shortest in all."""
+    return (not plan.put_down.over_seen_floor, plan.length_m)
 
 
 def _best_carry_on(
