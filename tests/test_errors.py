@@ -47,6 +47,7 @@ REPORTED_STRINGS = {
     "affordance_failed",
     "query_unsatisfiable",
     "no_placement",
+    "no_suitable_candidate",
     "no_target",
     "no_held_object",
     "unreachable_goal",

@@ -210,30 +210,7 @@ def pinch_branch(
             lo, hi = np.where(np.isfinite(lower), lower, -np.pi), np.where(np.isfinite(upper), upper, np.pi)
             seed = rng.uniform(lo, hi)
         try:
-            pre = solve_ik(
-                kinematics,
-                arm,
-                hands.pregrasp[arm],
-                torso,
-                seed=seed,
-                rng=rng,
-                restarts=c.ik_restarts,
-                is_valid=check,
-                prefer_near=seed,
-            )
-            move_in = cartesian_path(
-                kinematics,
-                arm,
-                pre,
-                hands.pregrasp[arm],
-                hands.grasp[arm],
-                torso,
-                step=c.cartesian_step,
-                is_valid=touch,
-            )
-            lift = cartesian_path(
-                kinematics, arm, move_in[-1], hands.grasp[arm], hands.lift[arm], torso, step=c.cartesian_step
-            )
+            pre, move_in, lift = _pinch_motion(kinematics, arm, hands, torso, seed, check, touch, rng, c)
         except SkillError as exc:
             last = exc
             _log.debug("%s: pinch branch %d rejected: %s", arm.value, attempt, exc)
@@ -255,6 +232,37 @@ def pinch_branch(
         return fallback
     assert last is not None
     raise last
+
+
+def _pinch_motion(
+    kinematics: ArmKinematics,
+    arm: JointGroup,
+    hands: HandPoses,
+    torso: float,
+    seed: FloatArray,
+    check: Validity,
+    touch: Validity,
+    rng: np.random.Generator,
+    c: GraspPlanningConfig,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """One IK branch of :func:`pinch_branch`: the pre-grasp near ``seed``, the straight move
+    in and the lift (SkillError when one of them does not exist)."""
+    pre = solve_ik(
+        kinematics,
+        arm,
+        hands.pregrasp[arm],
+        torso,
+        seed=seed,
+        rng=rng,
+        restarts=c.ik_restarts,
+        is_valid=check,
+        prefer_near=seed,
+    )
+    move_in = cartesian_path(
+        kinematics, arm, pre, hands.pregrasp[arm], hands.grasp[arm], torso, step=c.cartesian_step, is_valid=touch
+    )
+    lift = cartesian_path(kinematics, arm, move_in[-1], hands.grasp[arm], hands.lift[arm], torso, step=c.cartesian_step)
+    return pre, move_in, lift
 
 
 def plan_drop(
