@@ -341,10 +341,16 @@ class VerifyGrasp(RobotBehaviour):
     """
 
     def __init__(
-        self, name: str = "VerifyGrasp", frames: int = 2, min_rise: float = 0.03, max_pitch_deg: float = 5.0
+        self,
+        name: str = "VerifyGrasp",
+        frames: int = 2,
+        min_rise: float = 0.03,
+        max_pitch_deg: float = 5.0,
+        grasp: GraspConfig | None = None,
     ) -> None:
         super().__init__(name)
         self.frames, self.min_rise, self.max_pitch_deg = frames, min_rise, max_pitch_deg
+        self.grasp = grasp or GraspConfig()  # where the hands hold it (GraspObject's config)
         self.reads(keys.HELD, keys.FRAME, keys.FRAME_SEQ, keys.BASE_POSE)
         self.writes(keys.SLIPS)
         self._start_seq = 0
@@ -367,7 +373,7 @@ class VerifyGrasp(RobotBehaviour):
             return self.fail_from(GraspFailed("the camera does not see the object in the hands"))
         rise, box = view.far_top_z - held.candidate.top_height, held.box_base
         lift = box.center[2] + box.size[2] / 2 - held.candidate.top_height
-        need = min_far_end_rise(box.size[0], lift, GraspConfig().grip_along, self.max_pitch_deg, self.min_rise)
+        need = min_far_end_rise(box.size[0], lift, self.grasp.grip_along, self.max_pitch_deg, self.min_rise)
         if rise < need:  # the fingers hold it, but it slid or pitched in them
             self.increment(keys.SLIPS)
             why = f"the object's far end rose {rise:.2f} m, less than {need:.2f} m: it slid or pitched in the grip"

@@ -117,13 +117,20 @@ def test_inverse_affordance_asks_for_a_bridge_longer_than_the_hole_and_wider_tha
     assert writer(keys.ATTEMPTS_PER_OBSTRUCTION).get(keys.ATTEMPTS_PER_OBSTRUCTION) == {1: 1}
 
 
-def test_suitable_candidate_known_picks_the_fitting_object() -> None:
+def _judging() -> tuple[FakeRobot, Services, SuitableCandidateKnown]:
+    """A robot before a blocked plan, the query made (InverseAffordance ticked), and a
+    SuitableCandidateKnown? set up to judge the candidates a test then writes."""
     robot, services = FakeRobot(START), services_for()
     _blocked_plan(services)
     affordance, known = InverseAffordance(), SuitableCandidateKnown()
     setup(affordance, robot, services)
     setup(known, robot, services)
     affordance.tick_once()
+    return robot, services, known
+
+
+def test_suitable_candidate_known_picks_the_fitting_object() -> None:
+    *_, known = _judging()
     client = writer(keys.CANDIDATES, keys.BASE_POSE, keys.EXCLUDED_CANDIDATES)
     client.set(keys.BASE_POSE, START)
     client.set(keys.CANDIDATES, [_candidate(1, 0.5, 0.45), _candidate(2, 0.35, 0.35)])
@@ -144,12 +151,7 @@ def _verdicts() -> dict[int, keys.Verdict]:
 
 
 def test_every_judged_candidate_gets_a_verdict_with_the_numbers() -> None:
-    robot, services = FakeRobot(START), services_for()
-    _blocked_plan(services)
-    affordance, known = InverseAffordance(), SuitableCandidateKnown()
-    setup(affordance, robot, services)
-    setup(known, robot, services)
-    affordance.tick_once()
+    *_, known = _judging()
     need = writer(keys.QUERY).get(keys.QUERY).min_length
     client = writer(keys.CANDIDATES, keys.BASE_POSE)
     client.set(keys.BASE_POSE, START)
@@ -166,12 +168,7 @@ def test_every_judged_candidate_gets_a_verdict_with_the_numbers() -> None:
 
 
 def test_an_object_already_placed_is_never_chosen_again() -> None:
-    robot, services = FakeRobot(START), services_for()
-    _blocked_plan(services)
-    affordance, known = InverseAffordance(), SuitableCandidateKnown()
-    setup(affordance, robot, services)
-    setup(known, robot, services)
-    affordance.tick_once()
+    *_, known = _judging()
     placed_here = rectangle_corners((3.05, 2.0), (0.9, 0.7), 0.0)
     client = writer(keys.CANDIDATES, keys.BASE_POSE, keys.PLACEMENTS)
     client.set(keys.BASE_POSE, START)
@@ -299,12 +296,7 @@ def test_a_carry_without_a_route_is_retried_and_a_task_without_a_path_is_not(cod
 def test_a_board_lying_on_the_floor_is_never_chosen_and_says_why() -> None:
     # The PR2 cannot pinch a thin board off the floor: choosing one would fail at once and
     # use up one of the obstruction's tool-use attempts (a generated building lost two so).
-    robot, services = FakeRobot(START), services_for()
-    _blocked_plan(services)
-    affordance, known = InverseAffordance(), SuitableCandidateKnown()
-    setup(affordance, robot, services)
-    setup(known, robot, services)
-    affordance.tick_once()
+    robot, services, known = _judging()
     client = writer(keys.CANDIDATES, keys.BASE_POSE)
     client.set(keys.BASE_POSE, START)
     flat = dataclasses.replace(

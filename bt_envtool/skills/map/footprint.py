@@ -200,6 +200,16 @@ def footprint_cells(grid: GridSpec, polygon: FloatArray, pose: Pose2D) -> tuple[
     return rows.ravel()[inside], cols.ravel()[inside]
 
 
+def footprint_mask(grid: GridSpec, polygon: FloatArray, poses: Sequence[Pose2D]) -> BoolGrid:
+    """The grid's cells a convex base-frame polygon [m] overlaps at any of ``poses``."""
+    out = np.zeros(grid.shape, dtype=bool)
+    for pose in poses:
+        rows, cols = footprint_cells(grid, polygon, pose)
+        ok = (rows >= 0) & (rows < grid.height) & (cols >= 0) & (cols < grid.width)
+        out[rows[ok], cols[ok]] = True
+    return out
+
+
 def _any_true(mask: BoolGrid, rows: NDArray[np.intp], cols: NDArray[np.intp]) -> bool:
     """Whether any of the cells is True in ``mask`` or lies outside it."""
     h, w = mask.shape

@@ -33,7 +33,7 @@ import numpy as np
 from bt_envtool.errors import GoalOccupied, NoPathFound, PlanningTimeout, StartOccupied, UnreachableDropPose
 from bt_envtool.geometry import BoolGrid, FloatArray, Pose2D
 from bt_envtool.skills.map.costmap import LayeredCostmap
-from bt_envtool.skills.map.footprint import Footprint, footprint_cells, pose_is_free
+from bt_envtool.skills.map.footprint import Footprint, footprint_mask, pose_is_free
 from bt_envtool.skills.navigation.footprint_planner import plan_footprint, start_lattice_poses
 from bt_envtool.skills.navigation.planner_types import PlannerConfig
 from bt_envtool.skills.perception.polygons import convex_hull_xy
@@ -92,14 +92,10 @@ def _settle_start(
     grid = out.grid
     exempt = np.zeros(grid.shape, dtype=bool) if load_exempt is None else load_exempt.copy()
     poses = start_lattice_poses(grid, start, config.headings)
-    for pose in poses:
-        for i, part in enumerate(footprint.parts()):
-            rows, cols = footprint_cells(grid, part, pose)
-            ok = (rows >= 0) & (rows < grid.height) & (cols >= 0) & (cols < grid.width)
-            if i == 0:
-                out.obstacles[rows[ok], cols[ok]] = False
-            else:
-                exempt[rows[ok], cols[ok]] = True
+    body, *load = footprint.parts()
+    out.obstacles &= ~footprint_mask(grid, body, poses)
+    for part in load:
+        exempt |= footprint_mask(grid, part, poses)
     return out, exempt
 
 
@@ -148,11 +144,10 @@ def plan_carry_route(
     """
     config = carry_config(planner, footprint)
     if seen_floor_first and not config.unscanned_is_lethal:
-        seen = costmap.copy()
-        for pose in start_lattice_poses(seen.grid, start, config.headings):  # the floor it stands on
-            rows, cols = footprint_cells(seen.grid, footprint.parts()[0], pose)
-            ok = (rows >= 0) & (rows < seen.grid.height) & (cols >= 0) & (cols < seen.grid.width)
-            seen.scanned[rows[ok], cols[ok]] = True
+        seen = costmap.copy()  # the floor it stands on counts as seen
+        seen.scanned |= footprint_mask(
+            seen.grid, footprint.parts()[0], start_lattice_poses(seen.grid, start, config.headings)
+        )
         try:
             route = _carry_route(
                 seen, start, goal, footprint, replace(config, unscanned_is_lethal=True), load_exempt, back_out

@@ -44,7 +44,7 @@ from bt_envtool.skills.map.grid import GridSpec
 from bt_envtool.skills.navigation.footprint_space import FootprintSpace, build_footprint_space
 from bt_envtool.skills.navigation.heading_smoothing import path_from_states
 from bt_envtool.skills.navigation.lattice_heuristic import entry_bounds, geodesic_to_goal
-from bt_envtool.skills.navigation.lattice_search import MoveCosts, SearchResult, lattice_astar, move_masks
+from bt_envtool.skills.navigation.lattice_search import MoveCosts, SearchResult, lattice_astar, move_masks, shifted
 from bt_envtool.skills.navigation.planner_types import PlannerConfig, RelaxedPath
 
 logger = logging.getLogger(__name__)
@@ -342,20 +342,9 @@ def _pivot_jumps(space: FootprintSpace, clear: NDArray[np.bool_]) -> list[tuple[
         for k in range(kk):
             dr, dc = space.pivots.moves[di][k]
             from_ok = ~space.pivots.blocked[di, k] & clear[k]
-            landing = _shift_to(from_ok, dr, dc) & clear[(k + d) % kk]
+            landing = shifted(from_ok, -dr, -dc) & clear[(k + d) % kk]  # arrives at cell + (dr, dc)
             arrive[(dr, dc)] = arrive[(dr, dc)] | landing if (dr, dc) in arrive else landing
     return [(dr, dc, mask) for (dr, dc), mask in arrive.items()]
-
-
-def _shift_to(a: NDArray[np.bool_], dr: int, dc: int) -> NDArray[np.bool_]:
-    """``out[r + dr, c + dc] = a[r, c]``, False where nothing lands (2-D)."""
-    h, w = a.shape
-    out = np.zeros_like(a)
-    rs, re = max(0, dr), min(h, h + dr)
-    cs, ce = max(0, dc), min(w, w + dc)
-    if rs < re and cs < ce:
-        out[rs:re, cs:ce] = a[rs - dr : re - dr, cs - dc : ce - dc]
-    return out
 
 
 def _penalised_search(

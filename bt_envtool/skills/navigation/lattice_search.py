@@ -97,7 +97,7 @@ def _move_tables(
     return tuple(tables)
 
 
-def _shifted(a: NDArray[np.bool_], dr: int, dc: int) -> NDArray[np.bool_]:
+def shifted(a: NDArray[np.bool_], dr: int, dc: int) -> NDArray[np.bool_]:
     """``out[r, c] = a[r + dr, c + dc]``, False outside ``a`` (2-D)."""
     h, w = a.shape
     out = np.zeros_like(a)
@@ -134,7 +134,7 @@ def move_masks(
         for di, d in enumerate((1, -1)):
             for k in range(kk):
                 dr, dc = pivots.moves[di][k]
-                ok = ~pivots.blocked[di, k] & _shifted(allowed[(k + d) % kk], dr, dc)
+                ok = ~pivots.blocked[di, k] & shifted(allowed[(k + d) % kk], dr, dc)
                 masks[k] |= ok.astype(np.uint16) << (10 + di)
         return masks
     period = _period(allowed, free, sweep_free)

@@ -37,7 +37,7 @@ import numpy as np
 from bt_envtool.errors import GoalOccupied, NoPathFound, ObstaclesBlockTheWay, StartOccupied
 from bt_envtool.geometry import Pose2D
 from bt_envtool.skills.map.costmap import LayeredCostmap
-from bt_envtool.skills.map.footprint import Footprint, footprint_cells
+from bt_envtool.skills.map.footprint import Footprint, footprint_mask
 from bt_envtool.skills.navigation.configuration_space import build_config_space
 from bt_envtool.skills.navigation.footprint_planner import space_for, start_lattice_poses
 from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, RelaxedPath, plan_relaxed
@@ -138,14 +138,13 @@ def _clear_under(costmap: LayeredCostmap, footprint: Footprint, pose: Pose2D, he
     :func:`~bt_envtool.skills.navigation.footprint_planner.start_lattice_poses`) are seen
     free floor (no map, no obstacle): the robot stands there."""
     out = costmap.copy()
-    for p in start_lattice_poses(out.grid, pose, headings):
-        for part in footprint.parts():
-            rows, cols = footprint_cells(out.grid, part, p)
-            ok = (rows >= 0) & (rows < out.grid.height) & (cols >= 0) & (cols < out.grid.width)
-            rows, cols = rows[ok], cols[ok]
-            out.static[rows, cols] = False
-            out.obstacles[rows, cols] = False
-            out.scanned[rows, cols] = True
+    poses = start_lattice_poses(out.grid, pose, headings)
+    under = np.zeros(out.grid.shape, dtype=bool)
+    for part in footprint.parts():
+        under |= footprint_mask(out.grid, part, poses)
+    out.static &= ~under
+    out.obstacles &= ~under
+    out.scanned |= under
     return out
 
 
