@@ -251,8 +251,10 @@ class PlanCarry(RobotBehaviour):
 class CarryToCrossing(RobotBehaviour):
     """Drive the carry route with the guarded follower, holding the route's headings and
     checking the loaded footprint ahead, while watching the object: the fingers every tick, the camera every frame
-    (paper V-B's slips). The head looks past the load's far end, or at unscanned floor
-    that stops the base (over the board: the floor ~2.5 m ahead shows above its far edge).
+    (paper V-B's slips). The head looks at unscanned floor the base will need along the
+    route (where it stops before it, or before it gets there: carried backwards, the
+    route's floor is behind the camera), else past the load's far end (over the board: the
+    floor ~2.5 m ahead shows above its far edge).
 
     Inputs: /manipulation/carry_route, /manipulation/held, /map/costmap,
         /perception/base_pose, /perception/base_velocity, /perception/frame,
@@ -308,19 +310,19 @@ class CarryToCrossing(RobotBehaviour):
             self.robot.time,
         )
         self.robot.set_base_velocity(cmd.vx, cmd.vy, cmd.wz)
-        if cmd.blocking_xy is not None:
-            look_at(self, pose, (cmd.blocking_xy[0], cmd.blocking_xy[1], 0.0))
-            if cmd.timed_out:
-                stop_base(self.robot)
-                x, y = cmd.blocking_xy
-                return self.fail(
-                    ErrorCode.PATH_BLOCKED,
-                    f"unscanned floor at ({x:.2f}, {y:.2f}) stayed "
-                    f"unseen for {self.guard.blocked_timeout_s:.0f} s while carrying",
-                )
+        if cmd.look_xy is not None:  # floor it must see: stopped before it, or further along
+            look_at(self, pose, (cmd.look_xy[0], cmd.look_xy[1], 0.0))
         else:
             far = pose.to_world((held.box_base.center[0] + held.box_base.size[0] / 2 + 1.0, 0.0))
             look_at(self, pose, (float(far[0]), float(far[1]), 0.0))
+        if cmd.blocking_xy is not None and cmd.timed_out:
+            stop_base(self.robot)
+            x, y = cmd.blocking_xy
+            return self.fail(
+                ErrorCode.PATH_BLOCKED,
+                f"unscanned floor at ({x:.2f}, {y:.2f}) stayed "
+                f"unseen for {self.guard.blocked_timeout_s:.0f} s while carrying",
+            )
         if cmd.done:
             stop_base(self.robot)
             self.feedback_message = "at the drop pose"

@@ -23,7 +23,7 @@ from bt_envtool.behaviours.navigation import DEFAULT_PLANNER
 from bt_envtool.errors import ErrorCode
 from bt_envtool.geometry import Pose2D
 from bt_envtool.skills.map.costmap import give_up_unseen
-from bt_envtool.skills.map.footprint import Footprint, bare_base
+from bt_envtool.skills.map.footprint import Footprint, bare_base, footprint_mask
 from bt_envtool.skills.navigation.guarded_following import GuardConfig, GuardedFollower
 from bt_envtool.skills.navigation.path_following import FollowerConfig
 from bt_envtool.skills.navigation.replanning import remaining_path_problem
@@ -115,12 +115,21 @@ class FollowPath(RobotBehaviour):
         if cmd.timed_out:
             stop_base(self.robot)
             # What it could not see in all that time is blocked for the plans that follow.
-            if give_up_unseen(self.services.costmap, (x, y), self.give_up_radius):
+            costmap = self.services.costmap
+            row, col = costmap.grid.world_to_cell(x, y)
+            if costmap.static[row, col] or costmap.obstacles[row, col]:
+                what = f"an obstacle at ({x:.2f}, {y:.2f}) blocked the path for {self.guard.blocked_timeout_s:.0f} s"
+                return self.fail(ErrorCode.PATH_BLOCKED, what)
+            # Not under the robot, nor under it moved to its cell's centre (where plans start).
+            row, col = costmap.grid.world_to_cell(pose.x, pose.y)
+            centre = Pose2D(*costmap.grid.cell_to_world(row, col), pose.yaw)
+            under = footprint_mask(costmap.grid, self.guard.footprint.parts()[0], (pose, centre))
+            if give_up_unseen(costmap, (x, y), self.give_up_radius, stands_on=under):
                 self.increment(keys.MAP_VERSION)
             return self.fail(
                 ErrorCode.PATH_BLOCKED,
                 f"unscanned floor at ({x:.2f}, {y:.2f}) stayed unseen for {self.guard.blocked_timeout_s:.0f} s "
-                f"(unscanned floor within {self.give_up_radius:.2f} m of it taken as blocked)",
+                f"(unscanned floor within {self.give_up_radius:.2f} m of it, not under the robot, taken as blocked)",
             )
         self.feedback_message = f"looking at unscanned floor at ({x:.2f}, {y:.2f})"
         return Status.RUNNING

@@ -13,6 +13,7 @@ from bt_envtool.errors import ErrorCode
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import JointGroup
 from bt_envtool.services import Services
+from bt_envtool.skills.map.footprint import bare_base, footprint_mask
 from tests.behaviours.fakes import FakeRobot, scan_everything, services_for, setup, task, tick, writer
 
 START = Pose2D(1.0, 2.0, 0.0)
@@ -102,3 +103,24 @@ def test_path_still_valid_fails_when_an_obstacle_lands_on_the_path_ahead() -> No
     client.set(keys.BASE_POSE, Pose2D(4.0, 2.0))  # past it: the rest of the path is fine
     client.set(keys.PLAN_VERSION, 2)
     assert guard(client)
+
+
+def test_floor_given_up_beside_the_robot_leaves_the_floor_under_it_free() -> None:
+    """The robot starts on floor it never saw; the unscanned cell that stops it lies beside
+    its square. Giving that floor up (a radius round the cell) must not put obstacles under
+    the robot: hemmed in by them, the planner freed its start, planned the same turn into the
+    cell and the follower stopped before it again (generated gen_s1_0022: 44 times, until
+    the time limit)."""
+    robot, services = FakeRobot(START), services_for()
+    scan_everything(services)
+    costmap = services.costmap
+    xs, ys = costmap.grid.cell_centers()
+    costmap.scanned[(np.abs(xs - START.x) < 0.8) & (np.abs(ys - START.y) < 0.8)] = False  # around the start
+    follow = _follow(robot, services, _path((1.0, 2.0), (3.0, 2.0)), blocked_timeout_s=2.0, give_up_radius=0.5)
+    for _ in range(200):
+        if tick(follow, robot, services) != Status.RUNNING:
+            break
+    assert follow.status == Status.FAILURE and "taken as blocked" in writer(keys.ERROR).get(keys.ERROR).message
+    pose = robot.base_pose()
+    under = footprint_mask(costmap.grid, bare_base().parts()[0], (pose,))
+    assert costmap.obstacles.any() and not costmap.obstacles[under].any()

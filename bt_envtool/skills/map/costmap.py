@@ -102,16 +102,22 @@ def rasterise_obstructions(costmap: LayeredCostmap, reported: Sequence[ReportedO
     costmap.obstructions[:] = layer
 
 
-def give_up_unseen(costmap: LayeredCostmap, xy: tuple[float, float], radius: float) -> int:
+def give_up_unseen(
+    costmap: LayeredCostmap, xy: tuple[float, float], radius: float, stands_on: BoolGrid | None = None
+) -> int:
     """Mark the unscanned, unmapped cells within ``radius`` [m] of ``xy`` as seen obstacles
     (in place) and return how many: floor the robot looked at for its whole patience and
     still could not see (under an object's overhang, at a wall's foot) is treated as
     blocked, so that the next plans go round it instead of waiting before it again
     (generated gen_s1_0006: 31 exploration paths, each given up after 20 s before the same
-    two cells). Floor points seen there later clear the cells as any seen obstacle."""
+    two cells). Floor points seen there later clear the cells as any seen obstacle. The
+    ``stands_on`` cells (under the robot) are floor and stay as they are: an obstacle
+    under the robot would hem it in (generated gen_s1_0022, the cell beside its start)."""
     grid = costmap.grid
     xs, ys = grid.cell_centers()
     near = np.hypot(xs - xy[0], ys - xy[1]) <= radius + 0.5 * grid.resolution
     cells = near & ~costmap.known() & ~costmap.static & ~costmap.obstacles
+    if stands_on is not None:
+        cells &= ~stands_on
     costmap.obstacles |= cells
     return int(cells.sum())

@@ -12,8 +12,11 @@ Each control tick :meth:`GuardedFollower.step`:
 2. asks the :class:`~bt_envtool.skills.navigation.path_following.PathFollower` for the twist,
    braking to stop short of the first lethal cell when there is one;
 3. says where the head should look: at that cell (the robot must see it before it may go
-   on), else ``look_ahead`` [m] further along the path (None when not configured: the
-   caller chooses, e.g. past a carried load);
+   on); else at the first unscanned floor the base will reach within ``preview`` [m] along
+   the path (seen before the base gets there, it need not stop for it: carrying backwards,
+   the floor where it is going is never ahead of the camera); else ``look_ahead`` [m]
+   further along the path (None when not configured: the caller chooses, e.g. past a
+   carried load);
 4. turns the standing base towards a blocking cell far off its heading (the head camera
    cannot see the floor beside the base past the tucked arms), when ``turn_to_look`` is set;
 5. crawls onto a placed object: where the wheels' support (grown by ``crawl_lead``) will
@@ -55,9 +58,18 @@ class GuardConfig:
         blocked_timeout_s: simulated time [s] the base may stand at unscanned floor.
         look_ahead: the head looks this far [m] along the path when the way is clear;
             None: the step gives no look target then.
+        preview: the head looks at the first unscanned floor the base (without a load:
+            a load may pass above unscanned floor) reaches within this distance [m] along
+            the path, before it has to stop for it; None: it is not looked for.
         turn_to_look: a blocking cell more than this [rad] off the heading of the standing
             base turns it towards the cell; None: never turn.
+            Nearer than ``floor_seen_aside`` it turns until the cell is where the camera
+            sees floor that near.
         turn_rate: yaw rate bound [rad/s] of that turn.
+        floor_seen_ahead: the nearest floor [m from the base's centre] the head camera sees
+            straight ahead (over the base's front; 0.38 m measured in SAPIEN, arms tucked).
+        floor_seen_aside: the nearest floor [m] it sees 1.2 rad off the heading (past the
+            tucked arms and shoulders; 0.81-0.84 m measured).
         crawl_speed: speed bound [m/s] while the wheels' support is on, or reaching, a
             traversable override (a placed object); None: no bound.
         crawl_lead: the support rectangle is grown by this [m] for that test (the wheels'
@@ -69,8 +81,11 @@ class GuardConfig:
     extra_check: float = 0.3
     blocked_timeout_s: float = 20.0
     look_ahead: float | None = 1.8
+    preview: float | None = 3.0
     turn_to_look: float | None = 0.6
     turn_rate: float = 0.6
+    floor_seen_ahead: float = 0.38
+    floor_seen_aside: float = 0.83
     crawl_speed: float | None = 0.15
     crawl_lead: float = 0.12
     crawl_decel: float = 0.3
@@ -90,6 +105,7 @@ class GuardedCommand:
         vx, vy, wz: the twist to command [m/s, m/s, rad/s], base frame.
         done: the path's end is reached and the base has stopped.
         blocking_xy: the first lethal cell ahead [m] (None: the way is clear).
+        preview_xy: the first unscanned floor further along (module docstring), or None.
         look_xy: where the head should look on the floor [m], or None.
         standing_s: how long [s] the base has stood still at ``blocking_xy``.
         timed_out: ``standing_s`` passed ``blocked_timeout_s``.
@@ -101,6 +117,7 @@ class GuardedCommand:
     wz: float
     done: bool
     blocking_xy: tuple[float, float] | None
+    preview_xy: tuple[float, float] | None
     look_xy: tuple[float, float] | None
     standing_s: float
     timed_out: bool
@@ -168,13 +185,15 @@ class GuardedFollower:
         self._index = cmd.path_index
         turn = self._turn_to_look(pose, cmd, blocking)
         standing_s = self._standing(cmd, blocking, now)
+        preview = None if blocking is not None else self._preview(costmap, pose)
         return GuardedCommand(
             vx=cmd.vx,
             vy=cmd.vy,
             wz=cmd.wz if turn is None else turn,
             done=cmd.done,
             blocking_xy=blocking,
-            look_xy=self._look_target(cmd, blocking),
+            preview_xy=preview,
+            look_xy=self._look_target(cmd, blocking or preview),
             standing_s=standing_s,
             timed_out=standing_s > g.blocked_timeout_s,
             follow=cmd,
@@ -193,6 +212,19 @@ class GuardedFollower:
             return None
         return math.sqrt(g.crawl_speed**2 + 2.0 * g.crawl_decel * d)
 
+    def _preview(self, costmap: LayeredCostmap, pose: Pose2D) -> tuple[float, float] | None:
+        """The first unscanned cell [m] the bare base reaches within ``preview`` along the
+        path, or None."""
+        if self.guard.preview is None:
+            return None
+        _, cell = free_distance_ahead(costmap, self._path, self._index, self.guard.preview, BARE_BASE, pose)
+        if cell is None:
+            return None
+        row, col = costmap.grid.world_to_cell(*cell)
+        c = costmap
+        seen = c.scanned[row, col] or c.traversable[row, col] or c.obstructions[row, col] > 0
+        return None if seen or c.static[row, col] or c.obstacles[row, col] else cell
+
     def _look_target(self, cmd: FollowCommand, blocking: tuple[float, float] | None) -> tuple[float, float] | None:
         if blocking is not None:
             return blocking
@@ -207,10 +239,21 @@ class GuardedFollower:
         if limit is None or blocking is None or math.hypot(cmd.vx, cmd.vy) > _STOPPED_SPEED:
             return None
         bearing = wrap_angle(math.atan2(blocking[1] - pose.y, blocking[0] - pose.x) - pose.yaw)
-        if abs(bearing) <= limit:
+        if abs(bearing) <= self._seen_within(math.hypot(blocking[0] - pose.x, blocking[1] - pose.y), limit):
             return None
         rate = self.guard.turn_rate
         return float(np.clip(1.5 * bearing, -rate, rate))
+
+    def _seen_within(self, distance: float, limit: float) -> float:
+        """The bearing [rad] within which the camera sees the floor at ``distance`` [m] from
+        the base's centre, at most ``limit``: the arms and shoulders hide the floor beside
+        the base nearer than ``floor_seen_aside`` at 1.2 rad off the heading, the base's
+        front the floor nearer than ``floor_seen_ahead`` straight ahead (in between,
+        linear). A cell 0.45 m away 0.5 rad off the heading stays unseen (generated
+        gen_s1_0022: the base turned until it was 0.6 rad off and waited)."""
+        g = self.guard
+        span = max(g.floor_seen_aside - g.floor_seen_ahead, 1e-6)
+        return min(limit, max(1.2 * (distance - g.floor_seen_ahead) / span, 0.05))
 
     def _standing(self, cmd: FollowCommand, blocking: tuple[float, float] | None, now: float) -> float:
         """How long [s] the base has stood still in front of a blocking cell."""

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from bt_envtool.geometry import Pose2D
+from bt_envtool.geometry import Pose2D, wrap_angle
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.grid import GridSpec
@@ -83,6 +83,25 @@ def test_a_standing_base_turns_towards_unscanned_floor_far_off_its_heading_only_
         cmd = follower.step(costmap, base.pose, np.zeros(3), DT, 0.0)
         assert cmd.blocking_xy is not None
         assert (cmd.wz < -0.1) == expect_turn, f"turn_to_look={turn}: wz {cmd.wz:.2f}"
+
+
+def test_a_standing_base_turns_until_a_near_blocking_cell_is_where_the_camera_sees_that_near() -> None:
+    """The camera sees floor from 0.38 m straight ahead but only from ~0.83 m beside the
+    base; a cell 0.45 m away 0.5 rad off the heading is unseen though within turn_to_look
+    (generated gen_s1_0022 waited so until its time limit). The base turns until it is
+    nearly straight ahead."""
+    grid = GridSpec.covering(6.0, 4.0, 0.05)
+    costmap = LayeredCostmap(grid, np.zeros(grid.shape, dtype=bool))
+    costmap.scanned[:] = True
+    cell = (2.0 + 0.39, 2.0 - 0.22)  # 0.45 m away, 0.51 rad right of the heading
+    costmap.scanned[costmap.grid.world_to_cell(*cell)] = False
+    follower = GuardedFollower(guard=GuardConfig(turn_to_look=0.6))
+    follower.start(grid_path([(2.0, 2.0), (4.0, 2.0)]))
+    base = SimBase(Pose2D(2.0, 2.0, 0.0))
+    cmds = _drive(follower, costmap, base, 6.0)
+    assert cmds[-1].blocking_xy is not None
+    off = abs(wrap_angle(math.atan2(cell[1] - base.pose.y, cell[0] - base.pose.x) - base.pose.yaw))
+    assert off < 0.25, off
 
 
 @pytest.mark.parametrize("look_ahead", [1.0, None])
@@ -159,3 +178,21 @@ def test_without_a_crawl_speed_the_board_does_not_slow_the_base() -> None:
         float(np.hypot(c.vx, c.vy)) for p, c in zip(base.trace[::SUBSTEPS], cmds, strict=False) if 3.0 < p.x < 3.5
     ]
     assert at_board and max(at_board) > 0.3
+
+
+def test_driven_backwards_it_looks_at_the_unscanned_floor_it_will_need_before_it_stops_for_it() -> None:
+    """Carrying, the base can drive backwards (a corridor too narrow to turn with the load):
+    the floor where it goes is behind the camera and, unscanned, stopped it for good once the
+    load hid it (the regrasp e2e run). The head looks at the first unscanned floor the
+    base will reach along the path while the way to it is still clear."""
+    costmap = _half_scanned()  # scanned for x < 3
+    path = tuple(Pose2D(p.x, p.y, math.pi) for p in grid_path([(0.8, 1.5), (5.0, 1.5)]))  # facing back
+    follower = GuardedFollower(guard=GuardConfig(look_ahead=None, preview=3.0))
+    follower.start(path)
+    cmd = follower.step(costmap, Pose2D(0.8, 1.5, math.pi), np.zeros(3), DT, 0.0)
+    assert cmd.blocking_xy is None and cmd.look_xy is not None
+    assert cmd.look_xy[0] > SCANNED_UP_TO and cmd.look_xy[0] < 0.8 + 3.0 + PR2_BASE.body_length
+    assert cmd.preview_xy == cmd.look_xy
+    costmap.scanned[:] = True
+    cmd = follower.step(costmap, Pose2D(0.8, 1.5, math.pi), np.zeros(3), DT, DT)
+    assert cmd.look_xy is None and cmd.preview_xy is None
