@@ -81,7 +81,7 @@ class _Fused:
         ``thickness_view_share`` of the fused hull (side faces are only ever under-seen;
         a sliver's outline is not the edge); the largest of all when no view does."""
         fused = polygon_area(self.hull)
-        whole = [v.thickness for v in self.views if polygon_area(v.top_hull) >= self.thickness_view_share * fused]
+        whole = [v.thickness for v in self.views if v.top_area >= self.thickness_view_share * fused]
         return max(whole) if whole else max(v.thickness for v in self.views)
 
     def estimate(self) -> Candidate:

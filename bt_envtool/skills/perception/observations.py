@@ -18,12 +18,13 @@ Units: metres, radians. Frame: world, x/y on the floor, z up; the floor is z = 0
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
 
-from bt_envtool.geometry import FloatArray
+from bt_envtool.geometry import FloatArray, polygon_area
 from bt_envtool.robot import CameraFrame
 from bt_envtool.skills.perception.boxes import OrientedBox, TopFaceBox
 
@@ -147,6 +148,12 @@ class ObjectCluster(TopFaceBox):
     def volume(self) -> float:
         """Bounding-box volume [m^3]."""
         return self.length * self.width * self.thickness
+
+    @cached_property
+    def top_area(self) -> float:
+        """Area [m^2] of ``top_hull`` (computed once: fusion compares it for every view on
+        every frame, and a carried board is seen in thousands)."""
+        return polygon_area(self.top_hull)
 
 
 @dataclass(frozen=True, eq=False)
