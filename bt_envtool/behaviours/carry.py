@@ -261,7 +261,8 @@ class CarryToCrossing(RobotBehaviour):
         /perception/frame_seq.
     Outputs: /manipulation/held_object_box (OrientedBox, world, every tick), /task/slips.
     Failure codes: ``object_slipped`` (with the last seen pose); ``path_blocked`` when it
-        stood still in front of unscanned floor for ``blocked_timeout_s`` [s].
+        stood still in front of unscanned floor for ``blocked_timeout_s`` [s], or got no
+        further along the route for the guard's ``stall_timeout_s``.
     """
 
     def __init__(self, name: str = "CarryToCrossing", speed: float = 0.3, blocked_timeout_s: float = 20.0) -> None:
@@ -315,6 +316,13 @@ class CarryToCrossing(RobotBehaviour):
         else:
             far = pose.to_world((held.box_base.center[0] + held.box_base.size[0] / 2 + 1.0, 0.0))
             look_at(self, pose, (float(far[0]), float(far[1]), 0.0))
+        if cmd.stalled:
+            stop_base(self.robot)
+            return self.fail(
+                ErrorCode.PATH_BLOCKED,
+                f"no progress along the carry route for {self.guard.stall_timeout_s:.0f} s "
+                f"at ({pose.x:.2f}, {pose.y:.2f})",
+            )
         if cmd.blocking_xy is not None and cmd.timed_out:
             stop_base(self.robot)
             x, y = cmd.blocking_xy

@@ -45,8 +45,9 @@ class FollowPath(RobotBehaviour):
         ``path_key`` (tuple[Pose2D, ...]), ``version_key`` (int), /map/costmap,
         /perception/base_pose (Pose2D), /perception/base_velocity (ndarray (3,)).
     Commands: the base twist, the head's pan and tilt.
-    Failure codes: ``no_path``; ``path_blocked`` when it stood still in front of unscanned
-        floor for ``blocked_timeout_s`` [s] of simulated time; the unscanned floor within
+    Failure codes: ``no_path``; ``path_blocked`` when it got no further along the path for
+        the guard's ``stall_timeout_s``, or stood still in front of unscanned floor for
+        ``blocked_timeout_s`` [s] of simulated time; the unscanned floor within
         ``give_up_radius`` [m] of the cell it waited for then counts as a seen obstacle
         (:func:`~bt_envtool.skills.map.costmap.give_up_unseen`; /map/version +1).
     """
@@ -108,6 +109,9 @@ class FollowPath(RobotBehaviour):
             stop_base(self.robot)
             self.feedback_message = "arrived"
             return Status.SUCCESS
+        if cmd.stalled:
+            stop_base(self.robot)
+            return self.fail(ErrorCode.PATH_BLOCKED, _stall_message(pose, self.guard.stall_timeout_s))
         if cmd.blocking_xy is None:
             self.feedback_message = f"{cmd.follow.distance_remaining:.1f} m to go"
             return Status.RUNNING
@@ -139,6 +143,12 @@ class FollowPath(RobotBehaviour):
             stop_base(self.robot)
         if new_status == Status.INVALID:
             self._following = None
+
+
+def _stall_message(pose: Pose2D, timeout_s: float) -> str:
+    return (
+        f"no progress along the path for {timeout_s:.0f} s at ({pose.x:.2f}, {pose.y:.2f}) though nothing seen stops it"
+    )
 
 
 class PathStillValid:

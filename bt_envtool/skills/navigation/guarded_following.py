@@ -24,7 +24,12 @@ Each control tick :meth:`GuardedFollower.step`:
    the base is down to ``crawl_speed`` when its casters get there (a caster that meets a
    3 cm board edge fast kicks the board away instead of climbing it);
 6. times how long the base has stood still in front of unscanned floor; past
-   ``blocked_timeout_s`` [s] of simulated time the step reports ``timed_out``.
+   ``blocked_timeout_s`` [s] of simulated time the step reports ``timed_out``;
+7. watches progress along the path: where the base gets no further along it (``stall_progress``
+   [m], or on to its next pose) for ``stall_timeout_s`` [s] though nothing stops it (held by
+   something the map does not show, a follower that cannot settle on a move), the step
+   reports ``stalled`` (generated gen_s1_0012: a carry that jittered in place for 800 s
+   until the time limit).
 
 Pure and deterministic: the caller passes the costmap, odometry, ``dt`` and the clock.
 Units: metres, radians, seconds; world frame except the twist (base frame).
@@ -75,6 +80,8 @@ class GuardConfig:
         crawl_lead: the support rectangle is grown by this [m] for that test (the wheels'
             radius ahead of their axles, and a little more).
         crawl_decel: deceleration [m/s^2] of the speed profile down to ``crawl_speed``.
+        stall_timeout_s: simulated time [s] without progress before ``stalled``.
+        stall_progress: arc length [m] along the path that counts as progress.
     """
 
     footprint: Footprint = BARE_BASE
@@ -89,9 +96,11 @@ class GuardConfig:
     crawl_speed: float | None = 0.15
     crawl_lead: float = 0.12
     crawl_decel: float = 0.3
+    stall_timeout_s: float = 30.0
+    stall_progress: float = 0.05
 
     def __post_init__(self) -> None:
-        for name in ("extra_check", "blocked_timeout_s", "turn_rate", "crawl_lead", "crawl_decel"):
+        for name in ("extra_check", "blocked_timeout_s", "turn_rate", "crawl_lead", "crawl_decel", "stall_timeout_s"):
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0.0:
                 raise ValueError(f"GuardConfig.{name} must be a finite value >= 0, got {value!r}")
@@ -109,6 +118,7 @@ class GuardedCommand:
         look_xy: where the head should look on the floor [m], or None.
         standing_s: how long [s] the base has stood still at ``blocking_xy``.
         timed_out: ``standing_s`` passed ``blocked_timeout_s``.
+        stalled: no progress along the path for ``stall_timeout_s`` (module docstring).
         follow: the follower's own output for this tick.
     """
 
@@ -121,6 +131,7 @@ class GuardedCommand:
     look_xy: tuple[float, float] | None
     standing_s: float
     timed_out: bool
+    stalled: bool
     follow: FollowCommand
 
 
@@ -143,6 +154,7 @@ class GuardedFollower:
         self._path: tuple[Pose2D, ...] = ()
         self._index = 0
         self._standing_since: float | None = None
+        self._progress: tuple[int, float, float] | None = None  # (index, path_s, since [s])
         self._load_exempt: BoolGrid | None = None
 
     @property
@@ -159,6 +171,7 @@ class GuardedFollower:
         self._path = tuple(path)
         self._index = 0
         self._standing_since = None
+        self._progress = None
 
     def step(self, costmap: LayeredCostmap, pose: Pose2D, velocity: ArrayLike, dt: float, now: float) -> GuardedCommand:
         """The command for the next ``dt`` [s] at simulated time ``now`` [s]."""
@@ -196,6 +209,7 @@ class GuardedFollower:
             look_xy=self._look_target(cmd, blocking or preview),
             standing_s=standing_s,
             timed_out=standing_s > g.blocked_timeout_s,
+            stalled=self._stalled(cmd, now),
             follow=cmd,
         )
 
@@ -254,6 +268,16 @@ class GuardedFollower:
         g = self.guard
         span = max(g.floor_seen_aside - g.floor_seen_ahead, 1e-6)
         return min(limit, max(1.2 * (distance - g.floor_seen_ahead) / span, 0.05))
+
+    def _stalled(self, cmd: FollowCommand, now: float) -> bool:
+        """Whether the base has got no further along the path for ``stall_timeout_s``."""
+        last = self._progress
+        if cmd.done:
+            return False
+        if last is None or cmd.path_index > last[0] or cmd.path_s >= last[1] + self.guard.stall_progress:
+            self._progress = (cmd.path_index, cmd.path_s, now)
+            return False
+        return now - last[2] > self.guard.stall_timeout_s
 
     def _standing(self, cmd: FollowCommand, blocking: tuple[float, float] | None, now: float) -> float:
         """How long [s] the base has stood still in front of a blocking cell."""

@@ -196,3 +196,24 @@ def test_driven_backwards_it_looks_at_the_unscanned_floor_it_will_need_before_it
     costmap.scanned[:] = True
     cmd = follower.step(costmap, Pose2D(0.8, 1.5, math.pi), np.zeros(3), DT, DT)
     assert cmd.look_xy is None and cmd.preview_xy is None
+
+
+def test_a_base_that_gets_no_further_along_the_path_is_reported_stalled() -> None:
+    """Something the map does not show holds the base (or the follower cannot settle on a
+    move): commanded, it gets no further. After ``stall_timeout_s`` the step says so
+    (generated gen_s1_0012 jittered in place with a board for 800 s); a base that drives
+    on never is."""
+    grid = GridSpec.covering(6.0, 3.0, 0.05)
+    costmap = LayeredCostmap(grid, np.zeros(grid.shape, dtype=bool))
+    costmap.scanned[:] = True
+    path = grid_path([(0.8, 1.5), (5.0, 1.5)])
+    held = GuardedFollower(guard=GuardConfig(stall_timeout_s=5.0))
+    held.start(path)
+    pose = Pose2D(0.8, 1.5, 0.0)
+    stalled = [held.step(costmap, pose, np.zeros(3), DT, k * DT).stalled for k in range(int(8.0 / DT))]
+    first = stalled.index(True)
+    assert 5.0 <= first * DT <= 5.5 and all(stalled[first:])
+    free = GuardedFollower(guard=GuardConfig(stall_timeout_s=5.0))
+    free.start(path)
+    cmds = _drive(free, costmap, SimBase(pose), 40.0)
+    assert cmds[-1].done and not any(c.stalled for c in cmds)
