@@ -49,6 +49,7 @@ from bt_envtool.behaviours.grasp_failures import CountGraspFailure
 from bt_envtool.behaviours.motion import MoveArmsTo
 from bt_envtool.behaviours.navigation import DEFAULT_PLANNER, AtGoal, PathIsSound, RelaxedPlan
 from bt_envtool.behaviours.regrasp import PlanRegrasp, PutDownToRegrasp, SeeObjectAgain
+from bt_envtool.behaviours.retry import RetryWhileHolding
 from bt_envtool.behaviours.sensing import (
     CaptureHeadFrame,
     ReadOdometry,
@@ -64,6 +65,7 @@ from bt_envtool.behaviours.tool_use import (
     RecoverableFailure,
     SuitableCandidateKnown,
 )
+from bt_envtool.errors import ErrorCode
 from bt_envtool.skills.manipulation.motion_scripts import ExecutionConfig
 
 
@@ -161,6 +163,8 @@ class ToolUseParams:
         grasp_retries: grasp attempts (with recovery between them) per tool use.
         max_grasps_per_candidate: failed grasps before a candidate is given up.
         carry_speed: base speed while carrying [m/s].
+        carry_replans: times a carry stopped on its way (``path_blocked``: floor it could
+            not see, a base that got no further) is planned again from where it stands.
         nudge_speed: base speed toward the obstruction while dropping [m/s].
         drop_offset: moves the drop pose along the crossing [m] (an experiment's knob, e.g.
             a deliberately misplaced drop; 0 in normal runs).
@@ -170,6 +174,7 @@ class ToolUseParams:
     grasp_retries: int = 3
     max_grasps_per_candidate: int = 2
     carry_speed: float = 0.3
+    carry_replans: int = 2
     nudge_speed: float = ExecutionConfig().nudge_speed
     drop_offset: float = 0.0
 
@@ -243,12 +248,14 @@ def tool_use_subtree(p: EscapeParams | None = None, **params: object) -> Behavio
     t = ToolUseParams(**params)  # type: ignore[arg-type]
     p = p or EscapeParams()
     execution = ExecutionConfig(grip_effort=t.grip_effort, nudge_speed=t.nudge_speed)
+    carry = Sequence("Carry", memory=True)
+    carry.add_children([carry_or_regrasp_subtree(p, t), CarryToCrossing(speed=t.carry_speed)])
     use = Sequence("UseObject", memory=True)
     use.add_children(
         [
             grasp_subtree(p, t),
-            carry_or_regrasp_subtree(p, t),
-            CarryToCrossing(speed=t.carry_speed),
+            # A carry stopped on its way is planned again from there while the object is held.
+            RetryWhileHolding("CarryWithReplans", carry, t.carry_replans + 1, (ErrorCode.PATH_BLOCKED,)),
             RefineDropPose(),
             DropObject(execution=execution),
             BackOff(name="BackOffToLook", distance=0.6),

@@ -313,14 +313,14 @@ def test_the_tree_builds_and_draws_without_a_simulator() -> None:
     use = find(solve, "UseObject")
     assert [c.name for c in use.children] == [
         "GraspWithRecovery",
-        "CarryOrRegrasp",
-        "CarryToCrossing",
+        "CarryWithReplans",
         "RefineDropPose",
         "DropObject",
         "BackOffToLook",
         "ArmsTucked",
         "VerifyPlacement",
     ]
+    assert [c.name for c in find(solve, "Carry").children] == ["CarryOrRegrasp", "CarryToCrossing"]
 
 
 def test_sense_and_navigate_draw_as_expected() -> None:
@@ -408,3 +408,45 @@ def test_a_carry_without_a_route_falls_back_on_a_regrasp() -> None:
         "GraspWithRecovery",
         "PlanCarryAfterRegrasp",
     ]
+
+
+class CountedFailure(FailsWith):
+    """FailsWith, counting its ticks."""
+
+    def __init__(self, name: str, code: ErrorCode) -> None:
+        super().__init__(name, code)
+        self.ticks = 0
+
+    def update(self) -> Status:
+        self.ticks += 1
+        return super().update()
+
+
+@pytest.mark.parametrize(
+    ("code", "holding", "tries"),
+    [(ErrorCode.PATH_BLOCKED, True, 3), (ErrorCode.PATH_BLOCKED, False, 1), (ErrorCode.OBJECT_SLIPPED, True, 1)],
+)
+def test_a_carry_stopped_on_its_way_is_planned_again_while_the_object_is_held(
+    root: Behaviour, code: ErrorCode, holding: bool, tries: int
+) -> None:
+    """A carry that ends path_blocked (floor it could not see, a base that got no further)
+    with the object still in the hands is planned again from where it stands, twice, before
+    the attempt fails and its recovery puts the object down; a slip, or empty hands, fails
+    the attempt at once."""
+    script(root, "AtGoal?", F)
+    script(root, "Navigate", F)
+    script(root, "ObstructionToResolve?", S)
+    script(root, "InverseAffordance", S)
+    script(root, "FindCandidate", S)
+    script(root, "GraspWithRecovery", S)
+    carry = CountedFailure("Carry", code)
+    replace(root, "Carry", carry)
+    put_down = script(root, "PutDownIfHolding", S)
+    script(root, "ArmsAwayAfterAttempt", S)
+    client = py_trees.blackboard.Client(name="hands")
+    client.register_key(key=keys.HELD, access=py_trees.common.Access.WRITE)
+    client.set(keys.HELD, object() if holding else None)
+    for tick in range(1, tries + 1):
+        assert put_down.ticks == 0
+        _tick_numbered(root, tick)
+    assert carry.ticks == tries and put_down.ticks == 1
