@@ -21,7 +21,7 @@ from bt_envtool.robot import ARMS, GRIPPERS, JointGroup, arms_floor_points
 from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate
 from bt_envtool.skills.manipulation.grasp_stance import GraspStance, object_cells
 from bt_envtool.skills.map.costmap import LayeredCostmap
-from bt_envtool.skills.map.footprint import Footprint, give_up_unseen_beside, loaded_base
+from bt_envtool.skills.map.footprint import Footprint, loaded_base
 from bt_envtool.skills.map.furniture import furniture_below, on_furniture
 from bt_envtool.skills.navigation.carry_planning import (
     CarryRoute,
@@ -259,30 +259,20 @@ class CarryToCrossing(RobotBehaviour):
     Inputs: /manipulation/carry_route, /manipulation/held, /map/costmap,
         /perception/base_pose, /perception/base_velocity, /perception/frame,
         /perception/frame_seq.
-    Outputs: /manipulation/held_object_box (OrientedBox, world, every tick), /task/slips,
-        /map/version (floor given up).
+    Outputs: /manipulation/held_object_box (OrientedBox, world, every tick), /task/slips.
     Failure codes: ``object_slipped`` (with the last seen pose); ``path_blocked`` when it
-        stood still in front of unscanned floor for ``blocked_timeout_s`` [s] (the unscanned
-        floor within ``give_up_radius`` [m] of it, not under the robot, then counts as a seen
-        obstacle, as FollowPath has it; /map/version +1), or got no further along the route
-        for the guard's ``stall_timeout_s``.
+        stood still in front of unscanned floor for ``blocked_timeout_s`` [s], or got no
+        further along the route for the guard's ``stall_timeout_s``.
     """
 
-    def __init__(
-        self,
-        name: str = "CarryToCrossing",
-        speed: float = 0.3,
-        blocked_timeout_s: float = 20.0,
-        give_up_radius: float = 0.2,
-    ) -> None:
+    def __init__(self, name: str = "CarryToCrossing", speed: float = 0.3, blocked_timeout_s: float = 20.0) -> None:
         super().__init__(name)
-        self.give_up_radius = give_up_radius
         self.config = FollowerConfig(max_speed=speed, track_heading=True)
         self.guard = GuardConfig(blocked_timeout_s=blocked_timeout_s, look_ahead=None, turn_to_look=None)
         self.reads(
             keys.CARRY_ROUTE, keys.HELD, keys.BASE_POSE, keys.BASE_VELOCITY, keys.FRAME, keys.FRAME_SEQ, keys.COSTMAP
         )
-        self.writes(keys.HELD_OBJECT_BOX, keys.SLIPS, keys.MAP_VERSION)
+        self.writes(keys.HELD_OBJECT_BOX, keys.SLIPS)
         self._started = False
         self._follower = GuardedFollower(self.config, self.guard)
         self._monitor: HeldObjectMonitor | None = None
@@ -336,14 +326,10 @@ class CarryToCrossing(RobotBehaviour):
         if cmd.blocking_xy is not None and cmd.timed_out:
             stop_base(self.robot)
             x, y = cmd.blocking_xy
-            # As FollowPath does: what it could not see is blocked for the carry planned next.
-            body = self._follower.guard.footprint.parts()[0]
-            if give_up_unseen_beside(self.services.costmap, (x, y), self.give_up_radius, body, pose):
-                self.increment(keys.MAP_VERSION)
             return self.fail(
                 ErrorCode.PATH_BLOCKED,
-                f"unscanned floor at ({x:.2f}, {y:.2f}) stayed unseen for {self.guard.blocked_timeout_s:.0f} s "
-                f"while carrying (unscanned floor within {self.give_up_radius:.2f} m of it taken as blocked)",
+                f"unscanned floor at ({x:.2f}, {y:.2f}) stayed "
+                f"unseen for {self.guard.blocked_timeout_s:.0f} s while carrying",
             )
         if cmd.done:
             stop_base(self.robot)

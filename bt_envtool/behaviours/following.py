@@ -22,7 +22,8 @@ from bt_envtool.behaviours.base import RobotBehaviour, look_at, stop_base
 from bt_envtool.behaviours.navigation import DEFAULT_PLANNER
 from bt_envtool.errors import ErrorCode
 from bt_envtool.geometry import Pose2D
-from bt_envtool.skills.map.footprint import Footprint, bare_base, give_up_unseen_beside
+from bt_envtool.skills.map.costmap import give_up_unseen
+from bt_envtool.skills.map.footprint import Footprint, bare_base, footprint_mask
 from bt_envtool.skills.navigation.guarded_following import GuardConfig, GuardedFollower
 from bt_envtool.skills.navigation.path_following import FollowerConfig
 from bt_envtool.skills.navigation.replanning import remaining_path_problem
@@ -123,7 +124,11 @@ class FollowPath(RobotBehaviour):
             if costmap.static[row, col] or costmap.obstacles[row, col]:
                 what = f"an obstacle at ({x:.2f}, {y:.2f}) blocked the path for {self.guard.blocked_timeout_s:.0f} s"
                 return self.fail(ErrorCode.PATH_BLOCKED, what)
-            if give_up_unseen_beside(costmap, (x, y), self.give_up_radius, self.guard.footprint.parts()[0], pose):
+            # Not under the robot, nor under it moved to its cell's centre (where plans start).
+            row, col = costmap.grid.world_to_cell(pose.x, pose.y)
+            centre = Pose2D(*costmap.grid.cell_to_world(row, col), pose.yaw)
+            under = footprint_mask(costmap.grid, self.guard.footprint.parts()[0], (pose, centre))
+            if give_up_unseen(costmap, (x, y), self.give_up_radius, stands_on=under):
                 self.increment(keys.MAP_VERSION)
             return self.fail(
                 ErrorCode.PATH_BLOCKED,

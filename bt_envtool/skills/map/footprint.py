@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from bt_envtool.geometry import BoolGrid, FloatArray, Pose2D, counter_clockwise, rectangle_corners
 from bt_envtool.robot_model import PR2_BASE
-from bt_envtool.skills.map.costmap import LayeredCostmap, give_up_unseen
+from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.grid import GridSpec
 
 Polygon = tuple[tuple[float, float], ...]
@@ -238,14 +238,3 @@ def pose_is_free(
         if _any_true(load_lethal, *footprint_cells(costmap.grid, parts[1], pose)):
             return False
     return True
-
-
-def give_up_unseen_beside(
-    costmap: LayeredCostmap, xy: tuple[float, float], radius: float, body: FloatArray, pose: Pose2D
-) -> int:
-    """:func:`~bt_envtool.skills.map.costmap.give_up_unseen` round ``xy`` for a robot whose
-    base-frame ``body`` polygon stands at ``pose``: the cells under it there and moved to
-    its cell's centre (where plans start from) stay floor."""
-    row, col = costmap.grid.world_to_cell(pose.x, pose.y)
-    centre = Pose2D(*costmap.grid.cell_to_world(row, col), pose.yaw)
-    return give_up_unseen(costmap, xy, radius, stands_on=footprint_mask(costmap.grid, body, (pose, centre)))
