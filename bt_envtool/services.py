@@ -34,7 +34,7 @@ from typing import Any, ParamSpec, TypeVar
 
 import numpy as np
 
-from bt_envtool.scenario import MapBox, StaticMap
+from bt_envtool.scenario import MapBox, StaticMap, Wall
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.static_map import build_occupancy
 from bt_envtool.skills.perception.candidate_fusion import CandidateTracker, FusionConfig
@@ -161,7 +161,9 @@ class Services:
         seed: the run's seed (already wrapped into [0, 2**32)).
         rng: the run's random generator (seeded from ``seed``); use it, not global RNGs.
         map_boxes: the static map's furniture (known a priori, like the walls): where a
-            regrasp may put an object down.
+            regrasp may put an object down, and what the arms must not hit.
+        map_walls, wall_height: the static map's walls and their height [m] (the arms'
+            obstacles).
     """
 
     executor: ComputeExecutor
@@ -173,6 +175,8 @@ class Services:
     seed: int = 0
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
     map_boxes: tuple[MapBox, ...] = ()
+    map_walls: tuple[Wall, ...] = ()
+    wall_height: float = 1.2
 
     def shutdown(self) -> None:
         self.executor.shutdown()
@@ -201,4 +205,6 @@ def create_services(
         seed=seed,
         rng=np.random.default_rng(seed),
         map_boxes=tuple(static_map.boxes),
+        map_walls=tuple(static_map.walls),
+        wall_height=static_map.wall_height,
     )

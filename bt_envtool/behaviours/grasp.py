@@ -47,6 +47,7 @@ from bt_envtool.skills.manipulation.grasp_stance import (
     object_cells,
     straight_move_clear,
 )
+from bt_envtool.skills.manipulation.map_obstacles import map_obstacles_near
 from bt_envtool.skills.manipulation.motion_scripts import ExecutionConfig, Script, grasp_script, release_script
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.navigation.path_following import FollowerConfig, PathFollower
@@ -247,7 +248,9 @@ class Dock(RobotBehaviour):
 class GraspObject(ScriptBehaviour):
     """Plan (IK within limits, RRT-Connect per arm, straight lines) and execute the dual-arm
     edge pinch of the target as perceived now, for the base where it really stands: reach,
-    move in until the fingers touch, close, check the hold, lift (paper IV-D).
+    move in until the fingers touch, close, check the hold, lift (paper IV-D). The arms
+    keep clear of the object, the column under it and the static map's walls and furniture
+    within 1.5 m (services: map_walls, map_boxes).
 
     Inputs: /manipulation/target_candidate_id, /perception/candidates, /perception/base_pose.
     Outputs: /manipulation/held (GraspedObject), /manipulation/held_object_box (OrientedBox,
@@ -284,7 +287,9 @@ class GraspObject(ScriptBehaviour):
         current = {a: self.robot.joint_positions(a) for a in ARMS}
         torso = float(self.robot.joint_positions(JointGroup.TORSO)[0])
         self.increment(keys.GRASP_ATTEMPTS)
-        return plan_grasp, (self.robot.kinematics, self._hands, current, torso, object_box)
+        sv = self.services
+        walls = map_obstacles_near(base, sv.map_walls, sv.map_boxes, sv.wall_height)
+        return plan_grasp, (self.robot.kinematics, self._hands, current, torso, object_box, None, walls)
 
     def initialise(self) -> None:
         self._failure: ManipulationError | None = None

@@ -17,15 +17,16 @@ from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, result_or_error, stop_base
-from bt_envtool.errors import SkillError
+from bt_envtool.errors import IKFailed, SkillError
 from bt_envtool.geometry import Pose2D, wrap_angle
 from bt_envtool.robot import ARMS, GRIPPERS, JointGroup
 from bt_envtool.robot_model import ARM_TUCKED_LEFT, ARM_TUCKED_RIGHT
-from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate, ready_poses
+from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate, GraspConfig, ready_poses
 from bt_envtool.skills.manipulation.grasp_planning import (
     plan_posture,
     plan_posture_motion,
 )
+from bt_envtool.skills.manipulation.map_obstacles import map_obstacles_near
 from bt_envtool.skills.manipulation.motion_scripts import (
     ArmState,
     ExecutionConfig,
@@ -171,14 +172,29 @@ class ScriptBehaviour(RobotBehaviour):
 
 
 def _posture_goals(
-    kinematics: object, posture: str, current: dict[JointGroup, np.ndarray], torso: float
+    kinematics: object,
+    posture: str,
+    current: dict[JointGroup, np.ndarray],
+    torso: float,
+    obstacles: tuple[OrientedBox, ...] = (),
 ) -> dict[JointGroup, np.ndarray]:
     if posture == "tucked":
         return {
             JointGroup.LEFT_ARM: np.asarray(ARM_TUCKED_LEFT, dtype=float),
             JointGroup.RIGHT_ARM: np.asarray(ARM_TUCKED_RIGHT, dtype=float),
         }
-    return plan_posture(kinematics, ready_poses(), current, torso)  # type: ignore[arg-type]
+    # Hands out as far as the walls beside the base allow (at least a board's width apart).
+    rx, ry, rz = GraspConfig().ready_tool
+    last: IKFailed | None = None
+    for side in (ry, ry - 0.05, ry - 0.1, ry - 0.15):
+        config = GraspConfig(ready_tool=(rx, side, rz))
+        try:
+            return plan_posture(kinematics, ready_poses(config), current, torso, obstacles)  # type: ignore[arg-type]
+        except IKFailed as exc:
+            last = exc
+            _log.info("ready posture with the hands %.2f m out: %s", side, exc)
+    assert last is not None
+    raise last
 
 
 def _plan_posture(
@@ -188,7 +204,7 @@ def _plan_posture(
     torso: float,
     obstacles: tuple[OrientedBox, ...],
 ) -> object:
-    goals = _posture_goals(kinematics, posture, current, torso)
+    goals = _posture_goals(kinematics, posture, current, torso, obstacles)
     return plan_posture_motion(kinematics, goals, current, torso, obstacles)  # type: ignore[arg-type]
 
 
@@ -197,10 +213,12 @@ class MoveArmsTo(ScriptBehaviour):
     out, pads forward: docking can bring an object between them) or ``tucked`` (inside the
     base footprint, out of the camera's view: for driving). Planned by
     :func:`~bt_envtool.skills.manipulation.grasp_planning.plan_posture_motion` against the
-    robot's own body only (no world obstacles), executed one arm at a time in the order it was
-    planned (each arm's path assumes the one before it has arrived).
+    robot's own body and the static map's walls and furniture within 1.5 m (the ready IK
+    branch too: "hands high and out" put an elbow into a wall 0.75 m beside the base in
+    gen_s1_0031), executed one arm at a time in the order it was planned (each arm's path
+    assumes the one before it has arrived).
 
-    Inputs: none from the blackboard (the arms' and torso's joint state from the robot).
+    Inputs: /perception/base_pose (the arms' and torso's joint state from the robot).
     Failure codes: ``ik_failed``, ``arm_planning_failed``.
     """
 
@@ -213,7 +231,10 @@ class MoveArmsTo(ScriptBehaviour):
     def plan(self) -> tuple[Callable[..., object], tuple[object, ...]]:
         current = {a: self.robot.joint_positions(a) for a in ARMS}
         torso = float(self.robot.joint_positions(JointGroup.TORSO)[0])
-        return _plan_posture, (self.robot.kinematics, self.posture, current, torso, ())
+        base: Pose2D = self.read(keys.BASE_POSE) or self.robot.base_pose()
+        sv = self.services
+        walls = map_obstacles_near(base, sv.map_walls, sv.map_boxes, sv.wall_height)
+        return _plan_posture, (self.robot.kinematics, self.posture, current, torso, walls)
 
     def script(self, planned: object) -> Script:
         trajectories = planned  # dict[JointGroup, Trajectory]

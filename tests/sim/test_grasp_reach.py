@@ -119,3 +119,34 @@ def test_of_the_pinch_branches_the_arms_carry_in_the_one_that_stands_out_least(
 
 def _free(q: np.ndarray) -> bool:
     return True
+
+
+def test_beside_a_wall_the_arms_take_a_ready_posture_and_a_reach_that_keep_clear_of_it(
+    kin: ArmKinematics, ready: dict[JointGroup, np.ndarray]
+) -> None:
+    """Generated gen_s1_0031: its board lies 0.6 m from the room's west wall, and the base
+    docked with the wall 0.75 m to its left. Planned against the object alone, the ready
+    posture put the left elbow into the wall and the reach to the pre-grasp ran through it
+    (in SAPIEN the arm stopped there and the grasp closed on nothing, twice). With the
+    static map's walls as obstacles, both keep clear of it."""
+    from bt_envtool.scenario import Wall
+    from bt_envtool.skills.manipulation.arm_collision import ArmCollisionChecker
+    from bt_envtool.skills.manipulation.map_obstacles import map_obstacles_near
+
+    board = BoxEstimate((1.04, 12.3855), 1.3191, 1.305, 0.817, 0.035, 0.533)
+    base = Pose2D(0.7729, 11.3469, 1.3191)
+    walls = map_obstacles_near(base, [Wall((0.0, 0.0), (0.0, 14.0), 0.1)], [], 1.2)
+    clear = {arm: ArmCollisionChecker(kin, arm, 0.0, walls) for arm in ARMS}
+    assert not clear[JointGroup.LEFT_ARM](ready[JointGroup.LEFT_ARM])  # the old ready posture: in the wall
+    tucked = {
+        JointGroup.LEFT_ARM: np.array([0.06, 1.25, 1.79, -1.68, -1.73, -0.10, -0.09]),
+        JointGroup.RIGHT_ARM: np.array([-0.023593, 1.1072800, -1.5566882, -2.124408, -1.4175, -1.8417, 0.21436]),
+    }
+    ready_here = plan_posture(kin, ready_poses(), tucked, 0.0, walls)
+    assert all(clear[arm](ready_here[arm]) for arm in ARMS)
+    hands = hand_poses(board, base)
+    centre = base.to_local(board.center_xy)
+    obj = OrientedBox((float(centre[0]), float(centre[1]), 0.5155), (1.305, 0.817, 0.03), hands.held_box.yaw)
+    grasp = plan_grasp(kin, hands, ready_here, 0.0, obj, None, walls)
+    for arm in ARMS:
+        assert all(clear[arm](q) for q in np.asarray(grasp.motion.reach[arm].positions)), arm

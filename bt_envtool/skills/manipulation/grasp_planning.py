@@ -33,6 +33,7 @@ from bt_envtool.skills.manipulation.arm_collision import ArmCollisionChecker
 from bt_envtool.skills.manipulation.arm_planning import ArmPlannerConfig, plan_arm_motion
 from bt_envtool.skills.manipulation.grasp_geometry import HandPoses, tool_pose
 from bt_envtool.skills.manipulation.ik import cartesian_path, solve_ik
+from bt_envtool.skills.manipulation.map_obstacles import untouched_at
 from bt_envtool.skills.manipulation.motion_scripts import DropMotion, GraspMotion, ReleaseMotion, Trajectory, timed
 from bt_envtool.skills.perception.boxes import OrientedBox
 
@@ -152,8 +153,9 @@ def plan_pinches(
     placed = dict(current)
     for arm in ARMS:
         other = JointGroup.RIGHT_ARM if arm is JointGroup.LEFT_ARM else JointGroup.LEFT_ARM
-        check = ArmCollisionChecker(kinematics, arm, torso, (obj, support, *extra_obstacles), other_arm_q=placed[other])
-        touch = ArmCollisionChecker(kinematics, arm, torso, (support, *extra_obstacles), other_arm_q=placed[other])
+        extra = untouched_at(kinematics, arm, torso, extra_obstacles, current[arm])
+        check = ArmCollisionChecker(kinematics, arm, torso, (obj, support, *extra), other_arm_q=placed[other])
+        touch = ArmCollisionChecker(kinematics, arm, torso, (support, *extra), other_arm_q=placed[other])
         branch = pinch_branch(kinematics, arm, hands, torso, current[arm], check, touch, rng, c)
         out[arm] = (branch, check)
         placed[arm] = branch.pregrasp
@@ -405,13 +407,14 @@ def plan_posture_motion(
     # Right arm first: leaving the tuck, the left hand lies under the right shoulder.
     for arm in (JointGroup.RIGHT_ARM, JointGroup.LEFT_ARM):
         other = JointGroup.RIGHT_ARM if arm is JointGroup.LEFT_ARM else JointGroup.LEFT_ARM
-        check = ArmCollisionChecker(kinematics, arm, torso, obstacles, other_arm_q=placed[other])
         start = np.asarray(current[arm], dtype=float)
+        mine = untouched_at(kinematics, arm, torso, obstacles, start)
+        check = ArmCollisionChecker(kinematics, arm, torso, mine, other_arm_q=placed[other])
         # Near its start the arm may already touch the robot's (over-filling) hulls.
         valid = check.escaping(start)
         if not valid(np.asarray(goals[arm], dtype=float)):
             _log.debug("%s: goal overlaps the other arm's model; not checking arm vs arm", arm.value)
-            valid = ArmCollisionChecker(kinematics, arm, torso, obstacles).escaping(start)
+            valid = ArmCollisionChecker(kinematics, arm, torso, mine).escaping(start)
         lower, upper = kinematics.joint_limits(arm)
         out[arm] = timed(plan_arm_motion(start, goals[arm], lower, upper, valid, c.planner), c.reach_speed)
         placed[arm] = goals[arm]
