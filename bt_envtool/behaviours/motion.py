@@ -183,10 +183,11 @@ def _posture_goals(
             JointGroup.LEFT_ARM: np.asarray(ARM_TUCKED_LEFT, dtype=float),
             JointGroup.RIGHT_ARM: np.asarray(ARM_TUCKED_RIGHT, dtype=float),
         }
-    # Hands out as far as the walls beside the base allow (at least a board's width apart).
+    # Hands 5 cm further in where a wall beside the base leaves no room for them 0.60 m out
+    # (at 0.50 m and 0.45 m the pose is outside the PR2's joint limits: measured).
     rx, ry, rz = GraspConfig().ready_tool
     last: IKFailed | None = None
-    for side in (ry, ry - 0.05, ry - 0.1, ry - 0.15):
+    for side in (ry, ry - 0.05):
         config = GraspConfig(ready_tool=(rx, side, rz))
         try:
             return plan_posture(kinematics, ready_poses(config), current, torso, obstacles)  # type: ignore[arg-type]
@@ -215,8 +216,8 @@ class MoveArmsTo(ScriptBehaviour):
     :func:`~bt_envtool.skills.manipulation.grasp_planning.plan_posture_motion` against the
     robot's own body and the static map's walls and furniture within 1.5 m (the ready IK
     branch too: "hands high and out" put an elbow into a wall 0.75 m beside the base in
-    gen_s1_0031), executed one arm at a time in the order it was planned (each arm's path
-    assumes the one before it has arrived).
+    gen_s1_0031; where none is clear, ``ik_failed``), executed one arm at a time in the
+    order it was planned (each arm's path assumes the one before it has arrived).
 
     Inputs: /perception/base_pose (the arms' and torso's joint state from the robot).
     Failure codes: ``ik_failed``, ``arm_planning_failed``.
