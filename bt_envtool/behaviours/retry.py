@@ -22,11 +22,11 @@ class RetryWhileHolding(Decorator):
     ``codes`` while the hands still hold the object; any other failure, or the last one,
     passes up as it is (its error stays on /task/error).
 
-    The carry's use: a carry stopped by floor it could not see (given up as blocked by the
-    follower) or by a base that got no further is planned again from where it stands, on
+    The carry's use: a carry stopped before floor it could not see, or by a base that got
+    no further (the follower's stall watchdog), is planned again from where it stands, on
     the map as it is now, instead of ending the attempt, whose recovery puts the object down
-    on the floor where the PR2 cannot pick it up again (generated gen_s1_0012, 0026, 0032,
-    0033 ended so).
+    on the floor where the PR2 cannot pick it up again (the regrasp corridor with the narrow
+    arm posture ended so).
 
     Inputs: /task/error (TaskError | None), /manipulation/held.
     """
