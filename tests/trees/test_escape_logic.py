@@ -162,6 +162,17 @@ def _tick_numbered(root: Behaviour, tick: int) -> None:
     root.tick_once()
 
 
+def _up_to_a_candidate(root: Behaviour) -> Scripted:
+    """Script the tree up to a tool-use attempt with a candidate found (no goal, no sound
+    plan, an obstruction to resolve); returns the obstruction check."""
+    script(root, "AtGoal?", F)
+    script(root, "Navigate", F)
+    check = script(root, "ObstructionToResolve?", S)
+    script(root, "InverseAffordance", S)
+    script(root, "FindCandidate", S)
+    return check
+
+
 @pytest.mark.parametrize(
     ("code", "loops"),
     [
@@ -172,11 +183,7 @@ def _tick_numbered(root: Behaviour, tick: int) -> None:
     ],
 )
 def test_a_failed_attempt_loops_unless_the_failure_is_final(root: Behaviour, code: ErrorCode, loops: bool) -> None:
-    script(root, "AtGoal?", F)
-    script(root, "Navigate", F)
-    check = script(root, "ObstructionToResolve?", S)
-    script(root, "InverseAffordance", S)
-    script(root, "FindCandidate", S)
+    check = _up_to_a_candidate(root)
     replace(root, hook_name(root), FailsWith("Manipulate", code))
     put_down = script(root, "PutDownIfHolding", S)
     tuck = script(root, "ArmsAwayAfterAttempt", S)
@@ -194,11 +201,7 @@ def test_a_failed_attempt_loops_unless_the_failure_is_final(root: Behaviour, cod
 
 def _attempt_slips(root: Behaviour) -> None:
     """Script a tool-use attempt that fails with the object slipped (a recoverable code)."""
-    script(root, "AtGoal?", F)
-    script(root, "Navigate", F)
-    script(root, "ObstructionToResolve?", S)
-    script(root, "InverseAffordance", S)
-    script(root, "FindCandidate", S)
+    _up_to_a_candidate(root)
     replace(root, hook_name(root), FailsWith("Manipulate", ErrorCode.OBJECT_SLIPPED))
 
 
@@ -433,11 +436,7 @@ def test_a_carry_stopped_on_its_way_is_planned_again_while_the_object_is_held(
     with the object still in the hands is planned again from where it stands, twice, before
     the attempt fails and its recovery puts the object down; a slip, or empty hands, fails
     the attempt at once."""
-    script(root, "AtGoal?", F)
-    script(root, "Navigate", F)
-    script(root, "ObstructionToResolve?", S)
-    script(root, "InverseAffordance", S)
-    script(root, "FindCandidate", S)
+    _up_to_a_candidate(root)
     script(root, "GraspWithRecovery", S)
     carry = CountedFailure("Carry", code)
     replace(root, "Carry", carry)
