@@ -50,6 +50,12 @@ class LayeredCostmap:
         """Cells whose nature the robot has observed: scanned floor, obstructions, overrides."""
         return self.scanned | self.traversable | (self.obstructions > 0)
 
+    def unscanned_at(self, row: int, col: int) -> bool:
+        """Whether one cell is floor not observed yet (not known, not map, not a seen
+        obstacle): :meth:`known` for one cell, without building the whole layer."""
+        known = self.scanned[row, col] or self.traversable[row, col] or self.obstructions[row, col] > 0
+        return not (known or self.static[row, col] or self.obstacles[row, col])
+
     def lethal(self, unscanned_is_lethal: bool = True) -> BoolGrid:
         """Cells the base body may never overlap: map, seen obstacles and, optionally,
         space it has not observed. Obstruction cells are known (soft), never lethal here."""

@@ -234,10 +234,7 @@ class GuardedFollower:
         _, cell = free_distance_ahead(costmap, self._path, self._index, self.guard.preview, BARE_BASE, pose)
         if cell is None:
             return None
-        row, col = costmap.grid.world_to_cell(*cell)
-        c = costmap
-        seen = c.scanned[row, col] or c.traversable[row, col] or c.obstructions[row, col] > 0
-        return None if seen or c.static[row, col] or c.obstacles[row, col] else cell
+        return cell if costmap.unscanned_at(*costmap.grid.world_to_cell(*cell)) else None
 
     def _look_target(self, cmd: FollowCommand, blocking: tuple[float, float] | None) -> tuple[float, float] | None:
         if blocking is not None:
