@@ -17,14 +17,14 @@ from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, result_or_error, stop_base
-from bt_envtool.errors import IKFailed, SkillError
+from bt_envtool.errors import SkillError
 from bt_envtool.geometry import Pose2D, wrap_angle
 from bt_envtool.robot import ARMS, GRIPPERS, JointGroup
 from bt_envtool.robot_model import ARM_TUCKED_LEFT, ARM_TUCKED_RIGHT
-from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate, GraspConfig, ready_poses
+from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate
 from bt_envtool.skills.manipulation.grasp_planning import (
-    plan_posture,
     plan_posture_motion,
+    plan_ready_posture,
 )
 from bt_envtool.skills.manipulation.map_obstacles import map_obstacles_near
 from bt_envtool.skills.manipulation.motion_scripts import (
@@ -183,19 +183,7 @@ def _posture_goals(
             JointGroup.LEFT_ARM: np.asarray(ARM_TUCKED_LEFT, dtype=float),
             JointGroup.RIGHT_ARM: np.asarray(ARM_TUCKED_RIGHT, dtype=float),
         }
-    # Hands 5 cm further in where a wall beside the base leaves no room for them 0.60 m out
-    # (at 0.50 m and 0.45 m the pose is outside the PR2's joint limits: measured).
-    rx, ry, rz = GraspConfig().ready_tool
-    last: IKFailed | None = None
-    for side in (ry, ry - 0.05):
-        config = GraspConfig(ready_tool=(rx, side, rz))
-        try:
-            return plan_posture(kinematics, ready_poses(config), current, torso, obstacles)  # type: ignore[arg-type]
-        except IKFailed as exc:
-            last = exc
-            _log.info("ready posture with the hands %.2f m out: %s", side, exc)
-    assert last is not None
-    raise last
+    return plan_ready_posture(kinematics, current, torso, obstacles)  # type: ignore[arg-type]
 
 
 def _plan_posture(

@@ -26,12 +26,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bt_envtool.errors import SkillError
+from bt_envtool.errors import IKFailed, SkillError
 from bt_envtool.geometry import FloatArray, Validity
 from bt_envtool.robot import ARMS, ArmKinematics, JointGroup, arms_floor_points
 from bt_envtool.skills.manipulation.arm_collision import ArmCollisionChecker
 from bt_envtool.skills.manipulation.arm_planning import ArmPlannerConfig, plan_arm_motion
-from bt_envtool.skills.manipulation.grasp_geometry import HandPoses, tool_pose
+from bt_envtool.skills.manipulation.grasp_geometry import GraspConfig, HandPoses, ready_poses, tool_pose
 from bt_envtool.skills.manipulation.ik import cartesian_path, solve_ik
 from bt_envtool.skills.manipulation.map_obstacles import untouched_at
 from bt_envtool.skills.manipulation.motion_scripts import DropMotion, GraspMotion, ReleaseMotion, Trajectory, timed
@@ -383,6 +383,30 @@ def plan_release(
             _log.info("release: %s stays where it is (%s)", arm.value, exc)
             retract[arm] = np.asarray(current[arm], dtype=float)[None, :]
     return ReleaseMotion(retract)
+
+
+def plan_ready_posture(
+    kinematics: ArmKinematics,
+    current: Mapping[JointGroup, FloatArray],
+    torso: float,
+    obstacles: Sequence[OrientedBox] = (),
+) -> dict[JointGroup, FloatArray]:
+    """Joint goals of the "ready" posture (:func:`plan_posture` of ``ready_poses``) clear of
+    ``obstacles``; where a wall beside the base leaves no room for the hands 0.60 m out,
+    5 cm further in (at 0.50 m and 0.45 m the pose is outside the PR2's joint limits:
+    measured in gen_s1_0031). Raises the last IKFailed."""
+    rx, ry, rz = GraspConfig().ready_tool
+    last: IKFailed | None = None
+    for side in (ry, ry - 0.05):
+        try:
+            return plan_posture(
+                kinematics, ready_poses(GraspConfig(ready_tool=(rx, side, rz))), current, torso, obstacles
+            )
+        except IKFailed as exc:
+            last = exc
+            _log.info("ready posture with the hands %.2f m out: %s", side, exc)
+    assert last is not None
+    raise last
 
 
 def plan_posture_motion(
