@@ -131,6 +131,7 @@ def test_beside_a_wall_the_arms_take_a_ready_posture_and_a_reach_that_keep_clear
     static map's walls as obstacles, both keep clear of it."""
     from bt_envtool.scenario import Wall
     from bt_envtool.skills.manipulation.arm_collision import ArmCollisionChecker
+    from bt_envtool.skills.manipulation.grasp_planning import plan_ready_posture
     from bt_envtool.skills.manipulation.map_obstacles import map_obstacles_near
 
     board = BoxEstimate((1.04, 12.3855), 1.3191, 1.305, 0.817, 0.035, 0.533)
@@ -142,7 +143,7 @@ def test_beside_a_wall_the_arms_take_a_ready_posture_and_a_reach_that_keep_clear
         JointGroup.LEFT_ARM: np.array([0.06, 1.25, 1.79, -1.68, -1.73, -0.10, -0.09]),
         JointGroup.RIGHT_ARM: np.array([-0.023593, 1.1072800, -1.5566882, -2.124408, -1.4175, -1.8417, 0.21436]),
     }
-    ready_here = plan_posture(kin, ready_poses(), tucked, 0.0, walls)
+    ready_here = plan_ready_posture(kin, tucked, 0.0, walls)  # as MoveArmsTo plans it
     assert all(clear[arm](ready_here[arm]) for arm in ARMS)
     hands = hand_poses(board, base)
     centre = base.to_local(board.center_xy)
