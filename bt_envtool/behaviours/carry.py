@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable
-from dataclasses import replace
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, replace
 
 import numpy as np
 from py_trees.common import Status
@@ -16,8 +16,8 @@ from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, look_at, result_or_error, stop_base
 from bt_envtool.behaviours.motion import GraspedObject, box_estimate, to_world_box
 from bt_envtool.errors import ErrorCode, NoPathFound, ObjectSlipped, SkillError, StartOccupied
-from bt_envtool.geometry import Pose2D
-from bt_envtool.robot import ARMS, GRIPPERS, JointGroup, arms_floor_points
+from bt_envtool.geometry import FloatArray, Pose2D
+from bt_envtool.robot import ARMS, GRIPPERS, ArmKinematics, JointGroup, arms_floor_points
 from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate
 from bt_envtool.skills.manipulation.grasp_stance import GraspStance, object_cells
 from bt_envtool.skills.map.costmap import LayeredCostmap
@@ -33,6 +33,7 @@ from bt_envtool.skills.navigation.carry_planning import (
 from bt_envtool.skills.navigation.guarded_following import GuardConfig, GuardedFollower
 from bt_envtool.skills.navigation.path_following import FollowerConfig
 from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig
+from bt_envtool.skills.perception.boxes import OrientedBox
 from bt_envtool.skills.perception.slip_monitor import HeldObjectMonitor
 
 _log = logging.getLogger(__name__)
@@ -57,17 +58,28 @@ def drop_pose_for(crossing: Pose2D, object_ahead: float) -> Pose2D:
     )
 
 
-def held_footprint(behaviour: RobotBehaviour, held: GraspedObject) -> Footprint:
+def held_footprint(
+    behaviour: RobotBehaviour, held: GraspedObject, arm_q: Mapping[JointGroup, FloatArray] | None = None
+) -> Footprint:
     """The loaded footprint (grown by :data:`CARRY_MARGIN`) of the robot holding ``held``:
-    the base, the load and the arms holding it at their joint positions now."""
-    b = held.box_base
+    the base, the load and the arms holding it at joint positions ``arm_q`` (default: where
+    they are now)."""
     robot = behaviour.robot
     torso = float(robot.joint_positions(JointGroup.TORSO)[0])
-    arms = arms_floor_points(robot.kinematics, {g: robot.joint_positions(g) for g in ARMS}, torso)
+    q = dict(arm_q) if arm_q is not None else {g: robot.joint_positions(g) for g in ARMS}
+    return loaded_footprint(robot.kinematics, held.box_base, q, torso, behaviour.name)
+
+
+def loaded_footprint(
+    kinematics: ArmKinematics, box_base: OrientedBox, arm_q: Mapping[JointGroup, FloatArray], torso: float, who: str
+) -> Footprint:
+    """:func:`held_footprint` for the held box (base frame) and the arms at ``arm_q``."""
+    b = box_base
+    arms = arms_floor_points(kinematics, dict(arm_q), torso)
     load = loaded_outline(load_polygon(b.size[0], b.size[1], b.center[0]), arms)
     _log.info(
         "%s: the load with the arms holding it spans x [%.2f, %.2f], y [%.2f, %.2f] m (base frame)",
-        behaviour.name,
+        who,
         load[:, 0].min(),
         load[:, 0].max(),
         load[:, 1].min(),
@@ -117,43 +129,90 @@ def lifted_off(behaviour: RobotBehaviour, costmap: LayeredCostmap, held: Grasped
     return out
 
 
-def slid_crossing(
-    behaviour: RobotBehaviour,
-    costmap: LayeredCostmap,
-    footprint: Footprint,
-    drop: Pose2D,
-    crossing: Pose2D,
-    exempt: np.ndarray,
-) -> tuple[Pose2D, float]:
-    """Where the loaded robot does not fit at the ``drop`` pose, the crossing slid sideways
-    along the obstruction (/manipulation/violation's, among /perception/obstructions) to
-    the nearest place where it does (``slide_drop_pose``), and the slide [m] (left +)."""
+def violated_polygon(behaviour: RobotBehaviour) -> FloatArray | None:
+    """The polygon of the obstruction the carry resolves (/manipulation/violation's, among
+    /perception/obstructions), or None."""
     violation = behaviour.read(keys.VIOLATION)
     track = next(
         (t for t in behaviour.read(keys.OBSTRUCTIONS, []) if violation and t.report_id == violation.obstruction_id),
         None,
     )
-    if track is None:
-        return crossing, 0.0
-    slide = slide_drop_pose(costmap, footprint, drop, track.polygon, load_exempt=exempt)
+    return None if track is None else np.asarray(track.polygon, dtype=float)
+
+
+@dataclass(frozen=True)
+class CarryProblem:
+    """What a carry of the held object is planned on (the blackboard read once): the
+    costmap with the object lifted off, the cells the load may pass above, the crossing
+    and the base's start."""
+
+    costmap: LayeredCostmap
+    exempt: np.ndarray
+    crossing: Pose2D
+    start: Pose2D
+    obstruction: FloatArray | None
+
+
+def carry_problem(behaviour: RobotBehaviour, held: GraspedObject, crossing: Pose2D) -> CarryProblem:
+    """PlanCarry's problem for ``held`` carried to ``crossing`` from where the base stands."""
+    costmap = lifted_off(behaviour, behaviour.read(keys.COSTMAP), held)
+    exempt = object_cells(costmap.grid, box_estimate(held.candidate), 0.1)  # its old place and support
+    exempt |= low_furniture_cells(behaviour, costmap, held)
+    return CarryProblem(costmap, exempt, crossing, behaviour.read(keys.BASE_POSE), violated_polygon(behaviour))
+
+
+def carry_check(behaviour: RobotBehaviour, held: GraspedObject) -> Callable[[Mapping[JointGroup, FloatArray]], bool]:
+    """Whether the robot holding ``held`` with its arms at given joint positions has a carry
+    route from where it stands to the crossing (/manipulation/crossing_pose): PlanCarry's
+    problem, read now, planned for the footprint those arms make (the grasp's choice of arm
+    posture, :func:`~bt_envtool.skills.manipulation.grasp_planning.plan_grasp`). Always
+    True without a crossing."""
+    crossing: Pose2D | None = behaviour.read(keys.CROSSING_POSE)
+    if crossing is None:
+        return lambda _arms: True
+    problem = carry_problem(behaviour, held, crossing)
+    goal = drop_pose_for(crossing, held.object_ahead)
+    kinematics, torso = behaviour.robot.kinematics, float(behaviour.robot.joint_positions(JointGroup.TORSO)[0])
+
+    def carries(arm_q: Mapping[JointGroup, FloatArray]) -> bool:  # runs in the planning job
+        footprint = loaded_footprint(kinematics, held.box_base, arm_q, torso, behaviour.name)
+        drop, _, _ = slid_goal(behaviour, problem, footprint, goal)
+        try:
+            _plan_carry_job(problem, drop, footprint, CARRY_PLANNER)
+        except SkillError:
+            return False
+        return True
+
+    return carries
+
+
+def slid_goal(
+    behaviour: RobotBehaviour, problem: CarryProblem, footprint: Footprint, goal: Pose2D
+) -> tuple[Pose2D, Pose2D, float]:
+    """Where the loaded robot (``footprint``) does not fit at the drop pose ``goal``, the
+    drop pose and the crossing slid sideways along the obstruction to the nearest place
+    where it does (``slide_drop_pose``); with the slide [m] (left +)."""
+    slide = None
+    if problem.obstruction is not None:
+        slide = slide_drop_pose(problem.costmap, footprint, goal, problem.obstruction, load_exempt=problem.exempt)
     if not slide:
-        return crossing, 0.0
-    nx, ny = -math.sin(drop.yaw), math.cos(drop.yaw)
+        return goal, problem.crossing, 0.0
     _log.info(
         "%s: the loaded robot does not fit at the drop pose; the crossing slides %.2f m sideways", behaviour.name, slide
     )
-    return Pose2D(crossing.x + slide * nx, crossing.y + slide * ny, crossing.yaw), slide
+    nx, ny = -math.sin(goal.yaw), math.cos(goal.yaw)
+    c = problem.crossing
+    return (
+        Pose2D(goal.x + slide * nx, goal.y + slide * ny, goal.yaw),
+        Pose2D(c.x + slide * nx, c.y + slide * ny, c.yaw),
+        slide,
+    )
 
 
-def _plan_carry_job(
-    costmap: LayeredCostmap,
-    start: Pose2D,
-    goal: Pose2D,
-    footprint: Footprint,
-    planner: PlannerConfig,
-    exempt: np.ndarray,
-) -> CarryRoute:
-    return plan_carry_route(costmap, start, goal, footprint, planner, load_exempt=exempt, seen_floor_first=True)
+def _plan_carry_job(problem: CarryProblem, goal: Pose2D, footprint: Footprint, planner: PlannerConfig) -> CarryRoute:
+    return plan_carry_route(
+        problem.costmap, problem.start, goal, footprint, planner, load_exempt=problem.exempt, seen_floor_first=True
+    )
 
 
 class PlanCarry(RobotBehaviour):
@@ -198,28 +257,10 @@ class PlanCarry(RobotBehaviour):
         if held is None or crossing is None:
             return
         footprint = held_footprint(self, held)
-        costmap = lifted_off(self, self.read(keys.COSTMAP), held)
-        exempt = object_cells(costmap.grid, box_estimate(held.candidate), 0.1)  # its old place and support
-        exempt |= low_furniture_cells(self, costmap, held)
-        self._goal = drop_pose_for(crossing, held.object_ahead - self.drop_offset)
-        self._crossing, self._slide = crossing, 0.0
-        self._slide_if_it_does_not_fit(costmap, footprint, exempt)
-        self._job.start(
-            self.services,
-            _plan_carry_job,
-            costmap,
-            self.read(keys.BASE_POSE),
-            self._goal,
-            footprint,
-            self.planner,
-            exempt,
-        )
-
-    def _slide_if_it_does_not_fit(self, costmap: LayeredCostmap, footprint: Footprint, exempt: np.ndarray) -> None:
-        assert self._goal is not None and self._crossing is not None
-        self._crossing, self._slide = slid_crossing(self, costmap, footprint, self._goal, self._crossing, exempt)
-        nx, ny = -math.sin(self._goal.yaw), math.cos(self._goal.yaw)
-        self._goal = Pose2D(self._goal.x + self._slide * nx, self._goal.y + self._slide * ny, self._goal.yaw)
+        problem = carry_problem(self, held, crossing)
+        goal = drop_pose_for(crossing, held.object_ahead - self.drop_offset)
+        self._goal, self._crossing, self._slide = slid_goal(self, problem, footprint, goal)
+        self._job.start(self.services, _plan_carry_job, problem, self._goal, footprint, self.planner)
 
     def update(self) -> Status:
         if self._goal is None:

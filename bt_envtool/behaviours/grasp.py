@@ -14,7 +14,7 @@ from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, look_at, result_or_error, stop_base
-from bt_envtool.behaviours.carry import carry_leads_on
+from bt_envtool.behaviours.carry import carry_check, carry_leads_on
 from bt_envtool.behaviours.motion import (
     GraspedObject,
     ScriptBehaviour,
@@ -250,9 +250,14 @@ class GraspObject(ScriptBehaviour):
     edge pinch of the target as perceived now, for the base where it really stands: reach,
     move in until the fingers touch, close, check the hold, lift (paper IV-D). The arms
     keep clear of the object, the column under it and the static map's walls and furniture
-    within 1.5 m (services: map_walls, map_boxes).
+    within 1.5 m (services: map_walls, map_boxes). The arms lift in the posture they carry
+    in; where the first IK branches' arms leave the loaded robot no carry route to the
+    crossing, the narrowest branches are taken if theirs does
+    (:func:`~bt_envtool.behaviours.carry.carry_check`).
 
-    Inputs: /manipulation/target_candidate_id, /perception/candidates, /perception/base_pose.
+    Inputs: /manipulation/target_candidate_id, /perception/candidates, /perception/base_pose;
+        for the carry check /manipulation/crossing_pose, /map/costmap,
+        /manipulation/violation, /perception/obstructions.
     Outputs: /manipulation/held (GraspedObject), /manipulation/held_object_box (OrientedBox,
         world), /task/grasp_attempts (+1), /task/slips (+1 when it slipped). Records
         ``grasp_planning`` timings. A failure once the hands moved has the target measured
@@ -266,6 +271,7 @@ class GraspObject(ScriptBehaviour):
         super().__init__(name, execution)
         self.grasp = grasp or GraspConfig()
         self.reads(keys.TARGET_CANDIDATE_ID, keys.TARGET, keys.CANDIDATES)
+        self.reads(keys.CROSSING_POSE, keys.COSTMAP, keys.VIOLATION, keys.OBSTRUCTIONS)  # the carry check
         self.writes(keys.HELD, keys.HELD_OBJECT_BOX, keys.GRASP_ATTEMPTS, keys.SLIPS)
         self._hands: HandPoses | None = None
         self._target: Candidate | None = None
@@ -289,7 +295,9 @@ class GraspObject(ScriptBehaviour):
         self.increment(keys.GRASP_ATTEMPTS)
         sv = self.services
         walls = map_obstacles_near(base, sv.map_walls, sv.map_boxes, sv.wall_height)
-        return plan_grasp, (self.robot.kinematics, self._hands, current, torso, object_box, None, walls)
+        lifted = GraspedObject(t, self._hands.held_box, {}, float(self._hands.held_box.center[0]))
+        carries = carry_check(self, lifted)
+        return plan_grasp, (self.robot.kinematics, self._hands, current, torso, object_box, None, walls, carries)
 
     def initialise(self) -> None:
         self._failure: ManipulationError | None = None

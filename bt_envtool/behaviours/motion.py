@@ -22,10 +22,6 @@ from bt_envtool.geometry import Pose2D, wrap_angle
 from bt_envtool.robot import ARMS, GRIPPERS, JointGroup
 from bt_envtool.robot_model import ARM_TUCKED_LEFT, ARM_TUCKED_RIGHT
 from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate
-from bt_envtool.skills.manipulation.grasp_planning import (
-    plan_posture_motion,
-    plan_ready_posture,
-)
 from bt_envtool.skills.manipulation.map_obstacles import map_obstacles_near
 from bt_envtool.skills.manipulation.motion_scripts import (
     ArmState,
@@ -33,6 +29,10 @@ from bt_envtool.skills.manipulation.motion_scripts import (
     MotionCommand,
     Script,
     follow_trajectories,
+)
+from bt_envtool.skills.manipulation.posture_planning import (
+    plan_posture_motion,
+    plan_ready_posture,
 )
 from bt_envtool.skills.perception.boxes import OrientedBox
 from bt_envtool.skills.perception.observations import Candidate
@@ -201,7 +201,7 @@ class MoveArmsTo(ScriptBehaviour):
     """Move both arms, collision-free (RRT-Connect), to a posture: ``ready`` (hands high and
     out, pads forward: docking can bring an object between them) or ``tucked`` (inside the
     base footprint, out of the camera's view: for driving). Planned by
-    :func:`~bt_envtool.skills.manipulation.grasp_planning.plan_posture_motion` against the
+    :func:`~bt_envtool.skills.manipulation.posture_planning.plan_posture_motion` against the
     robot's own body and the static map's walls and furniture within 1.5 m (the ready IK
     branch too: "hands high and out" put an elbow into a wall 0.75 m beside the base in
     gen_s1_0031; where none is clear, ``ik_failed``), executed one arm at a time in the

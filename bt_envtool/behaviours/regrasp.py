@@ -19,7 +19,14 @@ from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.base import Job, RobotBehaviour, look_at, result_or_error
-from bt_envtool.behaviours.carry import drop_pose_for, held_footprint, low_furniture_cells, slid_crossing
+from bt_envtool.behaviours.carry import (
+    CarryProblem,
+    drop_pose_for,
+    held_footprint,
+    low_furniture_cells,
+    slid_goal,
+    violated_polygon,
+)
 from bt_envtool.behaviours.drop import DropObject
 from bt_envtool.behaviours.motion import GraspedObject, box_estimate
 from bt_envtool.errors import ErrorCode
@@ -129,7 +136,8 @@ class PlanRegrasp(RobotBehaviour):
         exempt = object_cells(costmap.grid, box_estimate(candidate), 0.1) | furniture
         # As PlanCarry will have it after the regrasp: slid to where the loaded robot fits.
         drop = drop_pose_for(crossing, held.object_ahead - offset)
-        crossing, _ = slid_crossing(self, costmap, footprint, drop, crossing, exempt)
+        problem = CarryProblem(costmap, exempt, crossing, self.read(keys.BASE_POSE), violated_polygon(self))
+        _, crossing, _ = slid_goal(self, problem, footprint, drop)
         search = RegraspSearch(
             footprint=footprint,
             object_size=(candidate.length, candidate.width),

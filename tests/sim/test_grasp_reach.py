@@ -15,9 +15,10 @@ from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import ARMS, ArmKinematics, JointGroup
 from bt_envtool.scenario_loader import load_scenario, resolve_scenario
 from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate, GraspConfig, hand_poses, ready_poses
-from bt_envtool.skills.manipulation.grasp_planning import PlannedGrasp, plan_drop, plan_grasp, plan_posture
+from bt_envtool.skills.manipulation.grasp_planning import PlannedGrasp, plan_drop, plan_grasp
 from bt_envtool.skills.manipulation.grasp_reach import choose_standoff
 from bt_envtool.skills.manipulation.grasp_stance import grasp_stance
+from bt_envtool.skills.manipulation.posture_planning import plan_posture
 from bt_envtool.skills.perception.boxes import OrientedBox
 from sim_sapien.robot import SapienRobot
 from sim_sapien.world import SapienWorld
@@ -131,8 +132,8 @@ def test_beside_a_wall_the_arms_take_a_ready_posture_and_a_reach_that_keep_clear
     static map's walls as obstacles, both keep clear of it."""
     from bt_envtool.scenario import Wall
     from bt_envtool.skills.manipulation.arm_collision import ArmCollisionChecker
-    from bt_envtool.skills.manipulation.grasp_planning import plan_ready_posture
     from bt_envtool.skills.manipulation.map_obstacles import map_obstacles_near
+    from bt_envtool.skills.manipulation.posture_planning import plan_ready_posture
 
     board = BoxEstimate((1.04, 12.3855), 1.3191, 1.305, 0.817, 0.035, 0.533)
     base = Pose2D(0.7729, 11.3469, 1.3191)
@@ -151,3 +152,35 @@ def test_beside_a_wall_the_arms_take_a_ready_posture_and_a_reach_that_keep_clear
     grasp = plan_grasp(kin, hands, ready_here, 0.0, obj, None, walls)
     for arm in ARMS:
         assert all(clear[arm](q) for q in np.asarray(grasp.motion.reach[arm].positions)), arm
+
+
+def test_where_the_elbows_out_leave_no_carry_the_grasp_lifts_in_the_narrowest_posture_that_has_one(
+    kin: ArmKinematics, ready: dict[JointGroup, np.ndarray]
+) -> None:
+    """plan_grasp's ``carries`` check (GraspObject passes the carry planner's answer for the
+    loaded footprint those arms make): with the first branches' elbows out, a carry that
+    needs the robot no wider than the narrowest branches make it gets those; a check no
+    posture passes keeps the first plan; without a check nothing changes."""
+    from bt_envtool.robot import arms_floor_points
+
+    box = BoxEstimate((3.0, 4.0), 0.0, 1.0, 0.8, 0.03, 0.48)
+    base = grasp_stance(box, 0.0, GraspConfig()).base_pose
+    hands = hand_poses(box, base)
+    obj = OrientedBox((float(base.to_local(box.center_xy)[0]), 0.0, 0.465), (1.0, 0.8, 0.03), hands.held_box.yaw)
+
+    def half_width(planned: PlannedGrasp) -> float:
+        lifted = {a: planned.motion.lift[a][-1] for a in ARMS}
+        return float(np.abs(arms_floor_points(kin, lifted, 0.0)[:, 1]).max())
+
+    first = half_width(plan_grasp(kin, hands, ready, 0.0, obj))
+    asked: list[float] = []
+
+    def fits(q: dict[JointGroup, np.ndarray]) -> bool:  # a door the loaded robot passes only this narrow
+        asked.append(float(np.abs(arms_floor_points(kin, dict(q), 0.0)[:, 1]).max()))
+        return asked[-1] < 0.62
+
+    narrow = half_width(plan_grasp(kin, hands, ready, 0.0, obj, None, (), fits))
+    assert first > 0.7 and narrow < 0.62, (first, narrow)
+    assert len(asked) == 2  # the first plan, then the narrow one
+    kept = half_width(plan_grasp(kin, hands, ready, 0.0, obj, None, (), lambda q: False))
+    assert kept == pytest.approx(first)

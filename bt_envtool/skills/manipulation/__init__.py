@@ -14,6 +14,7 @@ Modules:
 * ``kinematics_cache``: results computed once per kinematics object.
 * ``arm_planning``: RRT-Connect joint-space planning with smoothing, time parameterisation.
 * ``grasp_planning``: the arm motions of a grasp and of a drop.
+* ``posture_planning``: the arms' postures with empty hands (ready, tuck) and the motions to them.
 * ``grasp_reach``: how far behind the object the base stands for the arms to pinch, lift
   and lower it (checked with the arms' kinematics before docking).
 * ``motion_scripts``: grasp, lift and drop executed tick by tick over observations.

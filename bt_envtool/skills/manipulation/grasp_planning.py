@@ -21,20 +21,20 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from bt_envtool.errors import IKFailed, SkillError
+from bt_envtool.errors import SkillError
 from bt_envtool.geometry import FloatArray, Validity
 from bt_envtool.robot import ARMS, ArmKinematics, JointGroup, arms_floor_points
 from bt_envtool.skills.manipulation.arm_collision import ArmCollisionChecker
 from bt_envtool.skills.manipulation.arm_planning import ArmPlannerConfig, plan_arm_motion
-from bt_envtool.skills.manipulation.grasp_geometry import GraspConfig, HandPoses, ready_poses, tool_pose
+from bt_envtool.skills.manipulation.grasp_geometry import HandPoses, tool_pose
 from bt_envtool.skills.manipulation.ik import cartesian_path, solve_ik
 from bt_envtool.skills.manipulation.map_obstacles import untouched_at
-from bt_envtool.skills.manipulation.motion_scripts import DropMotion, GraspMotion, ReleaseMotion, Trajectory, timed
+from bt_envtool.skills.manipulation.motion_scripts import DropMotion, GraspMotion, ReleaseMotion, timed
 from bt_envtool.skills.perception.boxes import OrientedBox
 
 _log = logging.getLogger(__name__)
@@ -55,6 +55,9 @@ class GraspPlanningConfig:
             narrower, but the regrasp e2e run (tests/e2e/data/regrasp_corridor.yaml) then
             chose a put-down place whose carry ends path_blocked before floor it never
             sees, and did not reach the goal (measured 2026-12-15; cause not traced).
+        narrow_fallback: ``(narrow_choices, branch_tries)`` of the second plan
+            :func:`plan_grasp` makes when the first one's arms leave the loaded robot no
+            carry (its ``carries`` check).
         cartesian_step: resolution of straight-line hand paths [m].
         obstacle_margin: the object and support boxes grow by this for reaching [m].
         drop_height: tool height the hands lower the object to before releasing [m].
@@ -69,6 +72,7 @@ class GraspPlanningConfig:
     ik_restarts: int = 30
     branch_tries: int = 8
     narrow_choices: int = 1
+    narrow_fallback: tuple[int, int] = (8, 16)
     cartesian_step: float = 0.01
     obstacle_margin: float = 0.02
     drop_height: float = 0.18
@@ -112,9 +116,18 @@ def plan_grasp(
     object_box_base: OrientedBox,
     config: GraspPlanningConfig | None = None,
     extra_obstacles: Sequence[OrientedBox] = (),
+    carries: Callable[[Mapping[JointGroup, FloatArray]], bool] | None = None,
 ) -> PlannedGrasp:
     """Plan the grasp motions from the arms' ``current`` joint positions to the tool poses
     of ``hands``; the object (and the column under it) as boxes in the base frame.
+
+    ``carries`` (the arms' joint positions at the lift's end -> whether the loaded robot
+    holding the object so has a carry route): where the first plan's arms leave none, the
+    pinches are planned again keeping the narrowest of several branches
+    (``narrow_fallback``), and that plan is taken if its arms have one. The arms carry in
+    their lift posture, so it sets the loaded robot's width: 1.45 m with the elbows of the
+    first branch out, about 0.25 m less with the narrowest (a 0.87 m board in gen_s1_0012,
+    whose side room's door is 1.54 m).
 
     Raises IKFailed or ArmPlanningFailed (typed, with a message) when the grasp is not
     feasible from here.
@@ -122,6 +135,10 @@ def plan_grasp(
     c = config or GraspPlanningConfig()
     t0 = time.perf_counter()
     pinches = plan_pinches(kinematics, hands, current, torso, object_box_base, c, extra_obstacles)
+    if carries is not None and not carries(_lifted(pinches)):
+        pinches = _narrower_if_it_carries(
+            pinches, carries, (kinematics, hands, current, torso, object_box_base), c, extra_obstacles
+        )
     reach, move_in, lift = {}, {}, {}
     for arm, (branch, check) in pinches.items():
         move_in[arm], lift[arm] = branch.move_in, branch.lift
@@ -131,6 +148,32 @@ def plan_grasp(
     elapsed = time.perf_counter() - t0
     _log.info("grasp planned in %.0f ms (IK, RRT-Connect, straight lines; both arms)", 1e3 * elapsed)
     return PlannedGrasp(GraspMotion(reach, ARMS, move_in, lift), elapsed)
+
+
+def _lifted(pinches: Mapping[JointGroup, tuple[PinchBranch, object]]) -> dict[JointGroup, FloatArray]:
+    return {arm: branch.lift[-1] for arm, (branch, _) in pinches.items()}
+
+
+def _narrower_if_it_carries(
+    pinches: dict[JointGroup, tuple[PinchBranch, ArmCollisionChecker]],
+    carries: Callable[[Mapping[JointGroup, FloatArray]], bool],
+    problem: tuple[ArmKinematics, HandPoses, Mapping[JointGroup, FloatArray], float, OrientedBox],
+    c: GraspPlanningConfig,
+    extra_obstacles: Sequence[OrientedBox],
+) -> dict[JointGroup, tuple[PinchBranch, ArmCollisionChecker]]:
+    """:func:`plan_grasp`'s second plan (the narrowest branches), if its arms carry; else ``pinches``."""
+    choices, tries = c.narrow_fallback
+    narrow = replace(c, narrow_choices=choices, branch_tries=max(tries, c.branch_tries))
+    try:
+        other = plan_pinches(*problem, narrow, extra_obstacles)
+    except SkillError as exc:
+        _log.info("no carry with the first arm posture, and no narrower one: %s", exc)
+        return pinches
+    if not carries(_lifted(other)):
+        _log.info("no carry with the first arm posture, nor with the narrowest of %d branches", choices)
+        return pinches
+    _log.info("no carry with the first arm posture: the arms take the narrowest of %d branches", choices)
+    return other
 
 
 def plan_pinches(
@@ -341,26 +384,6 @@ def _lower_and_retract(
     return down, cartesian_path(kinematics, arm, down[-1], low, back, torso, step=c.cartesian_step)
 
 
-def plan_posture(
-    kinematics: ArmKinematics,
-    targets: Mapping[JointGroup, FloatArray],
-    current: Mapping[JointGroup, FloatArray],
-    torso: float,
-    obstacles: Sequence[OrientedBox] = (),
-    config: GraspPlanningConfig | None = None,
-) -> dict[JointGroup, FloatArray]:
-    """Joint goals for tool ``targets`` (e.g. the ready posture), IK seeded at ``current``."""
-    c = config or GraspPlanningConfig()
-    rng = np.random.default_rng(c.seed)
-    out = {}
-    for arm in ARMS:
-        check = ArmCollisionChecker(kinematics, arm, torso, obstacles)
-        out[arm] = solve_ik(
-            kinematics, arm, targets[arm], torso, seed=current[arm], rng=rng, restarts=c.ik_restarts, is_valid=check
-        )
-    return out
-
-
 def plan_release(
     kinematics: ArmKinematics,
     current: Mapping[JointGroup, FloatArray],
@@ -383,63 +406,3 @@ def plan_release(
             _log.info("release: %s stays where it is (%s)", arm.value, exc)
             retract[arm] = np.asarray(current[arm], dtype=float)[None, :]
     return ReleaseMotion(retract)
-
-
-def plan_ready_posture(
-    kinematics: ArmKinematics,
-    current: Mapping[JointGroup, FloatArray],
-    torso: float,
-    obstacles: Sequence[OrientedBox] = (),
-) -> dict[JointGroup, FloatArray]:
-    """Joint goals of the "ready" posture (:func:`plan_posture` of ``ready_poses``) clear of
-    ``obstacles``; where a wall beside the base leaves no room for the hands 0.60 m out,
-    5 cm further in (at 0.50 m and 0.45 m the pose is outside the PR2's joint limits:
-    measured in gen_s1_0031). Raises the last IKFailed."""
-    rx, ry, rz = GraspConfig().ready_tool
-    last: IKFailed | None = None
-    for side in (ry, ry - 0.05):
-        try:
-            return plan_posture(
-                kinematics, ready_poses(GraspConfig(ready_tool=(rx, side, rz))), current, torso, obstacles
-            )
-        except IKFailed as exc:
-            last = exc
-            _log.info("ready posture with the hands %.2f m out: %s", side, exc)
-    assert last is not None
-    raise last
-
-
-def plan_posture_motion(
-    kinematics: ArmKinematics,
-    goals: Mapping[JointGroup, FloatArray],
-    current: Mapping[JointGroup, FloatArray],
-    torso: float,
-    obstacles: Sequence[OrientedBox] = (),
-    config: GraspPlanningConfig | None = None,
-) -> dict[JointGroup, Trajectory]:
-    """Collision-free timed paths (RRT-Connect) of both arms to joint ``goals``, one arm
-    after the other (the second planned around the first at its goal), in the order they
-    must be executed (the returned dict's order).
-
-    The PR2's tuck folds the arms close to each other and to the body: near its start an arm
-    may touch the conservative hulls (``ArmCollisionChecker.escaping``), and when its goal
-    (the tuck) overlaps the other arm's model it is planned without the arm-vs-arm check.
-    """
-    c = config or GraspPlanningConfig()
-    out = {}
-    placed = dict(current)
-    # Right arm first: leaving the tuck, the left hand lies under the right shoulder.
-    for arm in (JointGroup.RIGHT_ARM, JointGroup.LEFT_ARM):
-        other = JointGroup.RIGHT_ARM if arm is JointGroup.LEFT_ARM else JointGroup.LEFT_ARM
-        start = np.asarray(current[arm], dtype=float)
-        mine = untouched_at(kinematics, arm, torso, obstacles, start)
-        check = ArmCollisionChecker(kinematics, arm, torso, mine, other_arm_q=placed[other])
-        # Near its start the arm may already touch the robot's (over-filling) hulls.
-        valid = check.escaping(start)
-        if not valid(np.asarray(goals[arm], dtype=float)):
-            _log.debug("%s: goal overlaps the other arm's model; not checking arm vs arm", arm.value)
-            valid = ArmCollisionChecker(kinematics, arm, torso, mine).escaping(start)
-        lower, upper = kinematics.joint_limits(arm)
-        out[arm] = timed(plan_arm_motion(start, goals[arm], lower, upper, valid, c.planner), c.reach_speed)
-        placed[arm] = goals[arm]
-    return out

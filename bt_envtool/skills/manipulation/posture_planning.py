@@ -1,0 +1,107 @@
+"""Arm postures without an object in the hands: the joint goals of a posture of the tools
+(the "ready" posture clear of walls and furniture) and the arms' collision-free motions to
+them (RRT-Connect, one arm after the other).
+
+Units: metres, radians; poses in the base frame.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from bt_envtool.errors import IKFailed
+from bt_envtool.geometry import FloatArray
+from bt_envtool.robot import ARMS, ArmKinematics, JointGroup
+from bt_envtool.skills.manipulation.arm_collision import ArmCollisionChecker
+from bt_envtool.skills.manipulation.arm_planning import plan_arm_motion
+from bt_envtool.skills.manipulation.grasp_geometry import GraspConfig, ready_poses
+from bt_envtool.skills.manipulation.grasp_planning import GraspPlanningConfig
+from bt_envtool.skills.manipulation.ik import solve_ik
+from bt_envtool.skills.manipulation.map_obstacles import untouched_at
+from bt_envtool.skills.manipulation.motion_scripts import Trajectory, timed
+from bt_envtool.skills.perception.boxes import OrientedBox
+
+_log = logging.getLogger(__name__)
+
+
+def plan_posture(
+    kinematics: ArmKinematics,
+    targets: Mapping[JointGroup, FloatArray],
+    current: Mapping[JointGroup, FloatArray],
+    torso: float,
+    obstacles: Sequence[OrientedBox] = (),
+    config: GraspPlanningConfig | None = None,
+) -> dict[JointGroup, FloatArray]:
+    """Joint goals for tool ``targets`` (e.g. the ready posture), IK seeded at ``current``."""
+    c = config or GraspPlanningConfig()
+    rng = np.random.default_rng(c.seed)
+    out = {}
+    for arm in ARMS:
+        check = ArmCollisionChecker(kinematics, arm, torso, obstacles)
+        out[arm] = solve_ik(
+            kinematics, arm, targets[arm], torso, seed=current[arm], rng=rng, restarts=c.ik_restarts, is_valid=check
+        )
+    return out
+
+
+def plan_ready_posture(
+    kinematics: ArmKinematics,
+    current: Mapping[JointGroup, FloatArray],
+    torso: float,
+    obstacles: Sequence[OrientedBox] = (),
+) -> dict[JointGroup, FloatArray]:
+    """Joint goals of the "ready" posture (:func:`plan_posture` of ``ready_poses``) clear of
+    ``obstacles``; where a wall beside the base leaves no room for the hands 0.60 m out,
+    5 cm further in (at 0.50 m and 0.45 m the pose is outside the PR2's joint limits:
+    measured in gen_s1_0031). Raises the last IKFailed."""
+    rx, ry, rz = GraspConfig().ready_tool
+    last: IKFailed | None = None
+    for side in (ry, ry - 0.05):
+        try:
+            return plan_posture(
+                kinematics, ready_poses(GraspConfig(ready_tool=(rx, side, rz))), current, torso, obstacles
+            )
+        except IKFailed as exc:
+            last = exc
+            _log.info("ready posture with the hands %.2f m out: %s", side, exc)
+    assert last is not None
+    raise last
+
+
+def plan_posture_motion(
+    kinematics: ArmKinematics,
+    goals: Mapping[JointGroup, FloatArray],
+    current: Mapping[JointGroup, FloatArray],
+    torso: float,
+    obstacles: Sequence[OrientedBox] = (),
+    config: GraspPlanningConfig | None = None,
+) -> dict[JointGroup, Trajectory]:
+    """Collision-free timed paths (RRT-Connect) of both arms to joint ``goals``, one arm
+    after the other (the second planned around the first at its goal), in the order they
+    must be executed (the returned dict's order).
+
+    The PR2's tuck folds the arms close to each other and to the body: near its start an arm
+    may touch the conservative hulls (``ArmCollisionChecker.escaping``), and when its goal
+    (the tuck) overlaps the other arm's model it is planned without the arm-vs-arm check.
+    """
+    c = config or GraspPlanningConfig()
+    out = {}
+    placed = dict(current)
+    # Right arm first: leaving the tuck, the left hand lies under the right shoulder.
+    for arm in (JointGroup.RIGHT_ARM, JointGroup.LEFT_ARM):
+        other = JointGroup.RIGHT_ARM if arm is JointGroup.LEFT_ARM else JointGroup.LEFT_ARM
+        start = np.asarray(current[arm], dtype=float)
+        mine = untouched_at(kinematics, arm, torso, obstacles, start)
+        check = ArmCollisionChecker(kinematics, arm, torso, mine, other_arm_q=placed[other])
+        # Near its start the arm may already touch the robot's (over-filling) hulls.
+        valid = check.escaping(start)
+        if not valid(np.asarray(goals[arm], dtype=float)):
+            _log.debug("%s: goal overlaps the other arm's model; not checking arm vs arm", arm.value)
+            valid = ArmCollisionChecker(kinematics, arm, torso, mine).escaping(start)
+        lower, upper = kinematics.joint_limits(arm)
+        out[arm] = timed(plan_arm_motion(start, goals[arm], lower, upper, valid, c.planner), c.reach_speed)
+        placed[arm] = goals[arm]
+    return out
