@@ -184,3 +184,31 @@ def test_where_the_elbows_out_leave_no_carry_the_grasp_lifts_in_the_narrowest_po
     assert len(asked) == 2  # the first plan, then the narrow one
     kept = half_width(plan_grasp(kin, hands, ready, 0.0, obj, None, (), lambda q: False))
     assert kept == pytest.approx(first)
+
+
+def test_with_a_wall_0_6_m_beside_the_base_the_ready_hands_come_in_and_forward_clear_of_it(
+    kin: ArmKinematics,
+) -> None:
+    """The hands 0.60 m and 0.55 m out (the ready posture and its first fallback) have no
+    collision-free IK with the wall 0.60 m to the left; the left hand then stands further
+    forward and in (``READY_HANDS``), the right one, away from the wall, where it always
+    does."""
+    from bt_envtool.scenario import Wall
+    from bt_envtool.skills.manipulation.arm_collision import ArmCollisionChecker
+    from bt_envtool.skills.manipulation.map_obstacles import map_obstacles_near
+    from bt_envtool.skills.manipulation.posture_planning import plan_ready_posture
+
+    base = Pose2D(0.6, 5.0, math.pi / 2)  # facing +y: the wall x = 0 on the left
+    walls = map_obstacles_near(base, [Wall((0.0, 0.0), (0.0, 14.0), 0.1)], [], 1.2)
+    tucked = {
+        JointGroup.LEFT_ARM: np.array([0.06, 1.25, 1.79, -1.68, -1.73, -0.10, -0.09]),
+        JointGroup.RIGHT_ARM: np.array([-0.023593, 1.1072800, -1.5566882, -2.124408, -1.4175, -1.8417, 0.21436]),
+    }
+    with pytest.raises(IKFailed):
+        plan_posture(kin, ready_poses(GraspConfig(ready_tool=(0.30, 0.55, 0.85))), tucked, 0.0, walls)
+    ready_here = plan_ready_posture(kin, tucked, 0.0, walls)
+    left = kin.tool_pose(JointGroup.LEFT_ARM, ready_here[JointGroup.LEFT_ARM], 0.0)[:3, 3]
+    right = kin.tool_pose(JointGroup.RIGHT_ARM, ready_here[JointGroup.RIGHT_ARM], 0.0)[:3, 3]
+    assert left[1] < 0.55 and left[0] > 0.35, left
+    assert right == pytest.approx([0.30, -0.60, 0.85], abs=0.01)
+    assert all(ArmCollisionChecker(kin, arm, 0.0, walls)(ready_here[arm]) for arm in ARMS)

@@ -47,28 +47,44 @@ def plan_posture(
     return out
 
 
+# The "ready" hands (x ahead, y out) [m], in order: where a wall or furniture beside the base
+# leaves the arm no room 0.60 m out, further in and further forward (0.50 m and 0.45 m out
+# 0.30 m ahead are outside the PR2's joint limits with the pads forward, 0.45 m out 0.40 m
+# ahead is not: measured at gen_s1_0031's stance, all heights 0.75-0.95 m). The hands stay
+# high (``ready_tool``'s height), above any board the arms can pinch.
+READY_HANDS = ((0.30, 0.60), (0.30, 0.55), (0.40, 0.50), (0.45, 0.45))
+
+
 def plan_ready_posture(
     kinematics: ArmKinematics,
     current: Mapping[JointGroup, FloatArray],
     torso: float,
     obstacles: Sequence[OrientedBox] = (),
 ) -> dict[JointGroup, FloatArray]:
-    """Joint goals of the "ready" posture (:func:`plan_posture` of ``ready_poses``) clear of
-    ``obstacles``; where a wall beside the base leaves no room for the hands 0.60 m out,
-    5 cm further in (at 0.50 m and 0.45 m the pose is outside the PR2's joint limits:
-    measured in gen_s1_0031). Raises the last IKFailed."""
-    rx, ry, rz = GraspConfig().ready_tool
-    last: IKFailed | None = None
-    for side in (ry, ry - 0.05):
-        try:
-            return plan_posture(
-                kinematics, ready_poses(GraspConfig(ready_tool=(rx, side, rz))), current, torso, obstacles
-            )
-        except IKFailed as exc:
-            last = exc
-            _log.info("ready posture with the hands %.2f m out: %s", side, exc)
-    assert last is not None
-    raise last
+    """Joint goals of the "ready" posture clear of ``obstacles``, each arm at the first of
+    :data:`READY_HANDS` where it has a collision-free IK solution (seeded at ``current``).
+    Raises the last IKFailed of an arm that fits none."""
+    c = GraspPlanningConfig()
+    rng = np.random.default_rng(c.seed)
+    rz = GraspConfig().ready_tool[2]
+    out = {}
+    for arm in ARMS:
+        check = ArmCollisionChecker(kinematics, arm, torso, obstacles)
+        last: IKFailed | None = None
+        for ahead, side in READY_HANDS:
+            target = ready_poses(GraspConfig(ready_tool=(ahead, side, rz)))[arm]
+            try:
+                out[arm] = solve_ik(
+                    kinematics, arm, target, torso, seed=current[arm], rng=rng, restarts=c.ik_restarts, is_valid=check
+                )
+                break
+            except IKFailed as exc:
+                last = exc
+                _log.info("ready posture: %s with the hand %.2f m ahead, %.2f m out: %s", arm.value, ahead, side, exc)
+        else:
+            assert last is not None
+            raise last
+    return out
 
 
 def plan_posture_motion(
