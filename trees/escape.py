@@ -24,6 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 
 from py_trees.behaviour import Behaviour
+from py_trees.behaviours import Success
 from py_trees.composites import Selector, Sequence
 from py_trees.decorators import EternalGuard, Inverter, Repeat, Retry, SuccessIsRunning
 
@@ -31,6 +32,7 @@ from bt_envtool.behaviours import keys
 from bt_envtool.behaviours.carry import CarryToCrossing, PlanCarry
 from bt_envtool.behaviours.drop import BackOff, DropObject, IsHolding, VerifyPlacement
 from bt_envtool.behaviours.drop_refinement import RefineDropPose
+from bt_envtool.behaviours.drop_survey import DropStanceSeen, LookAtDropStance, PlanDropSurvey
 from bt_envtool.behaviours.exploration import (
     LookAround,
     NextExplorationWaypoint,
@@ -266,6 +268,25 @@ def tool_use_subtree(p: EscapeParams | None = None, **params: object) -> Behavio
     return use
 
 
+def survey_subtree(p: EscapeParams) -> Behaviour:
+    """Before the hands hold the object that will hide it, see the floor the base will
+    stand on to drop it: go where it is seen from and look (a survey that cannot be made
+    lets the attempt go on)."""
+    look = Sequence("LookAtDropStanceFloor", memory=True)
+    look.add_children(
+        [
+            PlanDropSurvey(),
+            guarded_follow(
+                "FollowSurveyPath", "SurveyPathStillValid?", keys.SURVEY_PATH, keys.SURVEY_PATH_VERSION, None, p
+            ),
+            LookAtDropStance(),
+        ]
+    )
+    survey = Selector("SurveyDropStance", memory=True)
+    survey.add_children([DropStanceSeen(), look, Success(name="GoOnUnsurveyed")])
+    return survey
+
+
 def use_object_subtree(p: EscapeParams, **params: object) -> Behaviour:
     """One attempt at using an object (paper Fig. 2's right branch), looped: an attempt that
     fails for a reason that may pass (a slip, a misplaced drop, a grasp that did not work
@@ -281,6 +302,7 @@ def use_object_subtree(p: EscapeParams, **params: object) -> Behaviour:
                 max_attempts=p.max_attempts_per_obstruction, max_total_attempts=p.max_tool_use_attempts
             ),
             InverseAffordance(),
+            survey_subtree(p),
             find,
             tool_use_subtree(p, **params),
             MarkTraversableAndReplan(),

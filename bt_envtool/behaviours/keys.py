@@ -109,6 +109,8 @@ WAYPOINT_PATH = "/explore/path"
 WAYPOINT_PATH_VERSION = "/explore/path_version"
 VISITED = "/explore/visited"
 EXPLORE_ATTEMPTS = "/explore/attempts"
+SURVEY_PATH = "/explore/drop_survey_path"  # to where the drop stance's floor is seen from
+SURVEY_PATH_VERSION = "/explore/drop_survey_path_version"
 
 # --- /manipulation -------------------------------------------------------------------
 QUERY = "/manipulation/query"

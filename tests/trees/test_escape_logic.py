@@ -169,8 +169,35 @@ def _up_to_a_candidate(root: Behaviour) -> Scripted:
     script(root, "Navigate", F)
     check = script(root, "ObstructionToResolve?", S)
     script(root, "InverseAffordance", S)
+    script(root, "SurveyDropStance", S)
     script(root, "FindCandidate", S)
     return check
+
+
+@pytest.mark.parametrize(
+    ("seen", "plan", "looked"),
+    [(S, F, False), (F, S, True), (F, F, False)],
+)
+def test_the_drop_stance_is_surveyed_only_when_unseen_and_a_survey_that_fails_lets_the_attempt_go_on(
+    root: Behaviour, seen: Status, plan: Status, looked: bool
+) -> None:
+    """Before the candidate is sought: the floor the base will drop from, seen already,
+    needs nothing; unseen, the robot goes where it is seen from and looks; a survey that
+    cannot be planned goes on to the candidate search all the same."""
+    script(root, "AtGoal?", F)
+    script(root, "Navigate", F)
+    script(root, "ObstructionToResolve?", S)
+    script(root, "InverseAffordance", S)
+    script(root, "DropStanceSeen?", seen)
+    planned = script(root, "PlanDropSurvey", plan)
+    follow = script(root, "SurveyPathStillValid?", S)
+    look = script(root, "LookAtDropStance", S)
+    find_candidate = script(root, "FindCandidate", R)
+    for _ in range(3):
+        root.tick_once()
+    assert planned.ticks == (0 if seen == S else 1)
+    assert (follow.ticks, look.ticks) == ((1, 1) if looked else (0, 0))
+    assert find_candidate.ticks >= 1  # the attempt went on
 
 
 @pytest.mark.parametrize(
