@@ -302,7 +302,8 @@ class CarryToCrossing(RobotBehaviour):
         /perception/frame_seq.
     Outputs: /manipulation/held_object_box (OrientedBox, world, every tick), /task/slips.
     Failure codes: ``object_slipped`` (with the last seen pose); ``path_blocked`` when it
-        stood still in front of unscanned floor for ``blocked_timeout_s`` [s], or got no
+        stood still in front of unscanned floor or an obstacle (named in the message) for
+        ``blocked_timeout_s`` [s], or got no
         further along the route for the guard's ``stall_timeout_s``.
     """
 
@@ -367,10 +368,13 @@ class CarryToCrossing(RobotBehaviour):
         if cmd.blocking_xy is not None and cmd.timed_out:
             stop_base(self.robot)
             x, y = cmd.blocking_xy
+            costmap: LayeredCostmap = self.read(keys.COSTMAP)
+            row, col = costmap.grid.world_to_cell(x, y)
+            what = "an obstacle" if costmap.obstacles[row, col] or costmap.static[row, col] else "unscanned floor"
             return self.fail(
                 ErrorCode.PATH_BLOCKED,
-                f"unscanned floor at ({x:.2f}, {y:.2f}) stayed "
-                f"unseen for {self.guard.blocked_timeout_s:.0f} s while carrying",
+                f"{what} at ({x:.2f}, {y:.2f}) blocked the carry route for "
+                f"{self.guard.blocked_timeout_s:.0f} s while carrying",
             )
         if cmd.done:
             stop_base(self.robot)

@@ -16,6 +16,7 @@ Units: metres, radians; world frame.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -38,11 +39,18 @@ class SelfFilterConfig:
         grip_margin: the carried box grows by this on every side: the fingers and wrists
             holding its edges.
         shoulder_height: top of the arms box (the shoulders with the torso down, plus room).
+        max_pitch_deg: the carried box reaches down by its length times the tangent of
+            this [deg]: pinched at its near corners, a board's far end droops and swings
+            (gen_s1_0017: a 0.98 m board's far end seen at 0.59 m, 0.10 m under its held
+            height, and lower while driving, where the box grown by ``grip_margin`` ended
+            at 0.57 m: its points became obstacles under the board, where the camera
+            never sees the floor again, on the drop stance).
     """
 
     base_size: tuple[float, float, float] = (0.70, 0.70, 1.5)
     grip_margin: float = 0.10
     shoulder_height: float = 1.0
+    max_pitch_deg: float = 12.0
 
     def __post_init__(self) -> None:
         if len(self.base_size) != 3 or min(self.base_size) <= 0.0:
@@ -59,11 +67,13 @@ def robot_self_filter(
 
     Always the base box (:attr:`SelfFilterConfig.base_size`, around the base centre). With a
     ``carried`` object (its world box, e.g. ``Candidate.as_box()`` moved to where the
-    grippers hold it) also that box grown by ``grip_margin`` (the grippers on its edges),
-    and an arms box: in the base frame, the span from the base centre to the far side of
-    the grown carried box, as wide as the wider of the two, from the grown box's bottom up
-    to ``shoulder_height`` (the forearms reaching out to the grip). Floor points inside it
-    are lost while a board is held low, which only hides floor, never invents any.
+    grippers hold it) also that box grown by ``grip_margin`` (the grippers on its edges)
+    and reaching down as far as its far end droops (``max_pitch_deg``), and an arms box:
+    in the base frame, the span from the base centre to the far side of the grown carried
+    box, as wide as the wider of the two, from the grown box's bottom up to
+    ``shoulder_height`` (the forearms reaching out to the grip). Floor points inside them
+    are lost while a board is held low, which only hides floor, never invents any (and
+    under the board the camera sees no floor anyway).
     """
     cfg = config or SelfFilterConfig()
     sx, sy, sz = cfg.base_size
@@ -81,6 +91,14 @@ def robot_self_filter(
     y0, y1 = min(float(local[:, 1].min()), -sy / 2), max(float(local[:, 1].max()), sy / 2)
     z0 = max(grown.center[2] - grown.size[2] / 2, 0.0)
     z1 = max(cfg.shoulder_height, z0)
+    # Its far half, down to where the far end droops.
+    near, far = float(local[:, 0].min()), float(local[:, 0].max())
+    droop = (far - near - 2 * m) * math.tan(math.radians(cfg.max_pitch_deg))
+    if droop > 0.0 and z0 > 0.0:
+        mid, bottom = (near + far) / 2, max(z0 - droop, 0.0)
+        centre = ((mid + far) / 2, (local[:, 1].min() + local[:, 1].max()) / 2, (bottom + z0) / 2)
+        size = (far - mid, float(local[:, 1].max() - local[:, 1].min()), z0 - bottom)
+        boxes.append(OrientedBox.in_base_frame(base_pose, centre, size))
     if x1 > x0:
         boxes.append(
             OrientedBox.in_base_frame(
