@@ -123,7 +123,7 @@ def plan_carry_route(
     footprint: Footprint,
     planner: PlannerConfig,
     load_exempt: BoolGrid | None = None,
-    back_out: float = 0.3,
+    back_out: float = 0.6,
     seen_floor_first: bool = False,
 ) -> CarryRoute:
     """A route for the loaded robot (``footprint``) from ``start`` to ``goal`` (the drop
@@ -137,7 +137,11 @@ def plan_carry_route(
     floor beside the support the board came from, under where it lay).
 
     Raises:
-        StartOccupied: the loaded footprint does not fit at the start, nor behind it.
+        StartOccupied: the loaded footprint does not fit at the start, nor within
+            ``back_out`` [m] straight behind it (the first free pose is taken: a robot
+            docked at its support backs 5-10 cm; one stopped on its way with its load
+            over what it saw since, further: gen_s1_0003's load was over a board's corner
+            on a pedestal at its stop, free 0.33 m behind).
         UnreachableDropPose: the loaded footprint does not fit at the drop pose.
         NoPathFound: no route without crossing an obstruction (e.g. nowhere to turn).
         PlanningTimeout: the planner's budget ran out.

@@ -364,3 +364,20 @@ def test_the_load_passes_above_unscanned_floor_and_the_wheels_do_not() -> None:
     cm.scanned[_body_cells(cm.grid, pose)] = False
     assert not pose_is_free(cm, FOOT, pose, unscanned_is_lethal=True)
     assert build_footprint_space(cm, FOOT, 16, unscanned_is_lethal=True).pose_blocked(pose)
+
+
+def test_a_carry_planned_again_where_the_load_stands_over_an_obstacle_backs_out_straight_first():
+    """A carry stopped on its way with its load over something seen since (gen_s1_0003: a
+    board's corner on a pedestal under the load's far end) is planned again from where the
+    load fits, straight behind it: here 0.45 m back, beyond the 0.3 m that used to be tried."""
+    cm = _building()
+    start, goal = Pose2D(3.0, 3.0, 0.0), Pose2D(8.0, 6.0, 0.0)
+    xs, ys = cm.grid.cell_centers()
+    far_end = start.x + 0.88 + 0.5  # the load's far edge
+    cm.obstacles[(np.abs(xs - (far_end - 0.35)) < 0.05) & (np.abs(ys - 3.0) < 0.1)] = True
+    route = plan_carry_route(cm, start, goal, FOOT, PLANNER)
+    assert route.poses[0] == start and route.poses[-1] == goal
+    first = route.poses[1]
+    assert first.yaw == start.yaw and first.y == pytest.approx(start.y)
+    assert 0.3 < start.x - first.x <= 0.6  # backed straight out, no further than needed
+    assert pose_is_free(cm, FOOT, first, True, None)
