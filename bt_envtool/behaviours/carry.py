@@ -18,7 +18,7 @@ from bt_envtool.behaviours.motion import GraspedObject, box_estimate, to_world_b
 from bt_envtool.errors import ErrorCode, NoPathFound, ObjectSlipped, SkillError, StartOccupied
 from bt_envtool.geometry import FloatArray, Pose2D
 from bt_envtool.robot import ARMS, GRIPPERS, ArmKinematics, JointGroup, arms_floor_points
-from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate
+from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate, turned
 from bt_envtool.skills.manipulation.grasp_stance import GraspStance, object_cells
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.footprint import Footprint, loaded_base
@@ -98,7 +98,8 @@ def carry_leads_on(
     exempt = object_cells(costmap.grid, box, 0.1)
 
     def leads_on(stance: GraspStance) -> bool:
-        footprint = loaded_base(load_polygon(box.length, box.width, stance.object_ahead), CARRY_MARGIN)
+        held = turned(box) if stance.across else box  # its extents along and across the base
+        footprint = loaded_base(load_polygon(held.length, held.width, stance.object_ahead), CARRY_MARGIN)
         drop = drop_pose_for(crossing, stance.object_ahead)
         try:
             plan_carry_route(costmap, stance.base_pose, drop, footprint, config, load_exempt=exempt)

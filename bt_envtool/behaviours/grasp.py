@@ -37,7 +37,8 @@ from bt_envtool.errors import (
 from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import ARMS, ArmKinematics, JointGroup
 from bt_envtool.robot_model import PR2_BASE
-from bt_envtool.skills.manipulation.grasp_geometry import GraspConfig, HandPoses, hand_poses
+from bt_envtool.skills.affordance.inverse_affordance import AffordanceQuery
+from bt_envtool.skills.manipulation.grasp_geometry import GraspConfig, HandPoses, hand_poses, turned
 from bt_envtool.skills.manipulation.grasp_planning import PlannedGrasp, plan_grasp, plan_release
 from bt_envtool.skills.manipulation.grasp_reach import choose_standoff
 from bt_envtool.skills.manipulation.grasp_stance import (
@@ -69,13 +70,19 @@ def _stance_and_path(
     config: GraspConfig,
     planner: PlannerConfig,
     arms: tuple[ArmKinematics, dict[JointGroup, np.ndarray], float],
+    min_length: float | None = None,
 ) -> tuple[GraspStance, tuple[Pose2D, ...]]:
+    """The stance (with the sides where the object's width is at least ``min_length`` [m],
+    the extent the crossing needs) and the path to its approach pose."""
     box = box_estimate(candidate)
     kinematics, current, torso = arms
+    side = None
+    if min_length is not None and box.width >= min_length:  # its width spans the crossing too
+        side = choose_standoff(kinematics, turned(box), current, torso, config)
     config = choose_standoff(kinematics, box, current, torso, config)  # as far back as the arms need
     leads_on = None if crossing is None else carry_leads_on(costmap, box, crossing)  # rank by the carry
     try:
-        stance = choose_stance(costmap, box, None if crossing is None else crossing.yaw, config, leads_on)
+        stance = choose_stance(costmap, box, None if crossing is None else crossing.yaw, config, leads_on, side)
     except InvalidCandidate as exc:
         raise InvalidCandidate(f"candidate {candidate.candidate_id}: {exc}", **exc.details) from exc
     a = stance.approach_pose
@@ -118,7 +125,13 @@ class PlanGraspApproach(RobotBehaviour):
         super().__init__(name)
         self.grasp, self.planner = grasp or GraspConfig(), planner
         self.reads(
-            keys.TARGET_CANDIDATE_ID, keys.TARGET, keys.CANDIDATES, keys.COSTMAP, keys.BASE_POSE, keys.CROSSING_POSE
+            keys.TARGET_CANDIDATE_ID,
+            keys.TARGET,
+            keys.CANDIDATES,
+            keys.COSTMAP,
+            keys.BASE_POSE,
+            keys.CROSSING_POSE,
+            keys.QUERY,
         )
         self.writes(keys.STANCE, keys.APPROACH_PATH, keys.APPROACH_PATH_VERSION, keys.GRASP_ATTEMPT_TICK)
         self._job: Job[tuple[GraspStance, tuple[Pose2D, ...]]] = Job()
@@ -129,6 +142,7 @@ class PlanGraspApproach(RobotBehaviour):
         if target is None:
             return
         crossing: Pose2D | None = self.read(keys.CROSSING_POSE)
+        query: AffordanceQuery | None = self.read(keys.QUERY)
         current = {a: self.robot.joint_positions(a) for a in ARMS}
         arms = (self.robot.kinematics, current, float(self.robot.joint_positions(JointGroup.TORSO)[0]))
         self._job.start(
@@ -141,6 +155,7 @@ class PlanGraspApproach(RobotBehaviour):
             self.grasp,
             self.planner,
             arms,
+            None if query is None else query.min_length,
         )
 
     def update(self) -> Status:
@@ -270,7 +285,7 @@ class GraspObject(ScriptBehaviour):
     ) -> None:
         super().__init__(name, execution)
         self.grasp = grasp or GraspConfig()
-        self.reads(keys.TARGET_CANDIDATE_ID, keys.TARGET, keys.CANDIDATES)
+        self.reads(keys.TARGET_CANDIDATE_ID, keys.TARGET, keys.CANDIDATES, keys.STANCE)
         self.reads(keys.CROSSING_POSE, keys.COSTMAP, keys.VIOLATION, keys.OBSTRUCTIONS)  # the carry check
         self.writes(keys.HELD, keys.HELD_OBJECT_BOX, keys.GRASP_ATTEMPTS, keys.SLIPS)
         self._hands: HandPoses | None = None
@@ -282,13 +297,16 @@ class GraspObject(ScriptBehaviour):
         if self._target is None:
             return None
         base: Pose2D = self.read(keys.BASE_POSE)
-        self._hands = hand_poses(box_estimate(self._target), base, self.grasp)
+        stance: GraspStance | None = self.read(keys.STANCE)
+        box = box_estimate(self._target)
+        self._hands = hand_poses(turned(box) if stance is not None and stance.across else box, base, self.grasp)
         t = self._target
         centre = base.to_local(t.center_xy)
+        held = self._hands.held_box  # its size along and across the base heading
         object_box = OrientedBox(
             (float(centre[0]), float(centre[1]), t.top_height - t.thickness / 2),
-            (t.length, t.width, t.thickness),
-            self._hands.held_box.yaw,
+            (held.size[0], held.size[1], t.thickness),
+            held.yaw,
         )
         current = {a: self.robot.joint_positions(a) for a in ARMS}
         torso = float(self.robot.joint_positions(JointGroup.TORSO)[0])

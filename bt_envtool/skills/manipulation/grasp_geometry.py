@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -126,6 +126,13 @@ class BoxEstimate(TopFaceBox):
     width: float
     thickness: float
     top_height: float
+
+
+def turned(box: BoxEstimate) -> BoxEstimate:
+    """``box`` as pinched from a side: its width axis taken as the one the base faces along
+    (``yaw`` + 90 deg), so ``length`` is its width (the extent laid along the crossing) and
+    ``width`` its length (between the hands); ``length >= width`` no longer holds."""
+    return replace(box, yaw=box.yaw + math.pi / 2, length=box.width, width=box.length)
 
 
 @dataclass(frozen=True)

@@ -15,9 +15,10 @@ Pure. Units: metres, radians; world frame.
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -25,9 +26,11 @@ from numpy.typing import ArrayLike
 from bt_envtool.errors import InvalidCandidate
 from bt_envtool.geometry import BoolGrid, Pose2D, points_in_convex_polygon, rectangle_corners, wrap_angle
 from bt_envtool.robot_model import base_footprint_world
-from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate, GraspConfig, check_graspable
+from bt_envtool.skills.manipulation.grasp_geometry import BoxEstimate, GraspConfig, check_graspable, turned
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.map.grid import GridSpec
+
+_log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -39,11 +42,14 @@ class GraspStance:
         approach_pose: ``approach_distance`` straight behind it: where navigation ends and
             the straight dock starts.
         object_ahead: base centre to the object's centre along the base x [m].
+        across: the base stands at a side, facing along the object's width axis (the
+            hands pinch the ends of its length: :func:`~bt_envtool.skills.manipulation.grasp_geometry.turned`).
     """
 
     base_pose: Pose2D
     approach_pose: Pose2D
     object_ahead: float
+    across: bool = False
 
 
 def approach_yaws(box: BoxEstimate) -> tuple[float, float]:
@@ -74,6 +80,7 @@ def choose_stance(
     crossing_yaw: float | None,
     config: GraspConfig | None = None,
     leads_on: Callable[[GraspStance], bool] | None = None,
+    side_config: GraspConfig | None = None,
 ) -> GraspStance:
     """Of the two ends of the object's length axis, the one whose straight dock is clear;
     when both are, the one facing closer to the crossing direction (less turning with the
@@ -82,26 +89,39 @@ def choose_stance(
     looks at it, and :class:`~bt_envtool.behaviours.grasp.Dock` checks the dock again
     before driving in. With ``leads_on`` (does a carry route lead on from this stance to
     the crossing?), the stances it accepts come before all others: the stances are ranked
-    by the carry they lead to. Raises InvalidCandidate when the object cannot be pinched
-    or neither end can be docked at; then its message says what blocks each end and how
-    far beyond it (:func:`dock_blocker`), and its ``verdict`` detail is ``no_stance``."""
+    by the carry they lead to. With ``side_config`` (the caller has checked that the
+    object's width spans the crossing), the two sides are stances too (``across``: the
+    hands pinch the ends of its length, :func:`~bt_envtool.skills.manipulation.grasp_geometry.turned`),
+    ranked after the ends that lead to as good a carry (generated gen_s1_0018: a 0.97 x
+    0.89 m board with a wall beyond one end and a crate beyond the other). Raises
+    InvalidCandidate when the object cannot be pinched or no stance can be docked at;
+    then its message says what blocks each and how far beyond it (:func:`dock_blocker`),
+    and its ``verdict`` detail is ``no_stance``."""
     exempt = object_cells(costmap.grid, box, 0.075)
-    options: list[tuple[int, int, float, GraspStance]] = []
+    options: list[tuple[int, int, int, float, GraspStance]] = []
     blocked: list[str] = []
-    for yaw in approach_yaws(box):
-        stance = grasp_stance(box, yaw, config)
+    candidates = [(grasp_stance(box, yaw, config), 0) for yaw in approach_yaws(box)]
+    if side_config is not None:
+        try:
+            side = turned(box)
+            candidates += [(replace(grasp_stance(side, y, side_config), across=True), 1) for y in approach_yaws(side)]
+        except InvalidCandidate as exc:  # not pinchable across its length
+            _log.debug("no side stances: %s", exc)
+    for stance, at_side in candidates:
+        yaw = stance.base_pose.yaw
         turn = 0.0 if crossing_yaw is None else abs(wrap_angle(yaw - crossing_yaw))
         if straight_move_clear(costmap, stance.approach_pose, stance.base_pose, exempt):
-            options.append((0, 0, turn, stance))
+            options.append((0, at_side, 0, turn, stance))
         elif straight_move_clear(costmap, stance.approach_pose, stance.base_pose, exempt, unscanned_blocks=False):
-            options.append((0, 1, turn, stance))
+            options.append((0, at_side, 1, turn, stance))
         else:
-            blocked.append(dock_blocker(costmap, box, stance, exempt))
+            blocked.append(dock_blocker(costmap, turned(box) if at_side else box, stance, exempt))
     if not options:
-        raise InvalidCandidate(f"both ends blocked ({'; '.join(blocked)})", verdict="no_stance")
+        what = "every end and side" if any(at_side for _, at_side in candidates) else "both ends"
+        raise InvalidCandidate(f"{what} blocked ({'; '.join(blocked)})", verdict="no_stance")
     if leads_on is not None and len(options) > 1:
-        options = [(0 if leads_on(o[3]) else 1, *o[1:]) for o in options]
-    return min(options, key=lambda o: o[:3])[3]
+        options = [(0 if leads_on(o[4]) else 1, *o[1:]) for o in options]
+    return min(options, key=lambda o: o[:4])[4]
 
 
 def stance_options(

@@ -120,3 +120,39 @@ def test_stance_options_are_both_ends_with_a_clear_dock() -> None:
     (only,) = stance_options(_scanned_floor((3.5, 4.3)), BOARD)  # a crate on the south dock
     assert only.base_pose.yaw == pytest.approx(-math.pi / 2)
     assert stance_options(_scanned_floor(), BoxEstimate((3.5, 5.5), 0.0, 3.0, 0.8, 0.03, 0.48)) == []  # too long
+
+
+def test_with_both_ends_blocked_a_side_stance_pinches_the_ends_of_the_length() -> None:
+    """gen_s1_0018: a board whose width spans the crossing too, a wall beyond one end and a
+    crate beyond the other: the base stands at a side, facing across the board, and the
+    hands pinch the ends of its length (1.0 m apart, within the 1.0 m they can hold)."""
+    from bt_envtool.skills.manipulation.grasp_geometry import hand_poses, turned
+
+    costmap = _scanned_floor((3.525, 4.275), (3.525, 6.725))
+    with pytest.raises(InvalidCandidate, match="both ends blocked"):
+        choose_stance(costmap, BOARD, crossing_yaw=None)
+    stance = choose_stance(costmap, BOARD, crossing_yaw=0.0, side_config=GraspConfig())
+    assert stance.across
+    assert stance.base_pose.yaw == pytest.approx(0.0)  # facing east, across the board's length (north)
+    c = GraspConfig()
+    assert stance.object_ahead == pytest.approx(c.near_edge_ahead + BOARD.width / 2)
+    assert stance.base_pose.x == pytest.approx(3.5 - stance.object_ahead) and stance.base_pose.y == pytest.approx(5.5)
+    hands = hand_poses(turned(BOARD), stance.base_pose)
+    left, right = (hands.grasp[a][:3, 3] for a in sorted(hands.grasp, key=lambda g: g.value))
+    assert abs(left[1] - right[1]) == pytest.approx(BOARD.length - 2 * c.grip_inset, abs=1e-6)
+    assert hands.held_box.size[:2] == pytest.approx((BOARD.width, BOARD.length))
+
+
+def test_the_ends_come_before_the_sides_unless_only_a_side_leads_to_a_carry() -> None:
+    costmap = _scanned_floor()
+    end = choose_stance(costmap, BOARD, crossing_yaw=0.0, side_config=GraspConfig())
+    assert not end.across  # both ends clear: an end, even though a side faces the crossing
+    side = choose_stance(costmap, BOARD, 0.0, leads_on=lambda s: s.across, side_config=GraspConfig())
+    assert side.across and side.base_pose.yaw == pytest.approx(0.0)
+
+
+def test_a_board_too_long_to_hold_across_has_no_side_stance() -> None:
+    long_board = BoxEstimate((3.5, 5.5), math.pi / 2, 1.3, 0.8, 0.03, 0.48)  # 1.3 m between the hands: too wide
+    costmap = _scanned_floor((3.525, 4.125), (3.525, 6.875))
+    with pytest.raises(InvalidCandidate, match="both ends blocked"):
+        choose_stance(costmap, long_board, crossing_yaw=None, side_config=GraspConfig())
