@@ -38,7 +38,14 @@ from bt_envtool.geometry import Pose2D
 from bt_envtool.robot import ARMS, ArmKinematics, JointGroup
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.skills.affordance.inverse_affordance import AffordanceQuery
-from bt_envtool.skills.manipulation.grasp_geometry import GraspConfig, HandPoses, hand_poses, turned
+from bt_envtool.skills.manipulation.grasp_geometry import (
+    GraspConfig,
+    HandPoses,
+    can_pinch,
+    hand_poses,
+    nearest_axis,
+    turned,
+)
 from bt_envtool.skills.manipulation.grasp_planning import PlannedGrasp, plan_grasp, plan_release
 from bt_envtool.skills.manipulation.grasp_reach import choose_standoff
 from bt_envtool.skills.manipulation.grasp_stance import (
@@ -124,15 +131,8 @@ class PlanGraspApproach(RobotBehaviour):
     ) -> None:
         super().__init__(name)
         self.grasp, self.planner = grasp or GraspConfig(), planner
-        self.reads(
-            keys.TARGET_CANDIDATE_ID,
-            keys.TARGET,
-            keys.CANDIDATES,
-            keys.COSTMAP,
-            keys.BASE_POSE,
-            keys.CROSSING_POSE,
-            keys.QUERY,
-        )
+        self.reads(keys.TARGET_CANDIDATE_ID, keys.TARGET, keys.CANDIDATES, keys.COSTMAP, keys.BASE_POSE)
+        self.reads(keys.CROSSING_POSE, keys.QUERY)
         self.writes(keys.STANCE, keys.APPROACH_PATH, keys.APPROACH_PATH_VERSION, keys.GRASP_ATTEMPT_TICK)
         self._job: Job[tuple[GraspStance, tuple[Pose2D, ...]]] = Job()
 
@@ -270,6 +270,10 @@ class GraspObject(ScriptBehaviour):
     crossing, the narrowest branches are taken if theirs does
     (:func:`~bt_envtool.behaviours.carry.carry_check`).
 
+    The hands pinch the ends of the axis across the one nearest the base heading: from a
+    side stance (or where a nearly square board's axes swapped between views), across the
+    object's length, if its width still spans the crossing (/manipulation/query).
+
     Inputs: /manipulation/target_candidate_id, /perception/candidates, /perception/base_pose;
         for the carry check /manipulation/crossing_pose, /map/costmap,
         /manipulation/violation, /perception/obstructions.
@@ -285,7 +289,7 @@ class GraspObject(ScriptBehaviour):
     ) -> None:
         super().__init__(name, execution)
         self.grasp = grasp or GraspConfig()
-        self.reads(keys.TARGET_CANDIDATE_ID, keys.TARGET, keys.CANDIDATES, keys.STANCE)
+        self.reads(keys.TARGET_CANDIDATE_ID, keys.TARGET, keys.CANDIDATES, keys.QUERY)
         self.reads(keys.CROSSING_POSE, keys.COSTMAP, keys.VIOLATION, keys.OBSTRUCTIONS)  # the carry check
         self.writes(keys.HELD, keys.HELD_OBJECT_BOX, keys.GRASP_ATTEMPTS, keys.SLIPS)
         self._hands: HandPoses | None = None
@@ -297,9 +301,12 @@ class GraspObject(ScriptBehaviour):
         if self._target is None:
             return None
         base: Pose2D = self.read(keys.BASE_POSE)
-        stance: GraspStance | None = self.read(keys.STANCE)
         box = box_estimate(self._target)
-        self._hands = hand_poses(turned(box) if stance is not None and stance.across else box, base, self.grasp)
+        query: AffordanceQuery | None = self.read(keys.QUERY)
+        pinched = nearest_axis(box, base.yaw)  # from a side, only if its width spans the crossing
+        if pinched is not box and (query is None or box.width >= query.min_length) and can_pinch(pinched, self.grasp):
+            box = pinched
+        self._hands = hand_poses(box, base, self.grasp)
         t = self._target
         centre = base.to_local(t.center_xy)
         held = self._hands.held_box  # its size along and across the base heading

@@ -135,6 +135,24 @@ def turned(box: BoxEstimate) -> BoxEstimate:
     return replace(box, yaw=box.yaw + math.pi / 2, length=box.width, width=box.length)
 
 
+def can_pinch(box: BoxEstimate, config: GraspConfig) -> bool:
+    """Whether :func:`check_graspable` passes."""
+    try:
+        check_graspable(box, config)
+    except InvalidCandidate:
+        return False
+    return True
+
+
+def nearest_axis(box: BoxEstimate, base_yaw: float) -> BoxEstimate:
+    """``box``, or :func:`turned` ``box`` where its width axis is nearer the base heading
+    ``base_yaw`` [rad] than its length axis: the box as the hands pinch it for a base
+    standing there. A nearly square board's length and width can swap between views (0.97
+    x 0.89 m in gen_s1_0018: chosen from a side, seen at the dock with its axes swapped)."""
+    along = abs(math.cos(box.yaw - base_yaw))
+    return box if along >= abs(math.sin(box.yaw - base_yaw)) else turned(box)
+
+
 @dataclass(frozen=True)
 class HandPoses:
     """Tool poses (4x4, base frame) of one edge pinch, per arm, for the base where it is.

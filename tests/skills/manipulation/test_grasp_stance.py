@@ -156,3 +156,13 @@ def test_a_board_too_long_to_hold_across_has_no_side_stance() -> None:
     costmap = _scanned_floor((3.525, 4.125), (3.525, 6.875))
     with pytest.raises(InvalidCandidate, match="both ends blocked"):
         choose_stance(costmap, long_board, crossing_yaw=None, side_config=GraspConfig())
+
+
+def test_the_hands_pinch_across_the_axis_nearest_the_base_heading() -> None:
+    from bt_envtool.geometry import wrap_angle
+    from bt_envtool.skills.manipulation.grasp_geometry import nearest_axis
+
+    assert nearest_axis(BOARD, math.pi / 2 + 0.3) is BOARD  # facing along its length
+    side = nearest_axis(BOARD, 0.2)  # facing across it
+    assert (side.length, side.width) == (BOARD.width, BOARD.length)
+    assert abs(wrap_angle(side.yaw - BOARD.yaw)) == pytest.approx(math.pi / 2)
