@@ -21,6 +21,7 @@ from bt_envtool.skills.affordance.inverse_affordance import (
     AffordanceQuery,
     ObstructionInfo,
     inverse_affordance_query,
+    with_direction,
 )
 from bt_envtool.skills.manipulation.grasp_geometry import GraspConfig, check_graspable
 from bt_envtool.skills.navigation.relaxed_planner import RelaxedPath, Violation
@@ -127,7 +128,7 @@ class InverseAffordance(RobotBehaviour):
         plan: RelaxedPath | None = self.read(keys.PLAN)
         if plan is None or not plan.violations:
             return self.fail(ErrorCode.NO_OBSTRUCTION, "the plan crosses no obstruction")
-        violation = plan.violations[0]
+        violation = with_direction(plan.violations[0], plan.poses)  # a graze has no direction of its own
         reported: list[TrackedObstruction] = list(self.read(keys.OBSTRUCTIONS, []))
         try:
             query, track = query_for(reported, violation, self.config)

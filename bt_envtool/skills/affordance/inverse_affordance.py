@@ -38,8 +38,8 @@ can pinch, the footprint and mass both arms can carry.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 
 import numpy as np
@@ -242,6 +242,22 @@ def inverse_affordance_query(
         crossing_length=crossing_length,
         assumed_density=config.assumed_density,
     )
+
+
+def with_direction(violation: Violation, poses: Sequence[Pose2D]) -> Violation:
+    """``violation`` with distinct entry and exit points: a path that only grazes an
+    obstruction (one configuration inside: the wheel support over the uncovered edge of a
+    spill beside the board laid on it, generated gen_s1_0031) gives the crossing no
+    direction, so it is taken from the path's configurations on either side of it (or,
+    at the path's ends, along the heading there). Unchanged when they are distinct."""
+    if math.dist(violation.entry_xy, violation.exit_xy) > 1e-6 or not poses:
+        return violation
+    before = poses[max(violation.entry_index - 1, 0)]
+    after = poses[min(violation.exit_index + 1, len(poses) - 1)]
+    a, b = (before.x, before.y), (after.x, after.y)
+    if math.dist(a, b) <= 1e-6:  # turning in place there: along its heading
+        b = (a[0] + 0.05 * math.cos(after.yaw), a[1] + 0.05 * math.sin(after.yaw))
+    return replace(violation, entry_xy=a, exit_xy=b)
 
 
 def _checked_polygon(obstruction: ObstructionInfo) -> FloatArray:

@@ -165,3 +165,22 @@ def test_query_from_a_planned_crossing() -> None:
     assert q.min_length == pytest.approx(0.8)
     assert (q.crossing_pose.x, q.crossing_pose.y, q.crossing_pose.yaw) == pytest.approx((9.25, 1.525, 0.0))
     assert q.accepts(1.0, 0.7, 0.03) == (True, "ok")
+
+
+def test_a_path_that_only_grazes_the_obstruction_is_measured_along_the_path() -> None:
+    """gen_s1_0031: one configuration inside (the wheel support over a spill's uncovered
+    edge), entry and exit coincide; the run ended in error. The direction is the path's
+    on either side of it."""
+    from bt_envtool.skills.affordance.inverse_affordance import with_direction
+
+    graze = Violation(1, 2, 2, (9.05, 6.1), (9.05, 6.1))
+    with pytest.raises(ValueError, match="coincide"):
+        inverse_affordance_query(HOLE, graze)
+    poses = [Pose2D(8.85 + 0.1 * i, 6.1, 0.0) for i in range(5)]  # eastwards along y = 6.1
+    q = inverse_affordance_query(HOLE, with_direction(graze, poses))
+    assert q.crossing_pose.yaw == pytest.approx(0.0) and q.crossing_length == pytest.approx(0.5)
+    spinning = [Pose2D(9.05, 6.1, 0.0), Pose2D(9.05, 6.1, math.pi / 2), Pose2D(9.05, 6.1, math.pi / 2)]
+    q = inverse_affordance_query(HOLE, with_direction(Violation(1, 1, 1, (9.05, 6.1), (9.05, 6.1)), spinning))
+    assert q.crossing_pose.yaw == pytest.approx(math.pi / 2)  # turning there: along its heading
+    crossing_ = crossing(1, (8.65, 6.1), (9.85, 6.1))
+    assert with_direction(crossing_, poses) is crossing_
