@@ -49,9 +49,7 @@ from bt_envtool.skills.manipulation.grasp_geometry import (
 from bt_envtool.skills.manipulation.grasp_planning import PlannedGrasp, plan_grasp, plan_release
 from bt_envtool.skills.manipulation.grasp_reach import choose_standoff
 from bt_envtool.skills.manipulation.grasp_stance import (
-    DOCK_AXIS_TOLERANCE,
     GraspStance,
-    axis_turn,
     choose_stance,
     dock_blocker,
     object_cells,
@@ -190,14 +188,15 @@ class Dock(RobotBehaviour):
 
     Inputs: /manipulation/stance (GraspStance), /perception/base_pose, /perception/base_velocity,
         /manipulation/target_candidate_id, /perception/candidates.
-    Before driving in it checks the dock again with the costmap as the approach left it (a
-    stance may be chosen over unseen floor), and its heading against the target's axis now.
+    Before driving in it checks the dock again with the costmap as the approach left it
+    (a stance may have been chosen over floor not seen yet:
+    :func:`~bt_envtool.skills.manipulation.grasp_stance.choose_stance`).
 
     Failure codes: ``manipulation_timeout`` (not docked within ``budget_s`` of simulated
         time); ``invalid_candidate`` (verdict ``no_stance``: something stands where the base
-        would go); ``path_blocked`` when only floor not seen yet does, or the target's axis
-        turned since the stance was planned (not a verdict on the object: the retry plans
-        the stance again with what was seen since).
+        would go); ``path_blocked`` when only floor not seen yet does (a failed grasp, not a
+        verdict on the object: the retry plans the stance again with what was seen since;
+        generated gen_s1_0017 excluded its only board for floor 0.12 m beyond its end).
     """
 
     def __init__(self, name: str = "Dock", speed: float = 0.15, budget_s: float = 30.0) -> None:
@@ -220,10 +219,9 @@ class Dock(RobotBehaviour):
     def initialise(self) -> None:
         stance: GraspStance = self.read(keys.STANCE)
         pose: Pose2D = self.read(keys.BASE_POSE)
-        self._blocked, self._unseen_only, target = None, False, current_target(self)
-        if target is not None and (turn := axis_turn(target.yaw, stance)) > DOCK_AXIS_TOLERANCE:  # estimate turned
-            self._blocked, self._unseen_only = f"the target's axis is {math.degrees(turn):.0f} deg off the stance", True
-        elif target is not None:
+        self._blocked, self._unseen_only = None, False
+        target = current_target(self)
+        if target is not None:
             costmap: LayeredCostmap = self.read(keys.COSTMAP)
             box = box_estimate(target)
             exempt = object_cells(costmap.grid, box, 0.075)
@@ -237,7 +235,7 @@ class Dock(RobotBehaviour):
 
     def update(self) -> Status:
         if self._blocked is not None and self._unseen_only:  # not the object's fault: plan again
-            return self.fail(ErrorCode.PATH_BLOCKED, f"the stance must be planned again ({self._blocked})")
+            return self.fail(ErrorCode.PATH_BLOCKED, f"the dock crosses floor not seen yet ({self._blocked})")
         if self._blocked is not None:
             return self.fail_from(InvalidCandidate(f"the dock is blocked ({self._blocked})", verdict="no_stance"))
         if self.robot.time - self._started > self.budget_s:

@@ -3,8 +3,6 @@ failure says it cannot be used, and the reason is published as its verdict."""
 
 from __future__ import annotations
 
-import math
-
 from py_trees.common import Status
 
 from bt_envtool.behaviours import keys
@@ -136,22 +134,3 @@ def test_a_dock_over_floor_not_seen_yet_is_a_failed_grasp_not_a_verdict_on_the_o
     assert error.code == ErrorCode.PATH_BLOCKED and error.verdict is None
     assert "floor not seen yet" in error.message
     assert robot.base_pose().distance_to(stance.approach_pose) < 0.01
-
-
-def test_a_stance_planned_on_an_estimate_that_has_turned_since_is_planned_again() -> None:
-    """gen_s1_0031: the stance was planned on a far first view of the board; at the dock
-    the board's axis, as seen now, was 21 deg off the base heading, and the left gripper
-    closed on nothing, twice. Now the dock fails path_blocked (planned again, no verdict)
-    when the axis turned more than 10 deg, and drives in when it turned less."""
-    from dataclasses import replace as turned_by
-
-    dock, robot, services, stance = _docking(None)
-    board = _board_candidate()
-    writer(keys.CANDIDATES).set(keys.CANDIDATES, [turned_by(board, yaw=board.yaw + math.radians(15))])
-    assert tick(dock, robot, services) == Status.FAILURE
-    error = writer(keys.ERROR).get(keys.ERROR)
-    assert error.code == ErrorCode.PATH_BLOCKED and "15 deg off the stance" in error.message
-    assert robot.base_pose().distance_to(stance.approach_pose) < 0.01
-    dock, robot, services, stance = _docking(None)
-    writer(keys.CANDIDATES).set(keys.CANDIDATES, [turned_by(board, yaw=board.yaw + math.radians(179))])
-    assert tick(dock, robot, services) == Status.RUNNING  # 1 deg off, the other way along the axis

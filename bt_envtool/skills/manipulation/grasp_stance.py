@@ -52,19 +52,6 @@ class GraspStance:
     across: bool = False
 
 
-# [rad] A stance more than this off the object's axis as seen at the dock is planned again
-# (gen_s1_0031: planned on a far first view, the base docked 21 deg off the board's axis as
-# seen at the dock; the left gripper closed on nothing, twice).
-DOCK_AXIS_TOLERANCE = math.radians(10.0)
-
-
-def axis_turn(object_yaw: float, stance: GraspStance) -> float:
-    """How far [rad] the stance's heading is off the object's axis (its length axis at yaw
-    ``object_yaw`` [rad]; its width axis for a side stance), either way along it."""
-    axis = object_yaw + (math.pi / 2 if stance.across else 0.0)
-    return abs(math.asin(max(-1.0, min(1.0, math.sin(stance.base_pose.yaw - axis)))))
-
-
 def approach_yaws(box: BoxEstimate) -> tuple[float, float]:
     """The two base headings that face along the object's length axis."""
     return (wrap_angle(box.yaw), wrap_angle(box.yaw + math.pi))
