@@ -21,12 +21,20 @@ from bt_envtool.errors import ErrorCode, SkillError
 from bt_envtool.geometry import BoolGrid, Pose2D
 from bt_envtool.robot_model import PR2_BASE
 from bt_envtool.skills.affordance.inverse_affordance import AffordanceQuery
+from bt_envtool.skills.manipulation.grasp_reach import ReachConfig
 from bt_envtool.skills.map.costmap import LayeredCostmap
 from bt_envtool.skills.navigation.drop_survey import DropSurveyConfig, survey_poses, unseen_drop_stance
 from bt_envtool.skills.navigation.relaxed_planner import PlannerConfig, RelaxedPath
 from bt_envtool.skills.navigation.replanning import plan_path
 
 _log = logging.getLogger(__name__)
+
+
+def survey_config() -> DropSurveyConfig:
+    """The survey's defaults, with the grasp's standoffs (``ReachConfig.standoffs``: from the
+    nearest to the farthest the robot may choose)."""
+    standoffs = ReachConfig().standoffs
+    return DropSurveyConfig(standoffs=(min(standoffs), max(standoffs)))
 
 
 def _unseen(behaviour: RobotBehaviour, config: DropSurveyConfig) -> BoolGrid | None:
@@ -51,7 +59,7 @@ class DropStanceSeen(RobotBehaviour):
 
     def __init__(self, name: str = "DropStanceSeen?", config: DropSurveyConfig | None = None) -> None:
         super().__init__(name)
-        self.config = config or DropSurveyConfig()
+        self.config = config or survey_config()
         self.reads(keys.CROSSING_POSE, keys.QUERY, keys.COSTMAP)
 
     def update(self) -> Status:
@@ -95,7 +103,7 @@ class PlanDropSurvey(RobotBehaviour):
 
     def __init__(self, name: str = "PlanDropSurvey", config: DropSurveyConfig | None = None) -> None:
         super().__init__(name)
-        self.config = config or DropSurveyConfig()
+        self.config = config or survey_config()
         self.planner = replace(DEFAULT_PLANNER, goal_tolerance=0.2)
         self.reads(keys.CROSSING_POSE, keys.QUERY, keys.COSTMAP, keys.BASE_POSE)
         self.writes(keys.SURVEY_PATH, keys.SURVEY_PATH_VERSION)
@@ -149,7 +157,7 @@ class LookAtDropStance(RobotBehaviour):
         self, name: str = "LookAtDropStance", config: DropSurveyConfig | None = None, max_s: float = 6.0
     ) -> None:
         super().__init__(name)
-        self.config = config or DropSurveyConfig()
+        self.config = config or survey_config()
         self.max_s = max_s
         self._started = 0.0
         self.reads(keys.CROSSING_POSE, keys.QUERY, keys.COSTMAP, keys.BASE_POSE)

@@ -162,13 +162,19 @@ def _tick_numbered(root: Behaviour, tick: int) -> None:
     root.tick_once()
 
 
-def _up_to_a_candidate(root: Behaviour) -> Scripted:
-    """Script the tree up to a tool-use attempt with a candidate found (no goal, no sound
-    plan, an obstruction to resolve); returns the obstruction check."""
+def _into_an_attempt(root: Behaviour) -> Scripted:
+    """Script the tree into a tool-use attempt (no goal, no sound plan, an obstruction to
+    resolve, its affordance query); returns the obstruction check."""
     script(root, "AtGoal?", F)
     script(root, "Navigate", F)
     check = script(root, "ObstructionToResolve?", S)
     script(root, "InverseAffordance", S)
+    return check
+
+
+def _up_to_a_candidate(root: Behaviour) -> Scripted:
+    """:func:`_into_an_attempt`, the drop stance seen and a candidate found."""
+    check = _into_an_attempt(root)
     script(root, "SurveyDropStance", S)
     script(root, "FindCandidate", S)
     return check
@@ -184,10 +190,7 @@ def test_the_drop_stance_is_surveyed_only_when_unseen_and_a_survey_that_fails_le
     """Before the candidate is sought: the floor the base will drop from, seen already,
     needs nothing; unseen, the robot goes where it is seen from and looks; a survey that
     cannot be planned goes on to the candidate search all the same."""
-    script(root, "AtGoal?", F)
-    script(root, "Navigate", F)
-    script(root, "ObstructionToResolve?", S)
-    script(root, "InverseAffordance", S)
+    _into_an_attempt(root)
     script(root, "DropStanceSeen?", seen)
     planned = script(root, "PlanDropSurvey", plan)
     follow = script(root, "SurveyPathStillValid?", S)

@@ -29,21 +29,35 @@ _log = logging.getLogger(__name__)
 
 def plan_posture(
     kinematics: ArmKinematics,
-    targets: Mapping[JointGroup, FloatArray],
+    targets: Mapping[JointGroup, FloatArray | Sequence[FloatArray]],
     current: Mapping[JointGroup, FloatArray],
     torso: float,
     obstacles: Sequence[OrientedBox] = (),
     config: GraspPlanningConfig | None = None,
 ) -> dict[JointGroup, FloatArray]:
-    """Joint goals for tool ``targets`` (e.g. the ready posture), IK seeded at ``current``."""
+    """Joint goals for tool ``targets`` (e.g. the ready posture), IK seeded at ``current``,
+    clear of ``obstacles``. An arm's target may be a sequence of alternatives (4x4 tool
+    poses), tried in order: the first with a solution is taken. Raises the last IKFailed
+    of an arm none of whose targets has one."""
     c = config or GraspPlanningConfig()
     rng = np.random.default_rng(c.seed)
     out = {}
     for arm in ARMS:
         check = ArmCollisionChecker(kinematics, arm, torso, obstacles)
-        out[arm] = solve_ik(
-            kinematics, arm, targets[arm], torso, seed=current[arm], rng=rng, restarts=c.ik_restarts, is_valid=check
-        )
+        options = targets[arm]
+        last: IKFailed | None = None
+        for target in [options] if isinstance(options, np.ndarray) else options:
+            try:
+                out[arm] = solve_ik(
+                    kinematics, arm, target, torso, seed=current[arm], rng=rng, restarts=c.ik_restarts, is_valid=check
+                )
+                break
+            except IKFailed as exc:
+                last = exc
+                _log.info("posture: no IK for %s's tool at %s: %s", arm.value, np.round(target[:3, 3], 2), exc)
+        else:
+            assert last is not None
+            raise last
     return out
 
 
@@ -64,27 +78,9 @@ def plan_ready_posture(
     """Joint goals of the "ready" posture clear of ``obstacles``, each arm at the first of
     :data:`READY_HANDS` where it has a collision-free IK solution (seeded at ``current``).
     Raises the last IKFailed of an arm that fits none."""
-    c = GraspPlanningConfig()
-    rng = np.random.default_rng(c.seed)
     rz = GraspConfig().ready_tool[2]
-    out = {}
-    for arm in ARMS:
-        check = ArmCollisionChecker(kinematics, arm, torso, obstacles)
-        last: IKFailed | None = None
-        for ahead, side in READY_HANDS:
-            target = ready_poses(GraspConfig(ready_tool=(ahead, side, rz)))[arm]
-            try:
-                out[arm] = solve_ik(
-                    kinematics, arm, target, torso, seed=current[arm], rng=rng, restarts=c.ik_restarts, is_valid=check
-                )
-                break
-            except IKFailed as exc:
-                last = exc
-                _log.info("ready posture: %s with the hand %.2f m ahead, %.2f m out: %s", arm.value, ahead, side, exc)
-        else:
-            assert last is not None
-            raise last
-    return out
+    options = [ready_poses(GraspConfig(ready_tool=(ahead, side, rz))) for ahead, side in READY_HANDS]
+    return plan_posture(kinematics, {arm: [o[arm] for o in options] for arm in ARMS}, current, torso, obstacles)
 
 
 def plan_posture_motion(

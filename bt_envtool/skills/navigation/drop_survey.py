@@ -35,7 +35,8 @@ class DropSurveyConfig:
 
     Attributes:
         standoffs: base centre to the held object's near edge [m], nearest and farthest
-            (``ReachConfig.standoffs``' range).
+            (the behaviours pass ``ReachConfig.standoffs``' range; navigation does not
+            import manipulation).
         side_margin: the strip is this much wider than the base on each side [m] (the
             drop pose slides sideways where the loaded robot does not fit).
         min_unseen: fewer unseen cells than this in the strip need no survey.
